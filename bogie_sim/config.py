@@ -1,0 +1,379 @@
+"""Validated configuration of one experiment: scene, camera, lighting, surface, robot.
+
+Experiment files are TOML. Every model forbids unknown keys so that a typo is
+an error, not a silently ignored setting; :func:`load_experiment` turns any
+problem into one :class:`ConfigError` line that names the file, the field and
+what was expected (design.md section 6, README "Experiment files").
+
+Lengths in the files are millimetres (``_mm``), angles degrees (``_deg``):
+that is what a welding engineer measures. Code converts to SI once, where it
+builds geometry.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+__all__ = [
+    "ConfigError",
+    "ExperimentConfig",
+    "load_experiment",
+    "config_hash",
+    "set_dotted",
+    "resolved_toml",
+]
+
+Fraction = Annotated[float, Field(ge=0.0, le=1.0)]
+Grey = Annotated[float, Field(ge=0.0, le=1.0)]
+Colour = tuple[Grey, Grey, Grey]
+
+
+class ConfigError(ValueError):
+    """A user's experiment file is wrong; the message is one line naming file and field."""
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------- workpiece
+class GapConfig(Strict):
+    """Root gap between the core's cut edge and the platband, across the seam."""
+
+    min_mm: float = Field(0.8, ge=0.0, le=10.0)
+    max_mm: float = Field(2.0, ge=0.0, le=10.0)
+    mode: Literal["constant", "linear", "smooth_random"] = "linear"
+    # Correlation length of the smooth random gap (a bent strip deviates slowly).
+    wavelength_mm: float = Field(120.0, gt=1.0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.max_mm < self.min_mm:
+            raise ValueError(f"max_mm ({self.max_mm}) must be >= min_mm ({self.min_mm})")
+        return self
+
+
+class MisalignmentConfig(Strict):
+    """How the platband departs from the cut profile (the paper's non-aligned profiles)."""
+
+    offset_mm: float = Field(0.0, ge=-5.0, le=5.0)
+    rotation_deg: float = Field(0.0, ge=-2.0, le=2.0)
+    bend_mm: float = Field(0.0, ge=-5.0, le=5.0)
+
+
+class WorkpieceConfig(Strict):
+    profile: Literal["straight", "parabolic", "spline"] = "straight"
+    joint: Literal["butt", "tee"] = "butt"
+    length_mm: float = Field(300.0, gt=20.0, le=1500.0)
+    # Parabolic profile y = curvature * x^2 / 2 about the seam's midpoint
+    # (curvature at the vertex, 1/m); sign picks the side it bends to.
+    curvature_per_m: float = Field(4.0, ge=-20.0, le=20.0)
+    # Spline profile: control points (x, y) in the seam frame, mm.
+    control_points_mm: list[tuple[float, float]] = Field(
+        default_factory=lambda: [(0.0, 0.0), (100.0, 12.0), (200.0, 30.0), (300.0, 20.0)]
+    )
+    centre_mm: tuple[float, float] = (0.0, 0.0)
+    yaw_deg: float = Field(0.0, ge=-180.0, le=180.0)
+    core_width_mm: float = Field(120.0, gt=10.0, le=1000.0)
+    platband_width_mm: float = Field(80.0, gt=5.0, le=500.0)
+    thickness_mm: float = Field(10.0, gt=1.0, le=50.0)
+    # Height of the platband standing on edge (tee joint only).
+    platband_height_mm: float = Field(60.0, gt=5.0, le=300.0)
+    chamfer_mm: float = Field(0.0, ge=0.0, le=10.0)
+    gap: GapConfig = GapConfig()
+    misalignment: MisalignmentConfig = MisalignmentConfig()
+
+    @model_validator(mode="after")
+    def _spline_points(self):
+        if self.profile == "spline":
+            xs = [p[0] for p in self.control_points_mm]
+            if len(xs) < 3 or any(b <= a for a, b in zip(xs, xs[1:])):
+                raise ValueError("control_points_mm needs at least 3 points with increasing x")
+        return self
+
+
+# ----------------------------------------------------------------- surface
+class GrainConfig(Strict):
+    """Brushed / rolling grain: fine streaks along one direction."""
+
+    direction_deg: float = 0.0
+    strength: Fraction = 0.04
+    scale_mm: float = Field(0.6, gt=0.05)
+
+
+class MillScaleConfig(Strict):
+    """Dark blue-grey blotches of hot-rolling oxide."""
+
+    coverage: Fraction = 0.25
+    patch_scale_mm: float = Field(25.0, gt=1.0)
+    darkness: Fraction = 0.12
+
+
+class RustConfig(Strict):
+    coverage: Fraction = 0.05
+    patch_scale_mm: float = Field(15.0, gt=1.0)
+    colour: Colour = (0.45, 0.25, 0.12)
+    strength: Fraction = 0.6
+
+
+class ScratchConfig(Strict):
+    count: int = Field(40, ge=0, le=5000)
+    length_mm: float = Field(30.0, gt=0.0)
+    width_mm: float = Field(0.3, gt=0.0)
+    brightness: float = Field(0.12, ge=-1.0, le=1.0)
+    orientation_deg: float = 0.0
+    orientation_spread_deg: float = Field(60.0, ge=0.0, le=180.0)
+
+
+class GrimeConfig(Strict):
+    """Large, soft, dark smudges (oil, dust)."""
+
+    coverage: Fraction = 0.1
+    patch_scale_mm: float = Field(60.0, gt=1.0)
+    darkness: Fraction = 0.1
+
+
+class MarkerConfig(Strict):
+    """Chalk / paint-marker lines a fitter draws on the plates."""
+
+    count: int = Field(0, ge=0, le=50)
+    width_mm: float = Field(3.0, gt=0.0)
+    brightness: float = Field(0.35, ge=-1.0, le=1.0)
+
+
+class FinishConfig(Strict):
+    """Base finish and material of one part (table or plate)."""
+
+    base_grey: Grey = 0.5
+    specular: Fraction = 0.3
+    shininess: Fraction = 0.4
+    reflectance: Fraction = 0.0
+
+
+class SurfaceConfig(Strict):
+    """Procedural steel surfaces; the defaults are steel on steel: low contrast.
+
+    ``contrast`` sets how much brighter the plates are than the table
+    (0: same grey). Grain, mill scale, rust, scratches, grime and markers apply
+    to table and plates alike, each with its own random draw.
+    """
+
+    contrast: float = Field(0.06, ge=-0.5, le=0.5)
+    table: FinishConfig = FinishConfig(base_grey=0.42)
+    plate: FinishConfig = FinishConfig(base_grey=0.42)
+    texel_mm: float = Field(0.5, gt=0.05, le=5.0)
+    grain: GrainConfig = GrainConfig()
+    mill_scale: MillScaleConfig = MillScaleConfig()
+    rust: RustConfig = RustConfig()
+    scratches: ScratchConfig = ScratchConfig()
+    grime: GrimeConfig = GrimeConfig()
+    markers: MarkerConfig = MarkerConfig()
+
+
+# ---------------------------------------------------------------- lighting
+class LightConfig(Strict):
+    pos_mm: tuple[float, float, float] = (0.0, 0.0, 1500.0)
+    # Direction the light points to; a spot / directional light.
+    dir: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    directional: bool = False
+    diffuse: Colour = (0.6, 0.6, 0.6)
+    specular: Colour = (0.3, 0.3, 0.3)
+    castshadow: bool = True
+    cutoff_deg: float = Field(60.0, gt=0.0, le=90.0)
+
+
+class LightingConfig(Strict):
+    """Ambient plus lights. ``preset`` fills ``lights`` and ``ambient`` when they are not given."""
+
+    preset: Literal["workshop", "diffuse", "low_angle", "custom"] = "workshop"
+    ambient: Colour | None = None
+    lights: list[LightConfig] | None = None
+
+
+# ------------------------------------------------------------------ camera
+class NoiseConfig(Strict):
+    sigma: float = Field(0.0, ge=0.0, le=0.5)  # Gaussian read noise, fraction of full scale
+    shot: float = Field(0.0, ge=0.0, le=0.2)  # photon noise: std = shot * sqrt(signal)
+
+
+class BlurConfig(Strict):
+    defocus_px: float = Field(0.0, ge=0.0, le=20.0)  # Gaussian sigma
+    motion_px: float = Field(0.0, ge=0.0, le=50.0)  # length of a linear motion streak
+    motion_angle_deg: float = 0.0
+
+
+class DistortionConfig(Strict):
+    k1: float = Field(0.0, ge=-1.0, le=1.0)
+    k2: float = Field(0.0, ge=-1.0, le=1.0)
+
+
+class CameraConfig(Strict):
+    """The fixed overhead camera and sensor effects applied after rendering."""
+
+    width: int = Field(1280, ge=32, le=8192)
+    height: int = Field(960, ge=32, le=8192)
+    fovy_deg: float = Field(40.0, gt=1.0, lt=170.0)
+    height_mm: float = Field(900.0, gt=50.0, le=5000.0)  # above the table top
+    tilt_deg: float = Field(0.0, ge=0.0, le=60.0)  # from vertical, looking towards +y
+    target_mm: tuple[float, float] = (0.0, 0.0)  # point on the table at the image centre
+    noise: NoiseConfig = NoiseConfig()
+    blur: BlurConfig = BlurConfig()
+    vignetting: Fraction = 0.0  # relative fall-off at the image corner
+    exposure: float = Field(1.0, gt=0.0, le=10.0)
+    gamma: float = Field(1.0, gt=0.1, le=5.0)
+    distortion: DistortionConfig = DistortionConfig()
+    jpeg_quality: int | None = Field(None, ge=1, le=100)
+
+
+class HandEyeConfig(Strict):
+    """The camera on the torch carriage, looking down beside the torch."""
+
+    enabled: bool = False
+    width: int = Field(640, ge=32, le=8192)
+    height: int = Field(480, ge=32, le=8192)
+    fovy_deg: float = Field(50.0, gt=1.0, lt=170.0)
+
+
+# ------------------------------------------------------------------- robot
+class RobotConfig(Strict):
+    model: Literal["gantry", "arm"] = "gantry"
+    travel_speed_mm_s: float = Field(8.0, gt=0.1, le=200.0)
+    max_accel_mm_s2: float = Field(200.0, gt=1.0, le=1e5)
+    approach_speed_mm_s: float = Field(80.0, gt=0.1, le=1000.0)
+    # Position servo: stiffness per axis and damping ratio (critically damped = 1).
+    kp: float = Field(20000.0, gt=0.0)
+    damping_ratio: float = Field(1.0, gt=0.0, le=5.0)
+    record_hz: float = Field(200.0, ge=100.0, le=10000.0)
+    elbow: Literal["up", "down"] = "up"  # arm model only
+    # Imperfections.
+    base_offset_mm: tuple[float, float] = (0.0, 0.0)
+    encoder_resolution_mm: float = Field(0.0, ge=0.0, le=1.0)
+    friction: float = Field(0.0, ge=0.0, le=100.0)  # Coulomb joint friction, N (or N m)
+    backlash_mm: float = Field(0.0, ge=0.0, le=2.0)
+
+
+# ---------------------------------------------------------------- pipeline
+class PipelineConfig(Strict):
+    method: str = "paper"
+    # Extra detector parameters by name (the method's own dataclass validates them).
+    params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    step_mm: float = Field(1.0, gt=0.05, le=20.0)
+    lead_in_mm: float = Field(5.0, ge=0.0, le=100.0)
+    lead_out_mm: float = Field(5.0, ge=0.0, le=100.0)
+
+
+# -------------------------------------------------------------- experiment
+class ExperimentConfig(Strict):
+    name: str = "experiment"
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+    workpiece: WorkpieceConfig = WorkpieceConfig()
+    surface: SurfaceConfig = SurfaceConfig()
+    lighting: LightingConfig = LightingConfig()
+    camera: CameraConfig = CameraConfig()
+    hand_eye: HandEyeConfig = HandEyeConfig()
+    robot: RobotConfig = RobotConfig()
+    pipeline: PipelineConfig = PipelineConfig()
+
+
+# ------------------------------------------------------------------ helpers
+def _describe(error: dict) -> str:
+    loc = ".".join(str(p) for p in error["loc"]) or "(top level)"
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        return f"field '{loc}': unknown key (check the spelling; see README 'Experiment files')"
+    if kind == "missing":
+        return f"field '{loc}': required"
+    message = error["msg"]
+    if kind.startswith("value_error"):
+        message = message.removeprefix("Value error, ")
+    got = error.get("input")
+    got_text = "" if isinstance(got, (dict, list)) else f", got {got!r}"
+    return f"field '{loc}': expected {message[0].lower() + message[1:]}{got_text}"
+
+
+def validate_dict(data: dict, source: str = "<config>") -> ExperimentConfig:
+    """Validate a plain dictionary; raise one-line :class:`ConfigError` naming ``source``."""
+    try:
+        return ExperimentConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(f"{source}: {_describe(err.errors()[0])}") from None
+
+
+def load_experiment(path: str | Path, overrides: dict | None = None) -> ExperimentConfig:
+    """Read and validate an experiment TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : dict, optional
+        ``{"dotted.path": value}`` applied before validation (sweeps use this).
+
+    Raises
+    ------
+    ConfigError
+        One line: the file, the field and what was expected.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such experiment file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read ({err.__class__.__name__}: {err})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    for dotted, value in (overrides or {}).items():
+        set_dotted(data, dotted, value)
+    return validate_dict(data, source=str(path))
+
+
+def set_dotted(data: dict, dotted: str, value) -> None:
+    """Set ``data["a"]["b"]["c"] = value`` for ``dotted = "a.b.c"``, creating tables on the way."""
+    keys = dotted.split(".")
+    node = data
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"field '{dotted}': '{key}' is not a table")
+    node[keys[-1]] = value
+
+
+def config_dict(config: ExperimentConfig) -> dict:
+    """The fully resolved configuration as plain TOML-able data (no None values)."""
+
+    def drop_none(node):
+        if isinstance(node, dict):
+            return {k: drop_none(v) for k, v in node.items() if v is not None}
+        if isinstance(node, (list, tuple)):
+            return [drop_none(v) for v in node]
+        return node
+
+    return drop_none(config.model_dump(mode="json"))
+
+
+def resolved_toml(config: ExperimentConfig) -> str:
+    """The resolved configuration, seed included, as TOML text (``config.toml``)."""
+    return tomli_w.dumps(config_dict(config))
+
+
+def config_hash(config: ExperimentConfig) -> str:
+    """A stable short hash of the resolved configuration (results store key)."""
+    text = json.dumps(config_dict(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def with_overrides(config: ExperimentConfig, overrides: dict) -> ExperimentConfig:
+    """A copy of ``config`` with dotted-path overrides, validated."""
+    data = copy.deepcopy(config.model_dump(mode="json"))
+    for dotted, value in overrides.items():
+        set_dotted(data, dotted, value)
+    return validate_dict(data, source=f"overrides {sorted(overrides)}")

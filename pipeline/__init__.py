@@ -1,0 +1,1 @@
+"""Seam detection and weld path planning on camera images (no simulator imports)."""

@@ -1,0 +1,202 @@
+"""Pinhole camera with OpenCV lens distortion, and the pixel <-> table-plane maps.
+
+The model follows OpenCV exactly (design.md section 6): the camera looks along
++z with y down, ``x_cam = R @ X_world + t`` and ``cv2.projectPoints`` gives the
+pixel, with pixel centres at integer coordinates. It knows nothing about the
+simulator: a calibrated real camera is loaded from the same ``camera.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = ["CameraModel", "CameraFileError"]
+
+
+class CameraFileError(ValueError):
+    """A camera file is missing, unreadable or has a field of the wrong shape."""
+
+
+def _as_matrix(value, shape: tuple[int, ...], field: str, source: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CameraFileError(f"{source}: field '{field}' must be numbers of shape {shape}") from None
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise CameraFileError(
+            f"{source}: field '{field}' must be finite numbers of shape {shape}, got shape {array.shape}"
+        )
+    return array
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Intrinsics, distortion and pose of one camera.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    K : ndarray, shape (3, 3)
+        Intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` in pixels.
+    dist : ndarray, shape (5,)
+        OpenCV distortion coefficients ``k1 k2 p1 p2 k3``.
+    R : ndarray, shape (3, 3)
+        Rotation world -> camera (OpenCV camera frame: x right, y down, z forward).
+    t : ndarray, shape (3,)
+        Translation in metres, so that ``x_cam = R @ X_world + t``.
+    """
+
+    width: int
+    height: int
+    K: np.ndarray
+    dist: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+
+    def __post_init__(self):
+        source = "CameraModel"
+        for name, shape in (("K", (3, 3)), ("dist", (5,)), ("R", (3, 3)), ("t", (3,))):
+            object.__setattr__(self, name, _as_matrix(getattr(self, name), shape, name, source))
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise CameraFileError(f"{source}: fields 'width' and 'height' must be positive integers")
+        object.__setattr__(self, "width", int(self.width))
+        object.__setattr__(self, "height", int(self.height))
+        if abs(np.linalg.det(self.R) - 1.0) > 1e-6:
+            raise CameraFileError(f"{source}: field 'R' must be a rotation matrix (det 1), got det {np.linalg.det(self.R):.6f}")
+
+    # ------------------------------------------------------------------ I/O
+    def to_dict(self) -> dict:
+        """The ``camera.json`` contents of design.md section 6."""
+        return {
+            "width": self.width,
+            "height": self.height,
+            "K": self.K.tolist(),
+            "dist": self.dist.tolist(),
+            "R": self.R.tolist(),
+            "t": self.t.tolist(),
+        }
+
+    def save(self, path: str | Path) -> None:
+        """Write ``camera.json`` atomically (temporary file, then rename)."""
+        path = Path(path)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=2))
+        tmp.replace(path)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "camera") -> "CameraModel":
+        """Build from a ``camera.json`` dictionary; errors name ``source`` and the field."""
+        if not isinstance(data, dict):
+            raise CameraFileError(f"{source}: expected a JSON object with width, height, K, dist, R, t")
+        missing = [k for k in ("width", "height", "K", "dist", "R", "t") if k not in data]
+        if missing:
+            raise CameraFileError(f"{source}: missing field '{missing[0]}' (a camera needs width, height, K, dist, R, t)")
+        for key in ("width", "height"):
+            if not isinstance(data[key], int) or data[key] <= 0:
+                raise CameraFileError(f"{source}: field '{key}' must be a positive integer, got {data[key]!r}")
+        dist = data["dist"]
+        if isinstance(dist, list) and len(dist) < 5:
+            dist = list(dist) + [0.0] * (5 - len(dist))
+        try:
+            return cls(
+                width=data["width"],
+                height=data["height"],
+                K=_as_matrix(data["K"], (3, 3), "K", source),
+                dist=_as_matrix(dist, (5,), "dist", source),
+                R=_as_matrix(data["R"], (3, 3), "R", source),
+                t=_as_matrix(data["t"], (3,), "t", source),
+            )
+        except CameraFileError as err:
+            raise CameraFileError(str(err).replace("CameraModel", source)) from None
+
+    @classmethod
+    def load(cls, path: str | Path) -> "CameraModel":
+        """Read ``camera.json``; a bad file raises :class:`CameraFileError` naming it."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise CameraFileError(f"{path}: no such camera file") from None
+        except (OSError, json.JSONDecodeError) as err:
+            raise CameraFileError(f"{path}: not a readable JSON camera file ({err})") from None
+        return cls.from_dict(data, source=str(path))
+
+    # ------------------------------------------------------------ geometry
+    @property
+    def centre_world(self) -> np.ndarray:
+        """Optical centre in world coordinates (metres)."""
+        return -self.R.T @ self.t
+
+    def project(self, points_world: np.ndarray) -> np.ndarray:
+        """Project world points (metres) to pixels, distortion included.
+
+        Parameters
+        ----------
+        points_world : ndarray, shape (N, 3)
+
+        Returns
+        -------
+        ndarray, shape (N, 2), float64
+            ``(u, v)`` pixel coordinates, OpenCV convention.
+        """
+        points = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        if len(points) == 0:
+            return np.zeros((0, 2))
+        rvec, _ = cv2.Rodrigues(self.R)
+        uv, _ = cv2.projectPoints(points, rvec, self.t, self.K, self.dist)
+        return uv.reshape(-1, 2)
+
+    def undistort_pixels(self, uv: np.ndarray) -> np.ndarray:
+        """Remove lens distortion: distorted pixels -> ideal pinhole pixels, shape (N, 2)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
+        if len(uv) == 0:
+            return np.zeros((0, 2))
+        # The iterative solver with a tight criterion: the default 5 iterations
+        # leave ~0.1 px error at the image corners for k1 ~ 0.1.
+        ideal = cv2.undistortPoints(
+            uv, self.K, self.dist, None, self.K,
+            criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10),
+        )
+        return ideal.reshape(-1, 2)
+
+    def rays_world(self, uv: np.ndarray) -> np.ndarray:
+        """Unit viewing rays in world coordinates for pixels (distortion removed), shape (N, 3)."""
+        ideal = self.undistort_pixels(uv)
+        homogeneous = np.column_stack([ideal, np.ones(len(ideal))])
+        rays_cam = homogeneous @ np.linalg.inv(self.K).T
+        rays = rays_cam @ self.R  # R.T @ ray for each row
+        return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+
+    def pixel_to_plane(self, uv: np.ndarray, z: float = 0.0) -> np.ndarray:
+        """Intersect the viewing rays of pixels with the horizontal plane ``Z = z`` (metres).
+
+        Parameters
+        ----------
+        uv : ndarray, shape (N, 2)
+            Pixel coordinates as found in the (distorted) image.
+        z : float
+            Height of the plane in world metres (0 is the table top).
+
+        Returns
+        -------
+        ndarray, shape (N, 3)
+            World points in metres; rays parallel to the plane give NaN.
+        """
+        rays = self.rays_world(uv)
+        centre = self.centre_world
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = (z - centre[2]) / rays[:, 2]
+        scale[~np.isfinite(scale) | (scale <= 0)] = np.nan
+        return centre + rays * scale[:, None]
+
+    def footprint_m(self, z: float = 0.0) -> float:
+        """Size of one pixel on the plane ``Z = z`` at the image centre, in metres."""
+        c = np.array([[(self.width - 1) / 2, (self.height - 1) / 2], [(self.width - 1) / 2 + 1, (self.height - 1) / 2]])
+        p = self.pixel_to_plane(c, z)
+        return float(np.linalg.norm(p[1] - p[0]))
