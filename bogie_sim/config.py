@@ -48,8 +48,8 @@ class Strict(BaseModel):
 class GapConfig(Strict):
     """Root gap between the core's cut edge and the platband, across the seam."""
 
-    min_mm: float = Field(0.8, ge=0.0, le=10.0)
-    max_mm: float = Field(2.0, ge=0.0, le=10.0)
+    min_mm: float = Field(1.5, ge=0.0, le=10.0)
+    max_mm: float = Field(3.0, ge=0.0, le=10.0)
     mode: Literal["constant", "linear", "smooth_random"] = "linear"
     # Correlation length of the smooth random gap (a bent strip deviates slowly).
     wavelength_mm: float = Field(120.0, gt=1.0)
@@ -72,18 +72,18 @@ class MisalignmentConfig(Strict):
 class WorkpieceConfig(Strict):
     profile: Literal["straight", "parabolic", "spline"] = "straight"
     joint: Literal["butt", "tee"] = "butt"
-    length_mm: float = Field(300.0, gt=20.0, le=1500.0)
+    length_mm: float = Field(250.0, gt=20.0, le=1500.0)
     # Parabolic profile y = curvature * x^2 / 2 about the seam's midpoint
     # (curvature at the vertex, 1/m); sign picks the side it bends to.
     curvature_per_m: float = Field(4.0, ge=-20.0, le=20.0)
     # Spline profile: control points (x, y) in the seam frame, mm.
     control_points_mm: list[tuple[float, float]] = Field(
-        default_factory=lambda: [(0.0, 0.0), (100.0, 12.0), (200.0, 30.0), (300.0, 20.0)]
+        default_factory=lambda: [(0.0, 0.0), (80.0, 10.0), (170.0, 24.0), (250.0, 16.0)]
     )
     centre_mm: tuple[float, float] = (0.0, 0.0)
     yaw_deg: float = Field(0.0, ge=-180.0, le=180.0)
-    core_width_mm: float = Field(120.0, gt=10.0, le=1000.0)
-    platband_width_mm: float = Field(80.0, gt=5.0, le=500.0)
+    core_width_mm: float = Field(80.0, gt=10.0, le=1000.0)
+    platband_width_mm: float = Field(60.0, gt=5.0, le=500.0)
     thickness_mm: float = Field(10.0, gt=1.0, le=50.0)
     # Height of the platband standing on edge (tee joint only).
     platband_height_mm: float = Field(60.0, gt=5.0, le=300.0)
@@ -220,8 +220,11 @@ class CameraConfig(Strict):
 
     width: int = Field(1280, ge=32, le=8192)
     height: int = Field(960, ge=32, le=8192)
-    fovy_deg: float = Field(40.0, gt=1.0, lt=170.0)
-    height_mm: float = Field(900.0, gt=50.0, le=5000.0)  # above the table top
+    # 18 deg from 800 mm sees about 340 x 250 mm: the whole default workpiece
+    # with table around it, at ~0.26 mm per pixel at 1280x960, so a 1.5 mm gap
+    # is ~6 px wide and survives the paper's 10x10 median.
+    fovy_deg: float = Field(18.0, gt=1.0, lt=170.0)
+    height_mm: float = Field(800.0, gt=50.0, le=5000.0)  # above the table top
     tilt_deg: float = Field(0.0, ge=0.0, le=60.0)  # from vertical, looking towards +y
     target_mm: tuple[float, float] = (0.0, 0.0)  # point on the table at the image centre
     noise: NoiseConfig = NoiseConfig()

@@ -1,0 +1,164 @@
+"""The ``bogie-sim`` command (design.md section 6 holds the contracts).
+
+A user's mistake (a bad experiment file, an unreadable image, a bad camera
+file) ends with one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import bogie_sim  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """An error in what the user gave us; printed as one line, exit code 2."""
+
+
+def _user_errors():
+    """Exception types that mean "the user's input is wrong" (imported lazily)."""
+    from bogie_sim.config import ConfigError
+    from pipeline.camera import CameraFileError
+
+    types = [UserError, ConfigError, CameraFileError]
+    try:
+        from pipeline.io import ImageReadError
+
+        types.append(ImageReadError)
+    except ImportError:
+        pass
+    return tuple(types)
+
+
+# ------------------------------------------------------------------ render
+def cmd_render(args) -> int:
+    from bogie_sim.config import load_experiment
+    from bogie_sim.render_output import write_render
+
+    config = load_experiment(args.experiment)
+    if args.seed is not None:
+        config = config.model_copy(update={"seed": args.seed})
+    written = write_render(config, Path(args.out))
+    for path in written:
+        print(path)
+    return 0
+
+
+# ------------------------------------------------------------------ detect
+def cmd_detect(args) -> int:
+    from bogie_sim.detect_command import detect_image
+
+    summary = detect_image(
+        image_path=Path(args.image),
+        out_path=Path(args.out),
+        camera_path=Path(args.camera) if args.camera else None,
+        method=args.method,
+        debug_dir=Path(args.debug) if args.debug else None,
+        truth_path=Path(args.truth) if args.truth else None,
+        plane_z_mm=args.plane_z_mm,
+    )
+    print(summary)
+    return 0
+
+
+# ------------------------------------------------------------- run/reproduce
+def cmd_run(args) -> int:
+    from bogie_sim.config import load_experiment
+    from bogie_sim.experiment import run_suite
+    from bogie_sim.report import write_report
+
+    config = load_experiment(args.experiment)
+    results = run_suite([(config.name, config)], args.out, method=args.method)
+    report = write_report(results, Path(args.out), title=f"bogie-sim run: {config.name}")
+    print(f"report: {report}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from bogie_sim.report import write_report
+    from bogie_sim.reproduce import paper_suite
+    from bogie_sim.experiment import run_suite
+
+    suite = paper_suite(width=args.width, height=args.height, tests=args.tests)
+    methods = args.method or ["paper"]
+    all_results = []
+    for method in methods:
+        out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
+        all_results += run_suite(suite, out, method=method)
+    report = write_report(all_results, Path(args.out), title="The paper's 8 tests, reproduced", paper_bounds=True)
+    print(f"report: {report}")
+    return 0
+
+
+# ------------------------------------------------------------------- bench
+def cmd_bench(args) -> int:
+    from pipeline import bench
+
+    bench.main(["--width", str(args.width), "--height", str(args.height), "--repeats", str(args.repeats)]
+               + (["--image", args.image] if args.image else []))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bogie-sim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("render", help="render an experiment's scene: image, labels, camera, truth, config")
+    p.add_argument("experiment", help="experiment TOML file")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--seed", type=int, help="override the experiment's seed")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("detect", help="find weld seams in any RGB image")
+    p.add_argument("image", help="image file (PNG, JPEG, ...)")
+    p.add_argument("--camera", help="camera.json: also map seams to the table plane in mm")
+    p.add_argument("--method", default="paper", help="detector (default: paper)")
+    p.add_argument("--out", required=True, help="OUT.json")
+    p.add_argument("--debug", help="folder for an image of every stage")
+    p.add_argument("--truth", help="truth.json from `bogie-sim render`: print the vision error")
+    p.add_argument("--plane-z-mm", type=float, default=None,
+                   help="height of the seam plane above the table (default: truth's, else 0)")
+    p.set_defaults(func=cmd_detect)
+
+    p = sub.add_parser("run", help="run one experiment end to end (detect, plan, weld, measure)")
+    p.add_argument("experiment", help="experiment TOML file")
+    p.add_argument("--method", default=None, help="detector (default: the experiment's)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("reproduce", help="the paper's 4 straight and 4 parabolic tests")
+    p.add_argument("--method", action="append", help="detector; repeat to compare (default: paper)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--width", type=int, default=None, help="camera width (default: the tests' 1280)")
+    p.add_argument("--height", type=int, default=None, help="camera height (default: the tests' 960)")
+    p.add_argument("--tests", type=int, default=None, help="run only the first N of each joint type")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("bench", help="time each detector stage against a scipy.ndimage reference")
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=960)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--image", help="benchmark on this image instead of a rendered scene")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except _user_errors() as err:
+        print(f"bogie-sim {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"bogie-sim {args.command}: interrupted; finished results are on disk", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,61 @@
+"""`bogie-sim render`: the files of design.md section 6 for each camera of a scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from bogie_sim.config import ExperimentConfig, resolved_toml
+from bogie_sim.io import write_json_atomic, write_png_atomic, write_text_atomic
+
+__all__ = ["write_render", "truth_record", "label_preview"]
+
+# A colour per label for the human-readable preview (labels.png holds the integers).
+_PREVIEW_COLOURS = np.array(
+    [[0, 0, 0], [90, 90, 90], [60, 120, 200], [200, 140, 50], [255, 40, 40], [60, 200, 60]], dtype=np.uint8
+)
+
+
+def label_preview(labels: np.ndarray) -> np.ndarray:
+    """Colour an integer label image (HxW uint8) for people; unknown labels are white."""
+    colours = np.vstack([_PREVIEW_COLOURS, np.full((256 - len(_PREVIEW_COLOURS), 3), 255, np.uint8)])
+    return colours[labels]
+
+
+def truth_record(truth, camera, contrast: dict) -> dict:
+    """``truth.json``: the seam in mm, its gap, and its projection through ``camera.json``."""
+    record = truth.to_dict()
+    points_px = camera.project(truth.centreline_m)
+    seam = {
+        "joint": truth.profile,
+        "joint_type": truth.joint,
+        "points_mm": (truth.centreline_m * 1000.0).tolist(),
+        "points_px": points_px.tolist(),
+        "gap_width_mm": (truth.gap_width_m * 1000.0).tolist(),
+    }
+    extra = {k: v for k, v in record.items() if k not in ("points_mm", "gap_width_mm", "joint", "profile")}
+    return {"seams": [seam], "surface_z_mm": truth.surface_z_m * 1000.0, "contrast": contrast, **extra}
+
+
+def write_render(config: ExperimentConfig, out_dir: Path) -> list[Path]:
+    """Build the scene, capture every camera and write its files; returns the paths written."""
+    from bogie_sim import render, scene as scene_mod
+    from bogie_sim.contrast import measure_contrast
+
+    scene = scene_mod.build(config)
+    written: list[Path] = []
+    several = len(scene.cameras) > 1
+    for name in scene.cameras:
+        frame = render.capture(scene, name)
+        folder = out_dir / name if several else out_dir
+        folder.mkdir(parents=True, exist_ok=True)
+        written.append(write_png_atomic(folder / "image.png", frame.rgb))
+        written.append(write_png_atomic(folder / "labels.png", frame.labels))
+        write_png_atomic(folder / "labels_preview.png", label_preview(frame.labels))
+        frame.camera.save(folder / "camera.json")
+        written.append(folder / "camera.json")
+        written.append(write_json_atomic(folder / "truth.json", truth_record(scene.truth, frame.camera,
+                                                                               measure_contrast(frame))))
+        written.append(write_text_atomic(folder / "config.toml", resolved_toml(config)))
+    return written
