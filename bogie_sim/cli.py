@@ -7,6 +7,7 @@ file) ends with one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -94,6 +95,40 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------- sweep
+def cmd_sweep(args) -> int:
+    from bogie_sim.sweep import load_sweep, report_sweep, run_sweep
+
+    sweep, base = load_sweep(args.sweep)
+    store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
+    print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")
+    if not args.no_report:
+        print(f"report: {report_sweep(sweep, base, args.out, worst_k=args.worst, source=args.sweep)}")
+    return 0
+
+
+# ----------------------------------------------------------------- regress
+def _parse_params(pairs: list[str] | None) -> dict:
+    params = {}
+    for pair in pairs or []:
+        key, sep, text = pair.partition("=")
+        if not sep or not key:
+            raise UserError(f"--param {pair!r}: expected NAME=VALUE")
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        params[key] = value
+    return params
+
+
+def cmd_regress(args) -> int:
+    from bogie_sim.regress import BASELINE, main_regress
+
+    return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,
+                        method=args.method, params=_parse_params(args.param))
+
+
 # ------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
     from pipeline import bench
@@ -137,6 +172,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--height", type=int, default=None, help="camera height (default: the tests' 960)")
     p.add_argument("--tests", type=int, default=None, help="run only the first N of each joint type")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="vary config fields over a grid or random samples; resumable")
+    p.add_argument("sweep", help="sweep TOML file")
+    p.add_argument("--out", required=True, help="output folder (results.sqlite, results.csv, report)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port: run the trials on that cluster")
+    p.add_argument("--worst", type=int, default=5, help="worst trials to re-run with stage images (default 5)")
+    p.add_argument("--no-report", action="store_true", help="only run and store the trials")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("regress", help="run the fixed regression scenes and compare with the baseline")
+    p.add_argument("--baseline", help="baseline JSON (default experiments/baseline.json)")
+    p.add_argument("--update", action="store_true", help="rewrite the baseline with this run's figures")
+    p.add_argument("--method", default="paper", help="detector (default: paper)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="detector parameter to try")
+    p.set_defaults(func=cmd_regress)
 
     p = sub.add_parser("bench", help="time each detector stage against a scipy.ndimage reference")
     p.add_argument("--width", type=int, default=1280)

@@ -1,0 +1,136 @@
+"""The sweep report: where detection breaks, against each swept parameter and contrast."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bogie_sim.io import write_text_atomic  # noqa: E402
+from bogie_sim.report import _save  # noqa: E402
+
+__all__ = ["succeeded", "write_sweep_report"]
+
+CONTRAST_KEY = "contrast_plate_table_michelson"
+
+
+def succeeded(row: dict, max_cte_mm: float) -> bool:
+    """Found, covering >= 95 % of the seam, and max cross-track error within ``max_cte_mm``."""
+    m = row["metrics"]
+    cte = m.get("cte_max_mm")
+    return bool(row["found"] and cte is not None and cte <= max_cte_mm and (m.get("coverage") or 0) >= 0.95)
+
+
+def _numeric(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def _axis_figure(rows, field: str, max_cte_mm: float, out: Path) -> Path:
+    methods = sorted({r["method"] for r in rows})
+    values = sorted({r["point"][field] for r in rows}, key=lambda v: (str(type(v)), v))
+    numeric = _numeric(values)
+    fig, (ax_ok, ax_err) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for method in methods:
+        ok, err, xs = [], [], []
+        for i, v in enumerate(values):
+            group = [r for r in rows if r["method"] == method and r["point"][field] == v]
+            if not group:
+                continue
+            xs.append(v if numeric else i)
+            ok.append(np.mean([succeeded(r, max_cte_mm) for r in group]))
+            errs = [r["metrics"].get("cte_max_mm") for r in group if r["found"]]
+            errs = [e for e in errs if e is not None]
+            err.append(np.median(errs) if errs else np.nan)
+        ax_ok.plot(xs, ok, "o-", label=method)
+        ax_err.plot(xs, err, "o-", label=method)
+    for ax in (ax_ok, ax_err):
+        ax.set_xlabel(field)
+        ax.grid(alpha=0.3)
+        if not numeric:
+            ax.set_xticks(range(len(values)), [str(v) for v in values])
+    ax_ok.set_ylabel(f"success rate (max CTE <= {max_cte_mm} mm)")
+    ax_ok.set_ylim(-0.05, 1.05)
+    ax_err.set_ylabel("median max CTE of found seams (mm)")
+    ax_err.axhline(max_cte_mm, color="k", lw=0.6, ls="--")
+    ax_ok.legend(fontsize=8)
+    path = out / f"fig_{field.replace('.', '_')}.png"
+    _save(fig, path)
+    return path
+
+
+def _contrast_figure(rows, max_cte_mm: float, out: Path) -> Path | None:
+    have = [r for r in rows if r["metrics"].get(CONTRAST_KEY) is not None]
+    if not have:
+        return None
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    for method in sorted({r["method"] for r in have}):
+        group = [r for r in have if r["method"] == method]
+        c = np.array([r["metrics"][CONTRAST_KEY] for r in group])
+        e = np.array([r["metrics"].get("cte_max_mm") if r["found"] else np.nan for r in group], dtype=float)
+        e = np.where(np.isfinite(e), e, np.nan)
+        ax.scatter(c, np.clip(np.nan_to_num(e, nan=10 * max_cte_mm), 0, 10 * max_cte_mm), s=12, label=method)
+    ax.axhline(max_cte_mm, color="k", lw=0.6, ls="--")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_xlabel("measured plate/table contrast (Michelson)")
+    ax.set_ylabel("max CTE (mm); not found plotted at the top")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    path = out / "fig_contrast.png"
+    _save(fig, path)
+    return path
+
+
+def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte_mm: float,
+                       worst: list[tuple[dict, Path]] | None = None, title: str = "sweep") -> Path:
+    """Write ``report.md`` and ``report.html``: success and accuracy per axis, contrast, worst cases.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :meth:`ResultStore.rows` output.
+    worst : list of (row, folder)
+        The worst trials, re-rendered with stage images into ``folder``.
+    """
+    out_dir = Path(out_dir)
+    figures = [_axis_figure(rows, field, max_cte_mm, out_dir) for field in axes]
+    contrast = _contrast_figure(rows, max_cte_mm, out_dir)
+    if contrast:
+        figures.append(contrast)
+    methods = sorted({r["method"] for r in rows})
+    md = [f"# {title}", "", f"{len(rows)} trials. Success: found, coverage >= 95 %, max CTE <= {max_cte_mm} mm.", "",
+          "| method | trials | found | success | median max CTE mm | p95 max CTE mm |", "|---|---|---|---|---|---|"]
+    for method in methods:
+        group = [r for r in rows if r["method"] == method]
+        errs = np.array([r["metrics"].get("cte_max_mm") for r in group if r["found"]
+                         and r["metrics"].get("cte_max_mm") is not None], dtype=float)
+        md.append(f"| {method} | {len(group)} | {np.mean([r['found'] for r in group]):.1%} | "
+                  f"{np.mean([succeeded(r, max_cte_mm) for r in group]):.1%} | "
+                  f"{np.median(errs) if errs.size else float('nan'):.2f} | "
+                  f"{np.percentile(errs, 95) if errs.size else float('nan'):.2f} |")
+    md.append("")
+    for fig in figures:
+        md.append(f"![{fig.stem}]({fig.name})")
+    if worst:
+        md += ["", "## Worst cases", "", "| trial | point | found | max CTE mm | reason | image | stages |",
+               "|---|---|---|---|---|---|---|"]
+        for row, folder in worst:
+            rel = folder.relative_to(out_dir).as_posix()
+            md.append(f"| {row['trial_id']} | {row['point']} | {row['found']} | "
+                      f"{row['metrics'].get('cte_max_mm', '-')} | {row['record'].get('reason', '')} | "
+                      f"[image]({rel}/image.png) | [stages]({rel}/stages/) |")
+    write_text_atomic(out_dir / "report.md", "\n".join(md) + "\n")
+    body = [f"<h1>{html.escape(title)}</h1>"] + [f"<p><img src='{f.name}' width='800'></p>" for f in figures]
+    if worst:
+        body.append("<h2>Worst cases</h2><ul>")
+        for row, folder in worst:
+            rel = folder.relative_to(out_dir).as_posix()
+            body.append(f"<li>{html.escape(row['trial_id'])} {html.escape(str(row['point']))}: "
+                        f"<a href='{rel}/image.png'>image</a>, <a href='{rel}/stages/'>stages</a></li>")
+        body.append("</ul>")
+    write_text_atomic(out_dir / "report.html", "<!doctype html><html><body>" + "\n".join(body) + "</body></html>")
+    return out_dir / "report.html"

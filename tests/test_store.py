@@ -1,0 +1,76 @@
+"""The sweep results store and sweep expansion (no rendering needed)."""
+
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from bogie_sim.config import ConfigError
+from bogie_sim.store import ResultStore
+from bogie_sim.sweep import expand, load_sweep
+
+REPO = Path(__file__).resolve().parent.parent
+SWEEPS = sorted((REPO / "experiments" / "sweeps").glob("*.toml"))
+
+
+def _record(i, found=True):
+    return {"trial": f"t{i}", "method": "paper", "found": found, "metrics": {"cte_max_mm": 0.1 * i, "coverage": 1.0}}
+
+
+def test_store_keeps_each_trial_once_and_survives_reopen(tmp_path):
+    path = tmp_path / "results.sqlite"
+    with ResultStore(path) as store:
+        for i in range(3):
+            store.add(f"t{i}", "h", {"a": i}, i, _record(i))
+        store.add("t1", "h2", {"a": 1}, 1, _record(1, found=False))  # re-run replaces, not duplicates
+    with ResultStore(path) as store:
+        rows = store.rows()
+        assert [r["trial_id"] for r in rows] == ["t0", "t1", "t2"]
+        assert store.done() == {"t0": "h", "t1": "h2", "t2": "h"}
+        assert rows[1]["found"] is False and rows[2]["metrics"]["cte_max_mm"] == pytest.approx(0.2)
+        csv_path = store.export_csv(tmp_path / "results.csv")
+    lines = csv_path.read_text().strip().splitlines()
+    assert len(lines) == 4 and lines[0].startswith("trial_id,config_hash,seed,method,found,a,")
+
+
+def test_uncommitted_write_leaves_no_trace(tmp_path):
+    path = tmp_path / "results.sqlite"
+    ResultStore(path).close()
+    db = sqlite3.connect(path)
+    db.execute("BEGIN")
+    db.execute("INSERT INTO trials VALUES ('x','h','{}',0,'m',1,'{}','{}',0)")
+    db.close()  # a process killed before COMMIT
+    with ResultStore(path) as store:
+        assert store.done() == {}
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=lambda p: p.stem)
+def test_shipped_sweeps_expand_to_valid_trials(path):
+    sweep, base = load_sweep(path)
+    trials = expand(sweep, base)
+    assert len(trials) == len({t.trial_id for t in trials})
+    per_point = sweep.seeds * len(sweep.methods)
+    assert len(trials) % per_point == 0
+    for t in trials[:per_point]:
+        for field, value in t.point.items():
+            node = t.config
+            for key in field.split("."):
+                node = getattr(node, key)
+            assert node == value
+
+
+def test_random_sweep_is_reproducible_and_within_range():
+    sweep, base = load_sweep(REPO / "experiments" / "sweeps" / "gap.toml")
+    first, second = expand(sweep, base), expand(sweep, base)
+    assert [t.point for t in first] == [t.point for t in second]
+    for t in first:
+        assert 0.3 <= t.point["workpiece.gap.min_mm"] <= 2.0 <= t.point["workpiece.gap.max_mm"] <= 4.0
+
+
+def test_bad_sweep_field_names_the_point(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(f'base = "{REPO}/experiments/examples/straight.toml"\n'
+                    '[[axes]]\nfield = "surface.rust.coverge"\nvalues = [0.1]\n')
+    sweep, base = load_sweep(path)
+    with pytest.raises(ConfigError, match="surface.rust.coverge"):
+        expand(sweep, base, source=str(path))
