@@ -25,7 +25,9 @@ def _user_errors():
     from bogie_sim.config import ConfigError
     from pipeline.camera import CameraFileError
 
-    types = [UserError, ConfigError, CameraFileError]
+    from bogie_sim.detect_command import TruthFileError
+
+    types = [UserError, ConfigError, CameraFileError, TruthFileError]
     try:
         from pipeline.io import ImageReadError
 
