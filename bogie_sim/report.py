@@ -45,7 +45,7 @@ def trial_figures(result, trial_dir: Path) -> list[Path]:
     ax.plot(executed[:, 0], executed[:, 1], "r-", lw=1, label="torch while welding")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     pad = 20.0
     ax.set_xlim(truth_mm[:, 0].min() - pad, truth_mm[:, 0].max() + pad)
     ax.set_ylim(truth_mm[:, 1].min() - pad, truth_mm[:, 1].max() + pad)
