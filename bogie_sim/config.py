@@ -72,18 +72,18 @@ class MisalignmentConfig(Strict):
 class WorkpieceConfig(Strict):
     profile: Literal["straight", "parabolic", "spline"] = "straight"
     joint: Literal["butt", "tee"] = "butt"
-    length_mm: float = Field(250.0, gt=20.0, le=1500.0)
+    length_mm: float = Field(200.0, gt=20.0, le=1500.0)
     # Parabolic profile y = curvature * x^2 / 2 about the seam's midpoint
     # (curvature at the vertex, 1/m); sign picks the side it bends to.
     curvature_per_m: float = Field(4.0, ge=-20.0, le=20.0)
     # Spline profile: control points (x, y) in the seam frame, mm.
     control_points_mm: list[tuple[float, float]] = Field(
-        default_factory=lambda: [(0.0, 0.0), (80.0, 10.0), (170.0, 24.0), (250.0, 16.0)]
+        default_factory=lambda: [(0.0, 0.0), (65.0, 8.0), (135.0, 19.0), (200.0, 13.0)]
     )
     centre_mm: tuple[float, float] = (0.0, 0.0)
     yaw_deg: float = Field(0.0, ge=-180.0, le=180.0)
-    core_width_mm: float = Field(80.0, gt=10.0, le=1000.0)
-    platband_width_mm: float = Field(60.0, gt=5.0, le=500.0)
+    core_width_mm: float = Field(60.0, gt=10.0, le=1000.0)
+    platband_width_mm: float = Field(50.0, gt=5.0, le=500.0)
     thickness_mm: float = Field(10.0, gt=1.0, le=50.0)
     # Height of the platband standing on edge (tee joint only).
     platband_height_mm: float = Field(60.0, gt=5.0, le=300.0)
@@ -112,9 +112,9 @@ class GrainConfig(Strict):
 class MillScaleConfig(Strict):
     """Dark blue-grey blotches of hot-rolling oxide."""
 
-    coverage: Fraction = 0.25
+    coverage: Fraction = 0.2
     patch_scale_mm: float = Field(25.0, gt=1.0)
-    darkness: Fraction = 0.12
+    darkness: Fraction = 0.06
 
 
 class RustConfig(Strict):
@@ -221,7 +221,7 @@ class CameraConfig(Strict):
     width: int = Field(1280, ge=32, le=8192)
     height: int = Field(960, ge=32, le=8192)
     # 18 deg from 800 mm sees about 340 x 250 mm: the whole default workpiece
-    # with table around it, at ~0.26 mm per pixel at 1280x960, so a 1.5 mm gap
+    # (200 x 110 mm) with table around it, at ~0.26 mm per pixel at 1280x960, so a 1.5 mm gap
     # is ~6 px wide and survives the paper's 10x10 median.
     fovy_deg: float = Field(18.0, gt=1.0, lt=170.0)
     height_mm: float = Field(800.0, gt=50.0, le=5000.0)  # above the table top
