@@ -77,9 +77,7 @@ def run_trial(
         Write the Fig. 12/13-style figures as well (needs ``out_dir``).
     """
     # Imported here so that `bogie-sim detect` never pays for MuJoCo start-up.
-    import pipeline
-    from bogie_sim import metrics as metrics_mod
-    from bogie_sim import render, robot, scene as scene_mod
+    from bogie_sim import scene as scene_mod
 
     seed = config.seed if seed is None else int(seed)
     if seed != config.seed:
@@ -91,6 +89,20 @@ def run_trial(
     tic = time.perf_counter()
     scene = scene_mod.build(config, seed)
     timings["build_s"] = time.perf_counter() - tic
+    try:
+        result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None)
+    finally:
+        scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
+    if out_dir is not None:
+        write_trial(result, Path(out_dir) / trial, figures=figures)
+    return result
+
+
+def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> TrialResult:
+    import pipeline
+    from bogie_sim import metrics as metrics_mod
+    from bogie_sim import render, robot
+    from bogie_sim.contrast import measure_contrast
 
     tic = time.perf_counter()
     frame = render.capture(scene, "fixed")
@@ -98,7 +110,7 @@ def run_trial(
 
     tic = time.perf_counter()
     detection = pipeline.detect(frame.rgb, method=method, params=dict(config.pipeline.params) or None,
-                                keep_stages=out_dir is not None)
+                                keep_stages=keep_stages)
     timings["detect_s"] = time.perf_counter() - tic
 
     truth = scene.truth
@@ -131,9 +143,11 @@ def run_trial(
     else:
         result.metrics = {"coverage": 0.0}
 
+    # Measured contrast of this image, so that sweeps can plot accuracy against it.
+    for key, value in measure_contrast(frame).items():
+        if isinstance(value, (int, float)) or value is None:
+            result.metrics[f"contrast_{key}"] = value
     result.metrics.update({f"time_{k}": v for k, v in timings.items()})
-    if out_dir is not None:
-        write_trial(result, Path(out_dir) / trial, figures=figures)
     return result
 
 

@@ -38,16 +38,54 @@ def truth_record(truth, camera, contrast: dict) -> dict:
     return {"seams": [seam], "surface_z_mm": truth.surface_z_m * 1000.0, "contrast": contrast, **extra}
 
 
+def hand_eye_data(scene):
+    """MjData with the torch placed so the hand-eye camera looks at the seam's midpoint.
+
+    The camera sits beside the torch on the carriage (or the arm's wrist), so
+    the torch goes to the midpoint minus that offset; two passes settle the
+    offset for the arm, whose wrist rotates with the joints.
+    """
+    import mujoco
+
+    from bogie_sim.kinematics import kinematics_from_model
+
+    robot = scene.config.robot
+    kin = kinematics_from_model(scene.model, robot.model)
+    centre = scene.truth.centreline_m
+    target = centre[len(centre) // 2, :2]
+    data = scene.new_data()
+    camera_id = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, "hand_eye")
+    site_id = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_SITE, "torch_tip")
+    tip = target.copy()
+    for _ in range(2):
+        q = kin.ik(tip[None], elbow=robot.elbow)[0] if robot.model == "arm" else kin.ik(tip[None])[0]
+        for name, value in zip(kin.joints, q):
+            for joint in (name, f"{name}_motor"):
+                jid = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+                if jid >= 0:
+                    data.qpos[scene.model.jnt_qposadr[jid]] = value
+        mujoco.mj_forward(scene.model, data)
+        offset = data.cam_xpos[camera_id][:2] - data.site_xpos[site_id][:2]
+        tip = target - offset
+    return data
+
+
 def write_render(config: ExperimentConfig, out_dir: Path) -> list[Path]:
     """Build the scene, capture every camera and write its files; returns the paths written."""
     from bogie_sim import render, scene as scene_mod
     from bogie_sim.contrast import measure_contrast
 
-    scene = scene_mod.build(config)
+    with scene_mod.build(config) as scene:
+        return _write_cameras(scene, config, out_dir, render, measure_contrast)
+
+
+def _write_cameras(scene, config, out_dir, render, measure_contrast) -> list[Path]:
     written: list[Path] = []
     several = len(scene.cameras) > 1
     for name in scene.cameras:
-        frame = render.capture(scene, name)
+        # The fixed camera sees the whole workpiece with the robot parked out
+        # of view; the hand-eye camera looks at the seam from above the torch.
+        frame = render.capture(scene, name, data=hand_eye_data(scene) if name == "hand_eye" else None)
         folder = out_dir / name if several else out_dir
         folder.mkdir(parents=True, exist_ok=True)
         written.append(write_png_atomic(folder / "image.png", frame.rgb))
