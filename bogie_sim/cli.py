@@ -109,6 +109,23 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    import pipeline
+    from bogie_sim.sweep import load_sweep, report_sweep, run_sweep
+
+    sweep, base = load_sweep(args.sweep)
+    methods = args.methods.split(",") if args.methods else pipeline.available_methods()
+    unknown = [m for m in methods if m not in pipeline.available_methods()]
+    if unknown:
+        raise UserError(f"--methods: unknown method {unknown[0]!r}; expected some of "
+                        f"{', '.join(pipeline.available_methods())}")
+    sweep = sweep.model_copy(update={"methods": methods, "name": f"{sweep.name}-compare"})
+    store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
+    print(f"results: {store}")
+    print(f"report: {report_sweep(sweep, base, args.out, worst_k=args.worst, source=args.sweep)}")
+    return 0
+
+
 # ----------------------------------------------------------------- regress
 def _parse_params(pairs: list[str] | None) -> dict:
     params = {}
@@ -133,10 +150,27 @@ def cmd_regress(args) -> int:
 
 # ------------------------------------------------------------------- bench
 def cmd_bench(args) -> int:
+    import tempfile
+
     from pipeline import bench
 
-    bench.main(["--width", str(args.width), "--height", str(args.height), "--repeats", str(args.repeats)]
-               + (["--image", args.image] if args.image else []))
+    image = args.image
+    with tempfile.TemporaryDirectory() as tmp:
+        if image is None:
+            # A rendered workshop scene, not a synthetic one: the texture,
+            # rust and shadows decide how much work the later stages do.
+            from bogie_sim.config import load_experiment, with_overrides
+            from bogie_sim.reproduce import PAPER_DIR
+            from bogie_sim import render, scene as scene_mod
+            from bogie_sim.io import write_png_atomic
+
+            config = with_overrides(load_experiment(PAPER_DIR / "parabolic_2.toml"),
+                                    {"camera.width": args.width, "camera.height": args.height})
+            with scene_mod.build(config) as built:
+                image = str(write_png_atomic(Path(tmp) / "frame.png", render.capture(built, "fixed").rgb))
+            print(f"frame: experiments/paper/parabolic_2.toml rendered at {args.width}x{args.height}")
+        bench.main(["--width", str(args.width), "--height", str(args.height), "--repeats", str(args.repeats),
+                    "--image", image])
     return 0
 
 
@@ -183,6 +217,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--worst", type=int, default=5, help="worst trials to re-run with stage images (default 5)")
     p.add_argument("--no-report", action="store_true", help="only run and store the trials")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("compare", help="every detector on the same scenes of a sweep, side by side")
+    p.add_argument("sweep", help="sweep TOML file (its scenes; its methods are replaced)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--methods", help="comma-separated detectors (default: all registered)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port")
+    p.add_argument("--worst", type=int, default=5)
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("regress", help="run the fixed regression scenes and compare with the baseline")
     p.add_argument("--baseline", help="baseline JSON (default experiments/baseline.json)")

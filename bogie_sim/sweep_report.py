@@ -85,6 +85,24 @@ def _contrast_figure(rows, max_cte_mm: float, out: Path) -> Path | None:
     return path
 
 
+def _where_methods_fail(rows, axes, max_cte_mm: float, below: float = 0.8) -> list[str]:
+    """One line per method and axis: the values where its success rate drops below ``below``."""
+    lines = ["## Where each method fails", "",
+             f"Values of each swept field where a method succeeds on fewer than {below:.0%} of the trials.", ""]
+    for method in sorted({r["method"] for r in rows}):
+        parts = []
+        for field in axes:
+            failing = []
+            for value in sorted({r["point"][field] for r in rows}, key=lambda v: (str(type(v)), v)):
+                group = [r for r in rows if r["method"] == method and r["point"][field] == value]
+                rate = np.mean([succeeded(r, max_cte_mm) for r in group]) if group else 1.0
+                if rate < below:
+                    failing.append(f"{value} ({rate:.0%})")
+            parts.append(f"{field}: " + (", ".join(failing) if failing else "none"))
+        lines.append(f"- **{method}**: " + "; ".join(parts))
+    return lines + [""]
+
+
 def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte_mm: float,
                        worst: list[tuple[dict, Path]] | None = None, title: str = "sweep") -> Path:
     """Write ``report.md`` and ``report.html``: success and accuracy per axis, contrast, worst cases.
@@ -113,6 +131,7 @@ def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte
                   f"{np.median(errs) if errs.size else float('nan'):.2f} | "
                   f"{np.percentile(errs, 95) if errs.size else float('nan'):.2f} |")
     md.append("")
+    md += _where_methods_fail(rows, axes, max_cte_mm)
     for fig in figures:
         md.append(f"![{fig.stem}]({fig.name})")
     if worst:
