@@ -1,0 +1,53 @@
+"""Stage images of a detection written as PNGs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .io import write_image
+from .types import Detection
+
+__all__ = ["save_debug", "STAGE_ORDER"]
+
+#: File order of the stage images: ``NN_name.png``.
+STAGE_ORDER = ("input", "grey", "median", "sobel", "binary", "hough", "mask", "seam_sobel", "seam_binary",
+               "skeleton", "fit")
+
+
+def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path) -> list[Path]:
+    """Write the input and every stage image of ``detection`` to ``out_dir``.
+
+    Parameters
+    ----------
+    detection : Detection
+        From ``detect(..., keep_stages=True)``; without stages only the input
+        and a fit overlay (drawn here) are written.
+    rgb : ndarray, shape (H, W, 3), uint8
+        The input image.
+    out_dir : str or Path
+        Created when missing.
+
+    Returns
+    -------
+    list of Path
+        Files written, in stage order.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    images = {"input": np.asarray(rgb), **detection.stages}
+    if "fit" not in images:
+        overlay = np.array(rgb, copy=True)
+        for seam in detection.seams:
+            pts = np.rint(seam.points_px * 4).astype(np.int32).reshape(-1, 1, 2)
+            cv2.polylines(overlay, [pts], False, (255, 40, 40), 2, cv2.LINE_AA, shift=2)
+        images["fit"] = overlay
+    names = [n for n in STAGE_ORDER if n in images] + sorted(set(images) - set(STAGE_ORDER))
+    written = []
+    for k, name in enumerate(names):
+        path = out_dir / f"{k:02d}_{name}.png"
+        write_image(path, images[name])
+        written.append(path)
+    return written

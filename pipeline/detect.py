@@ -1,0 +1,74 @@
+"""``detect(rgb, method, params, keep_stages) -> Detection``: input checks, then the named method."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .methods import available_methods, get_method, make_params
+from .types import Detection
+
+__all__ = ["detect", "as_rgb", "MIN_IMAGE_SIDE"]
+
+#: Smallest image side accepted: the 10x10 median and the side lines need room.
+MIN_IMAGE_SIDE = 32
+
+
+def as_rgb(image: np.ndarray) -> np.ndarray:
+    """Check an input image and return it as contiguous ``(H, W, 3)`` uint8.
+
+    Accepts ``(H, W, 3)`` RGB, ``(H, W, 4)`` RGBA (alpha dropped) and
+    ``(H, W)`` or ``(H, W, 1)`` grey (replicated), all uint8.
+    """
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"detect expects a numpy array (H, W, 3) uint8, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        hint = " (scale floats in [0, 1] with (img * 255).round().astype(np.uint8))" if image.dtype.kind == "f" else ""
+        raise TypeError(f"detect expects a uint8 image, got dtype {image.dtype}{hint}")
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise ValueError(f"detect expects shape (H, W, 3) RGB, (H, W, 4) RGBA or (H, W) grey, got {image.shape}")
+    image = image[:, :, :3]
+    if min(image.shape[:2]) < MIN_IMAGE_SIDE:
+        raise ValueError(f"detect needs an image at least {MIN_IMAGE_SIDE} px on each side, got {image.shape[1]}x{image.shape[0]}")
+    return np.ascontiguousarray(image)
+
+
+def detect(rgb: np.ndarray, method: str = "paper", params=None, keep_stages: bool = False) -> Detection:
+    """Find weld seams on one camera image.
+
+    Parameters
+    ----------
+    rgb : ndarray, shape (H, W, 3), uint8
+        The image, R, G, B (RGBA and grey are accepted too). Any size from
+        32 px a side.
+    method : str
+        A registered method, see :func:`pipeline.available_methods`
+        (``"paper"``: the paper's method).
+    params : dict or the method's parameter dataclass, optional
+        Overrides of the method's defaults (e.g. ``{"hough_beta": 0.5}``).
+    keep_stages : bool
+        Keep the stage images (for :func:`pipeline.save_debug`).
+
+    Returns
+    -------
+    Detection
+        ``found=False`` with a ``reason`` when no seam passes the method's
+        checks; never a made-up line.
+    """
+    start = time.perf_counter()
+    info = get_method(method)
+    image = as_rgb(rgb)
+    parameters = make_params(info, params)
+    result = info.run(image, parameters, keep_stages)
+    result.method = method
+    result.timings_ms["total"] = (time.perf_counter() - start) * 1000.0
+    return result
+
+
+# Re-exported for the registry's users.
+available_methods = available_methods

@@ -1,0 +1,85 @@
+"""Registry of seam-detection methods: a name -> (function, parameter dataclass).
+
+A method is a function ``run(rgb, params, keep_stages) -> Detection`` taking
+a validated ``(H, W, 3)`` uint8 image and an instance of its own parameter
+dataclass. Add one with :func:`register_method`; :func:`pipeline.detect`
+finds it by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Callable
+
+__all__ = ["MethodInfo", "register_method", "get_method", "available_methods", "make_params"]
+
+
+@dataclass(frozen=True)
+class MethodInfo:
+    name: str
+    run: Callable
+    params_type: type
+    description: str = ""
+
+
+_REGISTRY: dict[str, MethodInfo] = {}
+
+
+def register_method(name: str, params_type: type, description: str = "") -> Callable:
+    """Decorator: register ``run(rgb, params, keep_stages) -> Detection`` under ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Method name used by ``detect(..., method=name)`` and ``--method``.
+    params_type : dataclass type
+        Its parameters; ``detect`` builds it from a dict of overrides.
+    description : str
+        One line for ``available_methods`` listings.
+    """
+    if not dataclasses.is_dataclass(params_type):
+        raise TypeError(f"params_type of method {name!r} must be a dataclass, got {params_type!r}")
+
+    def decorator(run: Callable) -> Callable:
+        _REGISTRY[name] = MethodInfo(name, run, params_type, description)
+        return run
+
+    return decorator
+
+
+def available_methods() -> list[str]:
+    """Names of the registered methods, sorted."""
+    _load_builtin()
+    return sorted(_REGISTRY)
+
+
+def get_method(name: str) -> MethodInfo:
+    """The registered method ``name``; an unknown name raises ``ValueError`` listing the known ones."""
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown detection method {name!r}; available: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name]
+
+
+def make_params(info: MethodInfo, params=None):
+    """Build the method's parameter dataclass from None, an instance, or a dict of overrides.
+
+    Unknown keys raise ``ValueError`` naming the key and the known ones.
+    """
+    if params is None:
+        return info.params_type()
+    if isinstance(params, info.params_type):
+        return params
+    if not isinstance(params, dict):
+        raise TypeError(f"params for method {info.name!r} must be a dict or {info.params_type.__name__}, got {type(params).__name__}")
+    known = {f.name for f in dataclasses.fields(info.params_type)}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise ValueError(f"unknown parameter {unknown[0]!r} for method {info.name!r}; known: {', '.join(sorted(known))}")
+    return info.params_type(**params)
+
+
+def _load_builtin() -> None:
+    # Importing registers them; done lazily so that importing the registry is cheap.
+    from . import paper  # noqa: F401

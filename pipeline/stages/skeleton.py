@@ -1,0 +1,344 @@
+"""Stage 6: smoothing of the segmented image, Sobel again, closing, skeleton of the joint.
+
+The paper smooths the background-free image, takes Sobel edges again, closes
+them and skeletonises the joint. Choices it leaves open, made here:
+
+- *Smoothing*: a small median (3x3 by default), not the 10x10 of stage 2,
+  which would erase a 2-4 px gap.
+- *Threshold*: the Sobel magnitude inside the (eroded) workpiece is
+  thresholded at ``median + k * 1.4826 * MAD`` of its values there: the
+  texture sets the scale, the gap's two edges stand far out of it.
+- *Closing*: a square a little wider than the gap joins the gap's two edge
+  ridges into one band, whose skeleton is the gap's centre line.
+- *Which skeleton pixels are a seam*: per connected piece, the longest
+  geodesic path (its diameter), ordered from one end to the other; spurs
+  from texture touching the band are dropped. Pieces shorter than
+  ``min_length_px`` are noise. A path that turns sharply (where the seam
+  runs into an outer edge the background removal missed) is split at the
+  corner: a weld seam is smooth.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numba
+import numpy as np
+from skimage.morphology import skeletonize
+
+__all__ = ["smooth", "seam_binary", "skeleton", "skeleton_paths", "skeleton_chains", "split_at_corners",
+           "join_chains"]
+
+
+def smooth(grey: np.ndarray, size: int = 3) -> np.ndarray:
+    """Median smoothing of the segmented grey image (odd ``size``; 1 = none).
+
+    Parameters
+    ----------
+    grey : ndarray, shape (H, W), uint8
+    size : int
+        Odd window side.
+
+    Returns
+    -------
+    ndarray, shape (H, W), uint8
+    """
+    if size <= 1:
+        return np.array(grey, copy=True)
+    if size % 2 == 0:
+        raise ValueError(f"seam smoothing size must be odd (cv2.medianBlur), got {size}")
+    return cv2.medianBlur(np.ascontiguousarray(grey), int(size))
+
+
+def seam_binary(magnitude: np.ndarray, mask: np.ndarray, threshold_k: float = 5.0,
+                closing_size: int = 5) -> tuple[np.ndarray, float]:
+    """Threshold the seam-stage Sobel magnitude inside the mask, then close.
+
+    Parameters
+    ----------
+    magnitude : ndarray, shape (H, W), float32
+        Sobel magnitude of the smoothed segmented image.
+    mask : ndarray, shape (H, W), uint8
+        Non-zero where the seam is searched (the eroded workpiece).
+    threshold_k : float
+        Threshold ``median + k * 1.4826 * MAD`` of the magnitude in the mask.
+    closing_size : int
+        Side of the square structuring element of the closing.
+
+    Returns
+    -------
+    binary : ndarray, shape (H, W), uint8
+        0 / 255.
+    threshold : float
+        The threshold used (magnitude units).
+    """
+    if magnitude.shape != mask.shape:
+        raise ValueError(f"magnitude {magnitude.shape} and mask {mask.shape} must have the same shape")
+    inside = mask > 0
+    if not inside.any():
+        return np.zeros(mask.shape, np.uint8), float("inf")
+    # Subsample for the statistics: the median of 1/16 of the pixels is as good.
+    values = magnitude[::4, ::4][inside[::4, ::4]]
+    if values.size < 16:
+        values = magnitude[inside]
+    med = float(np.median(values))
+    mad = float(np.median(np.abs(values - med))) * 1.4826
+    threshold = med + threshold_k * max(mad, 1.0)
+    binary = ((magnitude > threshold) & inside).astype(np.uint8) * 255
+    if closing_size > 1:
+        # A square element: separable in OpenCV, several times faster than an
+        # ellipse of the same size, and the band's shape is the same.
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (int(closing_size), int(closing_size)))
+        binary = cv2.morphologyEx(binary, cv2.MORPH_CLOSE, kernel)
+        binary[~inside] = 0
+    return binary, threshold
+
+
+def skeleton(binary: np.ndarray, min_extent_px: float) -> np.ndarray:
+    """Skeleton of the pieces of a binary image whose bounding box diagonal reaches ``min_extent_px``.
+
+    Small pieces (texture) are dropped before thinning, which is where the
+    time goes.
+
+    Parameters
+    ----------
+    binary : ndarray, shape (H, W), uint8
+    min_extent_px : float
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+    """
+    n, labels, stats, _ = cv2.connectedComponentsWithStats((binary > 0).astype(np.uint8), connectivity=8)
+    out = np.zeros(binary.shape, bool)
+    for k in range(1, n):
+        x, y, w, h, _area = stats[k]
+        if np.hypot(w, h) < min_extent_px:
+            continue
+        piece = labels[y:y + h, x:x + w] == k
+        out[y:y + h, x:x + w] |= skeletonize(np.pad(piece, 1))[1:-1, 1:-1]
+    return out
+
+
+def skeleton_chains(binary: np.ndarray, min_extent_px: float, min_length_px: float,
+                    max_paths: int = 8) -> tuple[np.ndarray, list[np.ndarray]]:
+    """:func:`skeleton` then :func:`skeleton_paths`, one piece at a time (one labelling of the image, not two).
+
+    Returns
+    -------
+    skel : ndarray, shape (H, W), bool
+    chains : list of ndarray, shape (N, 2)
+        Ordered ``(u, v)`` chains, longest first.
+    """
+    n, labels, stats, _ = cv2.connectedComponentsWithStats((binary > 0).astype(np.uint8), connectivity=8)
+    out = np.zeros(binary.shape, bool)
+    chains = []
+    for k in range(1, n):
+        x, y, w, h, _area = stats[k]
+        if np.hypot(w, h) < min_extent_px:
+            continue
+        piece = skeletonize(np.pad(labels[y:y + h, x:x + w] == k, 1))[1:-1, 1:-1]
+        out[y:y + h, x:x + w] |= piece
+        for chain in skeleton_paths(piece, min_length_px, max_paths):
+            chains.append(chain + np.array([x, y], np.float64))
+    chains.sort(key=len, reverse=True)
+    return out, chains[:max_paths]
+
+
+@numba.njit(cache=True, nogil=True)
+def _bfs(skel, start_r, start_c, dist, pred):
+    """Breadth-first distances (8-neighbour hops) over skeleton pixels from a start pixel."""
+    h, w = skel.shape
+    queue = np.empty(h * w, np.int64)
+    head = 0
+    tail = 0
+    dist[start_r, start_c] = 0
+    pred[start_r, start_c] = -1
+    queue[tail] = start_r * w + start_c
+    tail += 1
+    last = queue[0]
+    while head < tail:
+        idx = queue[head]
+        head += 1
+        last = idx
+        r = idx // w
+        c = idx % w
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                rr = r + dr
+                cc = c + dc
+                if (dr != 0 or dc != 0) and 0 <= rr < h and 0 <= cc < w and skel[rr, cc] and dist[rr, cc] < 0:
+                    dist[rr, cc] = dist[r, c] + 1
+                    pred[rr, cc] = idx
+                    queue[tail] = rr * w + cc
+                    tail += 1
+    return last
+
+
+def _diameter_path(piece: np.ndarray) -> np.ndarray:
+    """Longest shortest path of a connected skeleton piece, as (N, 2) (row, col) in order."""
+    rows, cols = np.nonzero(piece)
+    dist = np.full(piece.shape, -1, np.int64)
+    pred = np.full(piece.shape, -1, np.int64)
+    far = _bfs(piece, rows[0], cols[0], dist, pred)
+    dist[:] = -1
+    w = piece.shape[1]
+    far2 = _bfs(piece, far // w, far % w, dist, pred)
+    path = []
+    idx = far2
+    while idx >= 0:
+        path.append(idx)
+        idx = pred[idx // w, idx % w]
+    path = np.array(path[::-1], np.int64)
+    return np.column_stack([path // w, path % w])
+
+
+def skeleton_paths(skel: np.ndarray, min_length_px: float, max_paths: int = 8) -> list[np.ndarray]:
+    """Ordered pixel chains of the long skeleton pieces.
+
+    Each connected piece gives its diameter path; what is left of the piece
+    once that path (and a 2 px band around it) is removed is searched again,
+    so two seams meeting in a T both come out.
+
+    Parameters
+    ----------
+    skel : ndarray, shape (H, W), bool
+        Skeleton.
+    min_length_px : float
+        Chains with fewer pixels are dropped.
+    max_paths : int
+        At most this many chains, longest first.
+
+    Returns
+    -------
+    list of ndarray, shape (N, 2), float64
+        Chains as ``(u, v)`` pixel coordinates, ordered along their length.
+    """
+    skel = np.asarray(skel, bool)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(skel.astype(np.uint8), connectivity=8)
+    chains = []
+    for k in range(1, n):
+        x, y, w, h, area = stats[k]
+        if area < min_length_px:
+            continue
+        piece = np.pad(labels[y:y + h, x:x + w] == k, 1)
+        for _ in range(max_paths):
+            if piece.sum() < min_length_px:
+                break
+            sub_n, sub_labels, sub_stats, _ = cv2.connectedComponentsWithStats(piece.astype(np.uint8), connectivity=8)
+            biggest = 1 + int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA]))
+            if sub_stats[biggest, cv2.CC_STAT_AREA] < min_length_px:
+                break
+            path = _diameter_path(sub_labels == biggest)
+            if len(path) >= min_length_px:
+                chains.append(np.column_stack([path[:, 1] + x - 1, path[:, 0] + y - 1]).astype(np.float64))
+            drawn = np.zeros(piece.shape, np.uint8)
+            drawn[path[:, 0], path[:, 1]] = 1
+            drawn = cv2.dilate(drawn, np.ones((5, 5), np.uint8))
+            piece &= drawn == 0
+            if len(path) < min_length_px:
+                break
+    pieces = [piece for chain in chains for piece in split_at_corners(chain)]
+    pieces = [piece for piece in pieces if len(piece) >= min_length_px]
+    pieces.sort(key=len, reverse=True)
+    return pieces[:max_paths]
+
+
+def split_at_corners(chain: np.ndarray, window_px: int = 8, max_turn_deg: float = 35.0) -> list[np.ndarray]:
+    """Split an ordered pixel chain where its direction turns by more than ``max_turn_deg``.
+
+    The direction before and after each point is taken over ``window_px``
+    pixels of chain; the sharpest turn above the limit is cut first, then
+    each part is searched again.
+
+    Parameters
+    ----------
+    chain : ndarray, shape (N, 2)
+    window_px : int
+    max_turn_deg : float
+
+    Returns
+    -------
+    list of ndarray, shape (K, 2)
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    k = int(window_px)
+    if len(chain) < 2 * k + 2:
+        return [chain]
+    before = chain[k:-k] - chain[:-2 * k]
+    after = chain[2 * k:] - chain[k:-k]
+    cos = (before * after).sum(axis=1) / np.maximum(np.linalg.norm(before, axis=1) * np.linalg.norm(after, axis=1), 1e-9)
+    turn = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    worst = int(np.argmax(turn))
+    if turn[worst] <= max_turn_deg:
+        return [chain]
+    cut = worst + k
+    return split_at_corners(chain[:cut], k, max_turn_deg) + split_at_corners(chain[cut + 1:], k, max_turn_deg)
+
+
+def _end_direction(chain: np.ndarray, at_start: bool, reach: int) -> np.ndarray:
+    """Unit direction pointing out of the chain at one end, over ``reach`` pixels."""
+    k = min(reach, len(chain) - 1)
+    vec = chain[0] - chain[k] if at_start else chain[-1] - chain[-1 - k]
+    return vec / max(np.linalg.norm(vec), 1e-9)
+
+
+def join_chains(chains: list[np.ndarray], max_gap_px: float, max_angle_deg: float = 20.0,
+                reach_px: int = 15) -> list[np.ndarray]:
+    """Join chains that continue each other across a short break.
+
+    A seam's band can break where rust or a weak gap drops below the
+    threshold. Two chains are joined when an end of one is within
+    ``max_gap_px`` of an end of the other, and the step between them and
+    both end directions agree within ``max_angle_deg``.
+
+    Parameters
+    ----------
+    chains : list of ndarray, shape (N, 2)
+        Ordered pixel chains.
+    max_gap_px : float
+    max_angle_deg : float
+    reach_px : int
+        Chain length over which the end directions are measured.
+
+    Returns
+    -------
+    list of ndarray, shape (K, 2)
+        Longest first.
+    """
+    chains = [np.asarray(c, dtype=np.float64) for c in chains]
+    cos_limit = np.cos(np.radians(max_angle_deg))
+    merged = True
+    while merged and len(chains) > 1:
+        merged = False
+        best = None
+        for i in range(len(chains)):
+            for j in range(len(chains)):
+                if i == j:
+                    continue
+                a, b = chains[i], chains[j]
+                for a_start in (False, True):
+                    for b_start in (True, False):
+                        pa = a[0] if a_start else a[-1]
+                        pb = b[0] if b_start else b[-1]
+                        step = pb - pa
+                        gap = float(np.linalg.norm(step))
+                        if gap > max_gap_px:
+                            continue
+                        out_a = _end_direction(a, a_start, reach_px)
+                        # b continues a: its direction into b is minus its outward direction.
+                        into_b = -_end_direction(b, b_start, reach_px)
+                        if np.dot(out_a, into_b) < cos_limit:
+                            continue
+                        if gap > 1.0 and np.dot(step / gap, out_a) < cos_limit:
+                            continue
+                        if best is None or gap < best[0]:
+                            best = (gap, i, j, a_start, b_start)
+        if best is not None:
+            _, i, j, a_start, b_start = best
+            a = chains[i][::-1] if a_start else chains[i]
+            b = chains[j] if b_start else chains[j][::-1]
+            joined = np.vstack([a, b])
+            chains = [c for k, c in enumerate(chains) if k not in (i, j)] + [joined]
+            merged = True
+    chains.sort(key=len, reverse=True)
+    return chains

@@ -1,0 +1,123 @@
+"""Planner (seam px -> weld path mm) and the vision-only evaluation helper."""
+
+import json
+
+import numpy as np
+import pytest
+
+import pipeline
+from pipeline.camera import CameraModel
+from pipeline.evaluate import project_to_polyline
+from pipeline.synthetic import make_scene
+
+
+def _tilted_camera_with_distortion():
+    # 900 mm above the table, tilted 20 degrees about x, with barrel distortion.
+    tilt = np.radians(20.0)
+    R = np.array([[1, 0, 0], [0, -np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), -np.cos(tilt)]])
+    R = np.diag([1.0, 1.0, 1.0]) @ R
+    centre = np.array([0.0, -0.3, 0.9])
+    t = -R @ centre
+    K = np.array([[1100.0, 0, 639.5], [0, 1100.0, 479.5], [0, 0, 1]])
+    return CameraModel(1280, 960, K, np.array([-0.12, 0.05, 0.0, 0.0, 0.0]), R, t)
+
+
+def test_plan_maps_through_distortion_and_resamples_at_the_step():
+    camera = _tilted_camera_with_distortion()
+    s = np.linspace(-0.15, 0.15, 301)
+    world = np.column_stack([s, 0.02 + 4.0 * s ** 2 / 2, np.full_like(s, 0.01)])
+    seam = pipeline.Seam(camera.project(world), np.full(len(s), 4.0))
+    path = pipeline.plan(seam, camera, plane_z_m=0.01, step_mm=1.0, lead_in_mm=5.0, lead_out_mm=5.0)
+    welding = path.points_mm[path.welding]
+    dist, _, _ = project_to_polyline(welding, world[:, :2] * 1000)
+    assert dist.max() < 0.01  # mm: undistortion and the plane intersection are exact
+    steps = np.linalg.norm(np.diff(welding, axis=0), axis=1)
+    assert np.allclose(steps[:-1], 1.0, atol=1e-3) and steps[-1] <= 1.0 + 1e-9
+    assert path.z_mm == pytest.approx(10.0)
+    # Lead-in and lead-out: 5 points each, 1 mm apart, straight along the end tangents, arc off.
+    assert path.welding[:5].sum() == 0 and path.welding[-5:].sum() == 0 and path.welding[5:-5].all()
+    lead_in = path.points_mm[:6]
+    assert np.allclose(np.linalg.norm(np.diff(lead_in, axis=0), axis=1), 1.0, atol=1e-6)
+    tangent = (world[1, :2] - world[0, :2]) / np.linalg.norm(world[1, :2] - world[0, :2])
+    direction = (lead_in[-1] - lead_in[0]) / np.linalg.norm(lead_in[-1] - lead_in[0])
+    assert np.dot(direction, tangent) > 0.999
+    # A 4 px gap is 4 footprints wide (the footprint grows away from the image centre on a tilted camera).
+    footprint_mm = camera.footprint_m(0.01) * 1000
+    assert 3.5 * footprint_mm < np.median(path.gap_width_mm) < 5.0 * footprint_mm
+    assert path.travel_speed_mm_s == 8.0
+
+
+def test_plan_starts_at_the_end_nearest_start_near():
+    camera = _tilted_camera_with_distortion()
+    s = np.linspace(-0.1, 0.1, 101)
+    world = np.column_stack([s, np.zeros_like(s), np.zeros_like(s)])
+    seam = pipeline.Seam(camera.project(world), np.full(len(s), 3.0))
+    forward = pipeline.plan(seam, camera, 0.0, lead_in_mm=0, lead_out_mm=0)
+    backward = pipeline.plan(seam, camera, 0.0, lead_in_mm=0, lead_out_mm=0, start_near_mm=(150.0, 0.0))
+    assert forward.points_mm[0, 0] == pytest.approx(-100.0, abs=0.01)
+    assert backward.points_mm[0, 0] == pytest.approx(100.0, abs=0.01)
+    assert backward.points_mm[-1, 0] == pytest.approx(-100.0, abs=0.01)
+
+
+def test_plan_on_a_detected_synthetic_seam_within_a_footprint():
+    # A gap of 1.5-2.5 mm (1.6-2.7 px): resolved along the whole seam, so the detector reaches both ends.
+    scene = make_scene(width=640, height=480, profile="parabolic", yaw_deg=25.0, seed=13, gap_min_mm=1.5,
+                       gap_max_mm=2.5)
+    detection = pipeline.detect(scene.rgb)
+    assert detection.found, detection.reason
+    path = pipeline.plan(detection.seams[0], scene.camera, scene.plane_z_m, step_mm=2.0,
+                         start_near_mm=tuple(scene.truth_mm[0]))
+    welding = path.points_mm[path.welding]
+    errors = pipeline.evaluate_seam(welding, scene.truth_mm, unit="mm", gap_width=path.gap_width_mm[path.welding],
+                                    truth_gap_width=scene.gap_width_mm)
+    assert errors["cte_rmse_mm"] < 0.5 * scene.footprint_mm
+    assert errors["cte_max_mm"] < 2.0 * scene.footprint_mm
+    assert errors["coverage"] > 0.95
+    assert abs(errors["gap_err_mean_mm"]) < scene.footprint_mm
+    assert np.linalg.norm(welding[0] - scene.truth_mm[0]) < 10.0  # started at the truth's start
+
+
+def test_weld_path_json_and_csv(tmp_path):
+    path = pipeline.WeldPath(points_mm=[[0, 0], [1, 0], [2, 0]], z_mm=10.0, gap_width_mm=[1.0, 1.1, 1.2],
+                             welding=[False, True, False], travel_speed_mm_s=6.0)
+    path.save_json(tmp_path / "p.json")
+    back = pipeline.WeldPath.load_json(tmp_path / "p.json")
+    np.testing.assert_allclose(back.points_mm, path.points_mm)
+    np.testing.assert_array_equal(back.welding, path.welding)
+    assert back.z_mm == 10.0 and back.travel_speed_mm_s == 6.0
+    assert set(json.loads((tmp_path / "p.json").read_text())) >= {"points_mm", "z_mm", "gap_width_mm", "welding",
+                                                                   "travel_speed_mm_s"}
+    path.save_csv(tmp_path / "p.csv")
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    assert lines[0] == "x_mm,y_mm,z_mm,gap_width_mm,welding,travel_speed_mm_s" and len(lines) == 4
+    with pytest.raises(ValueError, match="missing.json"):
+        pipeline.WeldPath.load_json(tmp_path / "missing.json")
+
+
+def test_plan_input_errors():
+    camera = _tilted_camera_with_distortion()
+    seam = pipeline.Seam([[600.0, 400.0], [700.0, 410.0]], [2.0, 2.0])
+    with pytest.raises(ValueError, match="step_mm"):
+        pipeline.plan(seam, camera, 0.0, step_mm=0)
+    with pytest.raises(TypeError, match="Seam"):
+        pipeline.plan([[0, 0], [1, 1]], camera, 0.0)
+    with pytest.raises(ValueError, match="at least 2"):
+        pipeline.plan(pipeline.Seam([[600.0, 400.0]], [2.0]), camera, 0.0)
+
+
+def test_evaluate_seam_known_offsets_and_coverage():
+    truth = np.column_stack([np.linspace(0, 100, 101), np.zeros(101)])
+    shifted = truth[:51] + [0.0, 2.0]  # first half, 2 units off
+    e = pipeline.evaluate_seam(shifted, truth, unit="mm")
+    assert e["cte_rmse_mm"] == pytest.approx(2.0) and e["cte_max_mm"] == pytest.approx(2.0)
+    assert e["coverage"] == pytest.approx(0.5)
+    assert e["y_err_rmse_mm"] == pytest.approx(2.0) and e["x_err_rmse_mm"] == pytest.approx(0.0)
+    # Oscillating back does not count twice; a reversed seam reads in its own direction.
+    wobble = np.concatenate([truth[:40], truth[20:30][::-1], truth[30:60]])
+    assert pipeline.evaluate_seam(wobble, truth)["coverage"] == pytest.approx(0.59)
+    assert pipeline.evaluate_seam(truth[::-1], truth)["coverage"] == pytest.approx(1.0)
+    # Far points do not count as reaching the seam.
+    far = truth + [0.0, 50.0]
+    assert pipeline.evaluate_seam(far, truth, max_cte=5.0)["coverage"] == 0.0
+    empty = pipeline.evaluate_seam(np.zeros((0, 2)), truth)
+    assert empty["coverage"] == 0.0 and np.isnan(empty["cte_rmse_px"])
