@@ -1,0 +1,100 @@
+"""The detector's output: seams in pixels and the detection that holds them (docs/contracts.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Seam", "Detection"]
+
+
+@dataclass
+class Seam:
+    """One detected seam.
+
+    Attributes
+    ----------
+    points_px : ndarray, shape (N, 2), float64
+        Gap centre line ``(u, v)`` in pixels, ordered start -> end along the
+        seam (start is the end with the smaller ``u``, then smaller ``v``).
+    gap_width_px : ndarray, shape (N,), float64
+        Gap width across the seam at each point, pixels.
+    info : dict
+        Per-seam diagnostics (fit degree, residual, band contrast...).
+    """
+
+    points_px: np.ndarray
+    gap_width_px: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.points_px = np.asarray(self.points_px, dtype=np.float64).reshape(-1, 2)
+        self.gap_width_px = np.asarray(self.gap_width_px, dtype=np.float64).reshape(-1)
+        if len(self.gap_width_px) != len(self.points_px):
+            raise ValueError(f"Seam: {len(self.points_px)} points but {len(self.gap_width_px)} gap widths")
+
+    @property
+    def length_px(self) -> float:
+        """Arc length of the seam in pixels."""
+        if len(self.points_px) < 2:
+            return 0.0
+        return float(np.linalg.norm(np.diff(self.points_px, axis=0), axis=1).sum())
+
+    def to_dict(self, camera=None, plane_z_m: float = 0.0) -> dict:
+        """The seam entry of ``OUT.json``; ``points_mm`` (world x, y) only with a camera."""
+        out = {"points_px": self.points_px.tolist(), "gap_width_px": self.gap_width_px.tolist()}
+        if camera is not None:
+            from .planner import seam_to_plane_mm
+
+            xy_mm, gap_mm = seam_to_plane_mm(self, camera, plane_z_m)
+            out["points_mm"] = xy_mm.tolist()
+            out["gap_width_mm"] = gap_mm.tolist()
+        return out
+
+
+@dataclass
+class Detection:
+    """Result of :func:`pipeline.detect` on one image.
+
+    Attributes
+    ----------
+    found : bool
+        At least one seam passed every check.
+    method : str
+        Registered method name that produced it.
+    image_size : (int, int)
+        ``(width, height)`` of the input.
+    seams : list of Seam
+        Longest first.
+    timings_ms : dict of str to float
+        Milliseconds per stage, plus ``"total"``.
+    stages : dict of str to ndarray
+        Debug images (uint8, grey (H, W) or RGB (H, W, 3)) when
+        ``keep_stages=True``, else empty.
+    diagnostics : dict
+        Method-specific numbers: boundary lines and their side-line test,
+        thresholds, rejected candidates and why.
+    reason : str
+        Why nothing was found; "" when found.
+    """
+
+    found: bool
+    method: str
+    image_size: tuple[int, int]
+    seams: list[Seam] = field(default_factory=list)
+    timings_ms: dict = field(default_factory=dict)
+    stages: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+    reason: str = ""
+
+    def to_dict(self, camera=None, plane_z_m: float = 0.0) -> dict:
+        """``OUT.json`` of ``bogie-sim detect`` (design.md section 6)."""
+        return {
+            "found": bool(self.found),
+            "image_size": [int(self.image_size[0]), int(self.image_size[1])],
+            "method": self.method,
+            "seams": [s.to_dict(camera, plane_z_m) for s in self.seams],
+            "timings_ms": {k: float(v) for k, v in self.timings_ms.items()},
+            "reason": self.reason,
+        }
