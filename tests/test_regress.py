@@ -32,6 +32,7 @@ def test_regress_passes_on_the_baseline():
 
 @pytest.mark.regress
 def test_regress_fails_on_a_degraded_pipeline_parameter():
-    # One median pass instead of the paper's two leaves texture that the
-    # skeleton picks up; a deliberately worse setting must be caught.
-    assert main_regress(BASELINE, params={"median_size": 4, "median_passes": 1, "beta": 0.9}) == 1
+    # One small median pass instead of the paper's two 10x10 ones leaves the
+    # raking-light texture in the edge image: a deliberately worse setting
+    # that the guard must catch.
+    assert main_regress(BASELINE, params={"median_size": 4, "median_passes": 1}) == 1
