@@ -80,23 +80,40 @@ def compare(current: dict, baseline: dict) -> list[str]:
     return problems
 
 
+def _read_baseline(path: Path) -> dict:
+    """``{"methods": {name: {"trials": {trial: {metric: value}}}}}``; one-line error otherwise."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no baseline; create it with `bogie-sim regress --update`") from None
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path}: not a JSON baseline file ({err})") from None
+    methods = data.get("methods") if isinstance(data, dict) else None
+    if not isinstance(methods, dict) or not all(isinstance(v, dict) and "trials" in v for v in methods.values()):
+        raise ConfigError(f"{path}: field 'methods' must map each method to {{\"trials\": {{...}}}}")
+    return data
+
+
 def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: str = "paper",
                  params: dict | None = None) -> int:
     """Exit status: 0 when nothing got worse (or after ``update``), 1 naming each regression."""
+    # Read the baseline first: a missing or broken one is reported before minutes of trials.
+    exists = Path(baseline_path).exists()
+    stored = _read_baseline(baseline_path) if exists or not update else {"methods": {}}
+    if not update and method not in stored["methods"]:
+        raise ConfigError(f"{baseline_path}: no baseline for method {method!r} (has "
+                          f"{', '.join(sorted(stored['methods'])) or 'none'}); create it with "
+                          f"`bogie-sim regress --method {method} --update`")
     current = run_regress_suite(method=method, params=params)
     for trial, entry in current.items():
         shown = ", ".join(f"{k}={v:.3f}" for k, v in entry.items() if isinstance(v, float))
         print(f"  {trial:16s} found={entry['found']}  {shown}")
     if update:
-        write_json_atomic(baseline_path, {"method": method, "trials": current})
-        print(f"baseline updated: {baseline_path}")
+        stored["methods"][method] = {"trials": current}
+        write_json_atomic(baseline_path, stored)
+        print(f"baseline updated for method {method!r}: {baseline_path}")
         return 0
-    try:
-        baseline = json.loads(Path(baseline_path).read_text())["trials"]
-    except FileNotFoundError:
-        raise ConfigError(f"{baseline_path}: no baseline; create it with `bogie-sim regress --update`") from None
-    except (json.JSONDecodeError, KeyError, TypeError):
-        raise ConfigError(f"{baseline_path}: not a baseline file (expected {{\"trials\": {{...}}}})") from None
+    baseline = stored["methods"][method]["trials"]
     problems = compare(current, baseline)
     for line in problems:
         print(f"REGRESSION {line}")
