@@ -154,6 +154,16 @@ def cmd_bench(args) -> int:
 
     from pipeline import bench
 
+    if args.testbed:
+        from bogie_sim.bench_testbed import print_table, time_trial_steps
+        from bogie_sim.io import write_json_atomic
+        from bogie_sim.reproduce import PAPER_DIR
+
+        figures = time_trial_steps(PAPER_DIR / "parabolic_2.toml", repeats=args.repeats)
+        print_table(figures)
+        if args.out:
+            write_json_atomic(args.out, figures)
+        return 0
     image = args.image
     with tempfile.TemporaryDirectory() as tmp:
         if image is None:
@@ -239,6 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--height", type=int, default=960)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--image", help="benchmark on this image instead of a rendered scene")
+    p.add_argument("--testbed", action="store_true",
+                   help="time the steps of a whole trial (build, render, detect, plan, physics) instead")
+    p.add_argument("--out", help="with --testbed: write the figures to this JSON file")
     p.set_defaults(func=cmd_bench)
     return parser
 
