@@ -138,7 +138,15 @@ def trial_record(config_data: dict, trial_id: str, method: str) -> dict:
     from bogie_sim.experiment import run_trial, summary_record
 
     config = validate_dict(config_data, source=trial_id)
-    return summary_record(run_trial(config, trial=trial_id, method=method, figures=False))
+    try:
+        return summary_record(run_trial(config, trial=trial_id, method=method, figures=False))
+    except ValueError as err:
+        # A point of the sweep that cannot be built (e.g. a platband wider than
+        # the curve's radius) is a result, not a reason to stop the other
+        # trials: it is stored with its error and shown in the report.
+        return {"trial": trial_id, "joint": config.workpiece.profile, "joint_type": config.workpiece.joint,
+                "seed": config.seed, "method": method, "found": False, "reason": f"error: {err}",
+                "error": str(err), "config_hash": config_hash(config), "metrics": {}}
 
 
 def _submit_local(workers: int):

@@ -85,6 +85,12 @@ def _contrast_figure(rows, max_cte_mm: float, out: Path) -> Path | None:
     return path
 
 
+def _median_metric(rows, key: str) -> float:
+    values = [r["metrics"].get(key) for r in rows if r["found"]]
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else float("nan")
+
+
 def _where_methods_fail(rows, axes, max_cte_mm: float, below: float = 0.8) -> list[str]:
     """One line per method and axis: the values where its success rate drops below ``below``."""
     lines = ["## Where each method fails", "",
@@ -121,7 +127,8 @@ def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte
         figures.append(contrast)
     methods = sorted({r["method"] for r in rows})
     md = [f"# {title}", "", f"{len(rows)} trials. Success: found, coverage >= 95 %, max CTE <= {max_cte_mm} mm.", "",
-          "| method | trials | found | success | median max CTE mm | p95 max CTE mm |", "|---|---|---|---|---|---|"]
+          "| method | trials | found | success | median max CTE mm | p95 max CTE mm | median gap err RMSE mm |",
+          "|---|---|---|---|---|---|---|"]
     for method in methods:
         group = [r for r in rows if r["method"] == method]
         errs = np.array([r["metrics"].get("cte_max_mm") for r in group if r["found"]
@@ -129,8 +136,13 @@ def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte
         md.append(f"| {method} | {len(group)} | {np.mean([r['found'] for r in group]):.1%} | "
                   f"{np.mean([succeeded(r, max_cte_mm) for r in group]):.1%} | "
                   f"{np.median(errs) if errs.size else float('nan'):.2f} | "
-                  f"{np.percentile(errs, 95) if errs.size else float('nan'):.2f} |")
+                  f"{np.percentile(errs, 95) if errs.size else float('nan'):.2f} | "
+                  f"{_median_metric(group, 'gap_err_rmse_mm'):.2f} |")
     md.append("")
+    errors = [r for r in rows if r["record"].get("error")]
+    if errors:
+        md += [f"{len(errors)} trials could not be built (counted as failures):", ""]
+        md += [f"- {r['trial_id']} {r['point']}: {r['record']['error']}" for r in errors[:20]] + [""]
     md += _where_methods_fail(rows, axes, max_cte_mm)
     for fig in figures:
         md.append(f"![{fig.stem}]({fig.name})")
