@@ -246,7 +246,8 @@ def report_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path
         return (succeeded(row, sweep.success_max_cte_mm), row["found"], -(cte if cte is not None else np.inf))
 
     worst = []
-    for row in sorted(rows, key=badness)[:worst_k]:
+    buildable = [r for r in rows if not r["record"].get("error")]
+    for row in sorted(buildable, key=badness)[:worst_k]:
         t = by_id[row["trial_id"]]
         folder = out_dir / "worst"
         run_trial(t.config, trial=t.trial_id, method=t.method, out_dir=folder, figures=True)
