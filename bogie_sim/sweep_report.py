@@ -30,18 +30,44 @@ def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
+MAX_DISTINCT = 8  # more distinct values than this (random sweeps) are binned
+
+
+def axis_groups(rows, field: str, bins: int = 6) -> tuple[bool, list[tuple[str, float, list]]]:
+    """Rows grouped by the value of ``field``: ``(numeric, [(label, x, rows), ...])``.
+
+    Grid sweeps have few distinct values, one group each; random sweeps draw a
+    new value per point, so numeric values are binned into ``bins`` quantile
+    bins (labelled by range, placed at the bin's median).
+    """
+    values = [r["point"][field] for r in rows]
+    distinct = sorted(set(values), key=lambda v: (str(type(v)), v))
+    numeric = _numeric(distinct)
+    if not numeric or len(distinct) <= MAX_DISTINCT:
+        return numeric, [(str(v), v if numeric else i, [r for r in rows if r["point"][field] == v])
+                         for i, v in enumerate(distinct)]
+    x = np.asarray(values, dtype=float)
+    edges = np.unique(np.quantile(x, np.linspace(0, 1, bins + 1)))
+    index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+    groups = []
+    for b in range(len(edges) - 1):
+        members = [r for r, k in zip(rows, index) if k == b]
+        if members:
+            groups.append((f"{edges[b]:.3g}..{edges[b + 1]:.3g}", float(np.median(x[index == b])), members))
+    return True, groups
+
+
 def _axis_figure(rows, field: str, max_cte_mm: float, out: Path) -> Path:
     methods = sorted({r["method"] for r in rows})
-    values = sorted({r["point"][field] for r in rows}, key=lambda v: (str(type(v)), v))
-    numeric = _numeric(values)
+    numeric, groups = axis_groups(rows, field)
     fig, (ax_ok, ax_err) = plt.subplots(1, 2, figsize=(10, 3.6))
     for method in methods:
         ok, err, xs = [], [], []
-        for i, v in enumerate(values):
-            group = [r for r in rows if r["method"] == method and r["point"][field] == v]
+        for _, x, members in groups:
+            group = [r for r in members if r["method"] == method]
             if not group:
                 continue
-            xs.append(v if numeric else i)
+            xs.append(x)
             ok.append(np.mean([succeeded(r, max_cte_mm) for r in group]))
             errs = [r["metrics"].get("cte_max_mm") for r in group if r["found"]]
             errs = [e for e in errs if e is not None]
@@ -52,10 +78,11 @@ def _axis_figure(rows, field: str, max_cte_mm: float, out: Path) -> Path:
         ax.set_xlabel(field)
         ax.grid(alpha=0.3)
         if not numeric:
-            ax.set_xticks(range(len(values)), [str(v) for v in values])
+            ax.set_xticks(range(len(groups)), [label for label, _, _ in groups])
     ax_ok.set_ylabel(f"success rate (max CTE <= {max_cte_mm} mm)")
     ax_ok.set_ylim(-0.05, 1.05)
     ax_err.set_ylabel("median max CTE of found seams (mm)")
+    ax_err.set_yscale("log")
     ax_err.axhline(max_cte_mm, color="k", lw=0.6, ls="--")
     ax_ok.legend(fontsize=8)
     path = out / f"fig_{field.replace('.', '_')}.png"
@@ -92,18 +119,19 @@ def _median_metric(rows, key: str) -> float:
 
 
 def _where_methods_fail(rows, axes, max_cte_mm: float, below: float = 0.8) -> list[str]:
-    """One line per method and axis: the values where its success rate drops below ``below``."""
+    """One line per method and axis: the values (or bins) where its success rate drops below ``below``."""
     lines = ["## Where each method fails", "",
-             f"Values of each swept field where a method succeeds on fewer than {below:.0%} of the trials.", ""]
+             f"Values (or ranges) of each swept field where a method succeeds on fewer than {below:.0%} of the trials.",
+             ""]
     for method in sorted({r["method"] for r in rows}):
         parts = []
         for field in axes:
             failing = []
-            for value in sorted({r["point"][field] for r in rows}, key=lambda v: (str(type(v)), v)):
-                group = [r for r in rows if r["method"] == method and r["point"][field] == value]
+            for label, _, members in axis_groups(rows, field)[1]:
+                group = [r for r in members if r["method"] == method]
                 rate = np.mean([succeeded(r, max_cte_mm) for r in group]) if group else 1.0
                 if rate < below:
-                    failing.append(f"{value} ({rate:.0%})")
+                    failing.append(f"{label} ({rate:.0%})")
             parts.append(f"{field}: " + (", ".join(failing) if failing else "none"))
         lines.append(f"- **{method}**: " + "; ".join(parts))
     return lines + [""]
