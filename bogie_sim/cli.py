@@ -86,12 +86,17 @@ def cmd_reproduce(args) -> int:
     from bogie_sim.reproduce import paper_suite
     from bogie_sim.experiment import run_suite
 
+    from bogie_sim.experiment import summary_record, write_summary
+
     suite = paper_suite(width=args.width, height=args.height, tests=args.tests)
     methods = args.method or ["paper"]
     all_results = []
     for method in methods:
         out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
         all_results += run_suite(suite, out, method=method)
+    if len(methods) > 1:
+        # One summary.json for all methods, side by side, as design.md section 6 names it.
+        write_summary(args.out, [summary_record(r) for r in all_results])
     report = write_report(all_results, Path(args.out), title="The paper's 8 tests, reproduced", paper_bounds=True)
     print(f"report: {report}")
     return 0
