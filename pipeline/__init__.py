@@ -11,7 +11,9 @@ from .detect import detect
 from .evaluate import evaluate_seam
 from .io import ImageReadError, read_image
 from .methods import available_methods, register_method
+from .methods.classic import OtsuParams, RoiThresholdParams
 from .methods.paper import PaperParams
+from .methods.robust import RobustParams
 from .planner import WeldPath, plan
 from .types import Detection, Seam
 
@@ -20,7 +22,10 @@ __all__ = [
     "CameraModel",
     "Detection",
     "ImageReadError",
+    "OtsuParams",
     "PaperParams",
+    "RoiThresholdParams",
+    "RobustParams",
     "Seam",
     "WeldPath",
     "available_methods",

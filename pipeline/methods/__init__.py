@@ -82,4 +82,4 @@ def make_params(info: MethodInfo, params=None):
 
 def _load_builtin() -> None:
     # Importing registers them; done lazily so that importing the registry is cheap.
-    from . import paper  # noqa: F401
+    from . import classic, paper, robust  # noqa: F401

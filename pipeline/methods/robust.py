@@ -1,0 +1,797 @@
+"""A robust seam detector: valley filter, sub-pixel edge pair along normals, robust spline.
+
+Beyond the paper (:mod:`pipeline.methods.paper`), built for the conditions it
+does not survive (raking light, heavy rust, noise, shadows along the outer
+plate edges) and for sub-pixel accuracy:
+
+1. grey (eq. 1), then a working copy at about ``working_side_px`` on its long
+   side (area averaging) for the candidate search;
+2. multi-scale *bar* filter (:mod:`pipeline.stages.valley`): the depth of a
+   dark line below its *shallower* side along the Hessian's normal; steps
+   (rust borders, plate edges) and wide flat shadows give nothing;
+3. ridge thinning, hysteresis relative to the image's own ridge level, and
+   ordered chains (skeleton stage), joined across breaks; the strongest few
+   are refined;
+4. per chain, at full resolution: profiles along the normals of a robust
+   P-spline (:mod:`pipeline.stages.spline`), averaged over a few neighbours
+   along the seam, the gap's two edges to sub-pixel
+   (:mod:`pipeline.stages.gap_edges`), the centre between them, a new
+   spline; then the ends followed outwards while the band goes on as the
+   seam's (width, depth, floor), bridging rust; where one edge is a shadow's
+   ragged border inside the gap (light reaching its floor), the centre is
+   taken from the other, cut edge (:func:`_anchor_ragged`);
+5. checks that keep decoys out: long enough, a band on most of its length,
+   clearly deeper than the noise, of consistent width, and *seam-like*:
+   plate of the same level on both flanks (a shadow along an outer edge has
+   plate on one side and table, brighter or darker by the plate-table
+   contrast, on the other), and a smooth centre line;
+6. when no chain passes, the strongest lines of an oriented Hough
+   transform of the ridges (:mod:`pipeline.stages.lines`) go through 4-5:
+   a gap only as dark as the texture (diffuse light) breaks into ridges too
+   short to chain, but they line up.
+
+The best-scoring seam (length x depth x found fraction x likeness) is
+reported; ``max_seams`` more only when they score nearly as well.
+
+No per-scene tuning: every threshold is relative to the image's own noise
+or ridge level, or a fraction of its diagonal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from ..stages.gap_edges import locate_gap_edges, smooth_along
+from ..stages.grey import to_grey
+from ..stages.lines import hough_peaks, line_run, oriented_hough
+from ..stages.profile import noise_level, normal_profiles
+from ..stages.skeleton import join_chains, skeleton_chains
+from ..stages.spline import SplineCurve, fit_spline_curve
+from ..stages.valley import hysteresis, ridge_thin, valley_response
+from ..types import Detection, Seam
+from . import register_method
+
+__all__ = ["RobustParams", "detect_robust"]
+
+
+@dataclass
+class RobustParams:
+    """Parameters of the robust method.
+
+    Lengths named ``*_px`` are pixels of the full image; ``*_fraction`` are
+    fractions of its diagonal.
+
+    Attributes
+    ----------
+    grey_weights : (float, float, float)
+        R, G, B weights of the grey image (paper eq. 1).
+    working_side_px : int
+        Long side of the reduced image the candidates are searched on.
+    sigmas : tuple of float
+        Valley filter scales on the reduced image (px).
+    side_factor : float
+        The filter's sides are this many sigmas from the centre.
+    high_k, low_k : float
+        Hysteresis thresholds, multiples of the median ridge response (the
+        texture's own level).
+    min_ridge_depth : float
+        ... but the high threshold is at least this (grey levels).
+    min_seam_fraction : float
+        Shortest seam reported.
+    join_gap_fraction : float
+        Chains continuing each other across a break up to this long are joined.
+    max_candidates : int
+        Strongest chains (total ridge response) refined.
+    skip_fraction : float
+        Once a chain is accepted as a seam, chains weaker than this fraction
+        of its strength are not refined (they would not outscore it).
+    profile_step_px : float
+        Spacing of the profiles across the seam.
+    along_window : int
+        Profiles averaged along the seam before the edges are located (odd).
+    smoothing_fraction : float
+        Bends of the seam shorter than this are smoothed out by the spline.
+    refine_passes : int
+        Locate-and-refit passes.
+    depth_k : float
+        A point's band must be this many noise levels deeper than its
+        shallower side.
+    min_depth : float
+        ... and at least this many grey levels.
+    min_valid_fraction : float
+        Fraction of a seam's points where the band must be found.
+    level_asymmetry_scale : float
+        Seam likeness: scale of the relative difference of the plate levels
+        either side, ``|left - right| / max(left, right)`` (each the 75th
+        percentile over a strip beside the gap). Both sides of a seam are
+        plate; a shadow along an outer edge has plate on one side and table
+        (brighter or darker by the plate-table contrast) on the other.
+    flank_span_px : float
+        Width of those strips.
+    centre_roughness_scale : float
+        Seam likeness: scale (px) of the centre line's RMS about the spline.
+    min_likeness : float
+        Least seam likeness ``exp(-sum((feature / scale)^2) / 2)`` of a seam,
+        over the level asymmetry and the centre's roughness.
+    max_width_variation : float
+        Largest robust spread of the width along the seam (MAD / median).
+    ragged_edge_px : float
+        Where one edge's local jitter exceeds this (and three times the
+        other's), it is a shadow's border inside the gap, not a cut edge: the
+        centre is taken from the clean edge and the width nearby (0: off).
+    extend_ends : bool
+        Follow the band beyond the chain's ends.
+    bridge_fraction : float
+        Runs without a band up to this long inside a seam are bridged (rust
+        across the gap, a stretch where raking light reaches the gap floor).
+    end_trim_px : float
+        Each end is pulled in by this much: the last profiles straddle the
+        plates' ends.
+    min_relative_score : float
+        A further seam must score at least this fraction of the best one.
+    max_seams : int
+        Most seams reported; the testbed's workpieces have one joint, and a
+        decoy reported beside the seam would be followed as readily.
+    hough_fallback : bool
+        When no chain is a seam, try the strongest lines of an oriented Hough
+        transform of the ridges (:mod:`pipeline.stages.lines`): a gap as faint
+        as the texture (diffuse light) breaks into short ridges that no
+        chain joins, but they line up.
+    hough_candidates : int
+        Lines tried.
+    hough_vote_cap : float
+        A ridge pixel's vote is its response clipped at this many texture levels.
+    hough_min_valid_fraction : float
+        ``min_valid_fraction`` for those lines: such a gap is seen only where
+        the table under it is brighter than the texture's dark patches.
+    output_step_px : float
+        Spacing of the output points along the seam.
+    """
+
+    grey_weights: tuple[float, float, float] = (0.3, 0.6, 0.1)
+    working_side_px: int = 640
+    sigmas: tuple[float, ...] = (1.0, 1.8)
+    side_factor: float = 2.5
+    high_k: float = 4.0
+    low_k: float = 2.0
+    min_ridge_depth: float = 6.0
+    min_seam_fraction: float = 0.15
+    join_gap_fraction: float = 0.08
+    max_candidates: int = 5
+    skip_fraction: float = 0.3
+    profile_step_px: float = 2.0
+    along_window: int = 7
+    smoothing_fraction: float = 0.03
+    refine_passes: int = 2
+    depth_k: float = 3.0
+    min_depth: float = 4.0
+    min_valid_fraction: float = 0.5
+    level_asymmetry_scale: float = 0.06
+    flank_span_px: float = 12.0
+    centre_roughness_scale: float = 0.18
+    min_likeness: float = 0.3
+    max_width_variation: float = 0.35
+    ragged_edge_px: float = 0.2
+    extend_ends: bool = True
+    bridge_fraction: float = 0.08
+    end_trim_px: float = 1.0
+    min_relative_score: float = 0.7
+    max_seams: int = 1
+    hough_fallback: bool = True
+    hough_candidates: int = 6
+    hough_vote_cap: float = 4.0
+    hough_min_valid_fraction: float = 0.3
+    output_step_px: float = 1.0
+
+    def __post_init__(self):
+        checks = [
+            (len(tuple(self.grey_weights)) == 3, "grey_weights must be 3 numbers (R, G, B)"),
+            (int(self.working_side_px) == self.working_side_px and self.working_side_px >= 64,
+             "working_side_px must be an integer >= 64"),
+            (len(tuple(self.sigmas)) >= 1 and min(self.sigmas) > 0, "sigmas must be one or more positive scales"),
+            (self.side_factor > 0, "side_factor must be > 0"),
+            (0 < self.low_k <= self.high_k, "need 0 < low_k <= high_k"),
+            (self.profile_step_px > 0, "profile_step_px must be > 0"),
+            (int(self.along_window) == self.along_window and self.along_window >= 1, "along_window must be an integer >= 1"),
+            (self.smoothing_fraction > 0, "smoothing_fraction must be > 0"),
+            (int(self.refine_passes) == self.refine_passes and self.refine_passes >= 1, "refine_passes must be an integer >= 1"),
+            (0.0 <= self.min_valid_fraction <= 1.0, "min_valid_fraction must be in [0, 1]"),
+            (0.0 <= self.hough_min_valid_fraction <= 1.0, "hough_min_valid_fraction must be in [0, 1]"),
+            (0.0 <= self.min_likeness <= 1.0, "min_likeness must be in [0, 1]"),
+            (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
+             "level_asymmetry_scale and centre_roughness_scale must be > 0"),
+            (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
+             "hough_candidates must be an integer >= 0"),
+            (self.max_seams >= 1, "max_seams must be >= 1"),
+            (self.output_step_px > 0, "output_step_px must be > 0"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"RobustParams: {message}")
+        self.grey_weights = tuple(float(x) for x in self.grey_weights)
+        self.sigmas = tuple(float(x) for x in self.sigmas)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class _Timer:
+    def __init__(self):
+        self.ms: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.ms[name] = self.ms.get(name, 0.0) + (now - self._t) * 1000.0
+        self._t = now
+
+
+@dataclass
+class _Band:
+    """Where to look across one candidate (full-resolution px)."""
+
+    search: float
+    half_width: float
+    reach: float
+
+
+@dataclass
+class _Located:
+    """One pass of edge location along a curve."""
+
+    t: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    centre: np.ndarray
+    width: np.ndarray
+    depth: np.ndarray
+    left_level: np.ndarray
+    right_level: np.ndarray
+    floor: np.ndarray
+    valid: np.ndarray
+    spread: np.ndarray
+
+
+def _locate(grey: np.ndarray, curve: SplineCurve, t: np.ndarray, band: _Band, window: int,
+            threshold: float, anchor: float = 0.0) -> _Located:
+    """Locate the gap's edges on profiles along the normals of ``curve`` at parameters ``t``.
+
+    With ``anchor > 0``, where one edge is ragged (its local jitter above
+    ``anchor`` px and three times the other's) the centre is put half the
+    clean neighbourhood's width from the other, clean edge (:func:`_anchor_ragged`).
+    """
+    points = curve.evaluate(t)
+    normals = curve.normal(t)
+    offsets, raw = normal_profiles(grey, points, normals, band.reach, 0.5)
+    profiles = smooth_along(raw, window)
+    edges = locate_gap_edges(offsets, profiles, band.search, band.half_width)
+    valid = edges.valid & (edges.depth > threshold) & (np.abs(edges.centre) <= band.search)
+    centre, width = edges.centre, edges.width
+    if anchor > 0 and valid.sum() >= 31:
+        short = edges if window <= 3 else locate_gap_edges(offsets, smooth_along(raw, 3), band.search, band.half_width)
+        centre, width = _anchor_ragged(t, centre, width, valid, short, anchor)
+    return _Located(t, points, normals, centre, width, edges.depth, edges.left_level, edges.right_level,
+                    edges.floor, valid, np.column_stack([edges.left_spread, edges.right_spread]))
+
+
+def _local_jitter(edge: np.ndarray, window: int = 31) -> np.ndarray:
+    """Robust spread of an edge's offsets about their running median, averaged over ``window`` neighbours (NaN-aware).
+
+    The mean absolute residual times 1.2533 (the standard deviation for
+    Gaussian residuals), over the finite neighbours only.
+    """
+    good = np.isfinite(edge)
+    if not good.any():
+        return np.full(len(edge), np.nan)
+    filled = np.interp(np.arange(len(edge)), np.flatnonzero(good), edge[good])
+    residual = np.where(good, np.abs(edge - _running_median(filled, 15)), 0.0)
+    kernel = np.ones(window)
+    total = np.convolve(residual, kernel, mode="same")
+    count = np.convolve(good.astype(np.float64), kernel, mode="same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return 1.2533 * total / count
+
+
+def _anchor_ragged(t, centre, width, valid, short, ragged_px):
+    """Re-centre the gap where one of its edges is not a cut edge but a shadow's border.
+
+    Light that reaches into the gap (its azimuth near the seam's direction)
+    lights a strip of the gap floor beside one wall, at about the plate's
+    brightness: the dark band then fills only part of the opening, bounded
+    by the other wall's cut edge and by the border of the shadow on the
+    floor. A cut edge is straight; a shadow border is ragged (shadow-map
+    steps in the testbed, a penumbra on a real lamp). There the centre is
+    put half the width measured nearby (where both edges are clean) from
+    the clean edge.
+    """
+    left_short = short.left
+    right_short = short.right
+    jl = _local_jitter(np.where(valid, left_short, np.nan))
+    jr = _local_jitter(np.where(valid, right_short, np.nan))
+    # The lit strip goes on along the seam: close the runs, and keep their margins out of the reference too.
+    ragged_left = valid & _close_runs((jl > ragged_px) & (jl > 3.0 * jr), 30)
+    ragged_right = valid & _close_runs((jr > ragged_px) & (jr > 3.0 * jl), 30)
+    clean = valid & ~_close_runs(ragged_left | ragged_right, 30, grow=15)
+    if not (ragged_left | ragged_right).any() or clean.sum() < 20:
+        return centre, width
+    # The opening holds the dark band: never narrower than it.
+    reference = np.maximum(_reference_width(t, width, clean), width)
+    left = centre - 0.5 * width
+    right = centre + 0.5 * width
+    left = np.where(ragged_left, right - reference, left)
+    right = np.where(ragged_right, left + reference, right)
+    return 0.5 * (left + right), right - left
+
+
+def _close_runs(mask: np.ndarray, gap: int, grow: int = 0) -> np.ndarray:
+    """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side."""
+    out = mask.copy()
+    for a, b in _runs(~mask):
+        if a > 0 and b < len(mask) and b - a <= gap:
+            out[a:b] = True
+    if grow > 0 and out.any():
+        out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
+    return out
+
+
+def _reference_width(t, width, clean):
+    """Width at every ``t`` from the clean points: interpolated between them, held at the nearest beyond them.
+
+    Held, not extrapolated: a gap's width drifts either way (a linear gap
+    widens, a bent strip's wanders), and holding errs by the drift over the
+    ragged stretch only.
+    """
+    return np.interp(t, t[clean], width[clean])
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, stop)`` index ranges of the True runs of a boolean array."""
+    if not mask.any():
+        return []
+    padded = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+@dataclass
+class _Stats:
+    """What the seam's band looks like: medians over its located points."""
+
+    width: float
+    depth: float
+    floor: float
+
+
+def _stats(located: _Located, good: np.ndarray) -> _Stats:
+    return _Stats(float(np.median(located.width[good])), float(np.median(located.depth[good])),
+                  float(np.median(located.floor[good])))
+
+
+def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | None = None,
+                min_depth_fraction: float = 0.4) -> np.ndarray:
+    """Points whose band is the seam's: valid, a fair part of its depth, nearly as dark, about the width nearby.
+
+    The gap's width changes along the seam (a linear gap doubles), so the
+    width is compared with ``reference_width`` (default: the running median
+    of the valid widths nearby), and only kept within a broad range of the
+    seam's median width. The floor (the gap's darkest level) must reach half
+    way down from the sides to the seam's: texture streaks and grain on the
+    table beyond the workpiece are shallow dark lines, not a dark gap.
+    """
+    valid = (located.valid & (located.depth >= min_depth_fraction * stats.depth)
+             & (located.floor <= stats.floor + 0.5 * stats.depth))
+    if valid.sum() < 3:
+        return valid
+    w = located.width
+    if reference_width is None:
+        filled = np.interp(np.arange(len(w)), np.flatnonzero(valid), w[valid])
+        reference_width = _running_median(filled, 41)
+    return (valid & (np.abs(w - reference_width) <= np.maximum(0.35 * reference_width, 2.0))
+            & (w >= 0.4 * stats.width) & (w <= 2.5 * stats.width))
+
+
+def _moved(located: _Located, keep: np.ndarray) -> np.ndarray:
+    return located.points[keep] + located.centre[keep, None] * located.normals[keep]
+
+
+def _refine_candidate(grey, chain_full, band: _Band, p: RobustParams, smoothing_px, threshold):
+    """Locate the gap along one candidate chain, fit, extend.
+
+    Returns ``(curve, located, stats, info)``; ``curve`` is None when
+    the candidate is dropped early (``info["reason"]`` says why).
+    """
+    info: dict = {"chain_px": len(chain_full)}
+    step = p.profile_step_px
+    curve = fit_spline_curve(chain_full[::2] if len(chain_full) >= 16 else chain_full, smoothing_px=smoothing_px)
+    # Coarse pass: the chain is within a pixel or two of the gap at the working scale.
+    _, t = curve.sample(2.0 * step)
+    located = _locate(grey, curve, t, band, max(3, p.along_window // 2), threshold)
+    good = located.valid
+    if good.sum() < max(8, 0.3 * len(good)):
+        info["reason"] = f"band found on {good.mean():.0%} of the chain"
+        return None, None, None, info
+    stats = _stats(located, good)
+    curve = fit_spline_curve(_moved(located, good), weights=located.depth[good], smoothing_px=smoothing_px)
+    # Fine passes: search only around the curve, profiles just wide enough for the band and its sides.
+    fine = _Band(search=2.0 + 0.25 * stats.width, half_width=0.5 * stats.width + 3.0, reach=0.5 * stats.width + 12.0)
+    for _ in range(max(1, p.refine_passes - 1)):
+        _, t = curve.sample(step)
+        located = _locate(grey, curve, t, fine, p.along_window, threshold, p.ragged_edge_px)
+        good = _consistent(located, stats)
+        if good.sum() < 8:
+            info["reason"] = "band lost on the refined curve"
+            return None, None, None, info
+        stats = _stats(located, good)
+        curve = fit_spline_curve(_moved(located, good), weights=located.depth[good], smoothing_px=smoothing_px)
+    # Before following it further: plate levels either side so different that the likeness
+    # check must fail (an outer edge's shadow, plate on one side only) end it here.
+    asymmetry, _ = _flank_asymmetry(grey, curve, curve.t_range, stats.width, p.flank_span_px)
+    if asymmetry > p.level_asymmetry_scale * np.sqrt(-2.0 * np.log(max(p.min_likeness, 1e-9))):
+        info.update(level_asymmetry=asymmetry,
+                    reason=f"plate levels either side differ by {asymmetry:.0%} (plate on one side only: "
+                           "an outer edge's shadow)")
+        return None, None, None, info
+    if p.extend_ends:
+        curve = _extend(grey, curve, fine, p, smoothing_px, threshold, stats)
+    # Final pass with a short window along the seam, so that its ends are sharp.
+    lo, hi = curve.t_range
+    t = np.arange(lo, hi + 0.5 * step, step)
+    located = _locate(grey, curve, t, fine, 3, threshold, p.ragged_edge_px)
+    info["search_px"] = fine.search
+    return curve, located, stats, info
+
+
+def _extend(grey, curve: SplineCurve, band: _Band, p: RobustParams, smoothing_px, threshold, stats: _Stats):
+    """Follow the band beyond both ends of the curve while it goes on as the seam's, then refit.
+
+    Along the curve extrapolated to the image border, the run of points where
+    the band is the seam's (bridging gaps up to ``bridge_fraction`` of the diagonal: rust across
+    the gap, a stretch where the raking light reaches the gap floor) that
+    overlaps the curve most; refit and repeat while it grows.
+    """
+    step = p.profile_step_px
+    h, w = grey.shape
+    diagonal = float(np.hypot(h, w))
+    bridge = int(round(p.bridge_fraction * diagonal / step))
+    for _ in range(2):
+        lo, hi = curve.t_range
+        ends = curve.evaluate([lo, hi])
+        out = curve.tangent([lo, hi]) * np.array([[-1.0], [1.0]])
+        limits = []
+        for (u, v), (du, dv) in zip(ends, out):
+            ts = [diagonal]
+            for pos, d, size in ((u, du, w), (v, dv, h)):
+                if d > 1e-9:
+                    ts.append((size - 1 - pos) / d)
+                elif d < -1e-9:
+                    ts.append(-pos / d)
+            limits.append(max(0.0, min(ts)))
+        t = np.concatenate([np.arange(lo - limits[0], lo, step), np.arange(lo, hi, step),
+                            np.arange(hi, hi + limits[1] + step, step)])
+        located = _locate(grey, curve, t, band, 3, threshold, p.ragged_edge_px)
+        inside = (t >= lo) & (t <= hi)
+        # Beyond the ends the band must go on as it was at them: the width held from the end on.
+        known = _consistent(located, stats) & inside
+        if known.sum() < 8:
+            return curve
+        reference = np.interp(t, t[known], _running_median(located.width[known], 41))
+        valid = _consistent(located, stats, reference)
+        # ... and stay on the extrapolated curve, which is only good near it.
+        valid &= inside | (np.abs(located.centre) <= 1.0 + 0.25 * stats.width)
+        run = _longest_through(valid, inside, bridge)
+        if run is None:
+            return curve
+        a, b = run
+        keep = np.zeros(len(t), bool)
+        keep[a:b] = valid[a:b]
+        if keep.sum() < 8 or (t[a] >= lo - step and t[b - 1] <= hi + step):
+            return curve
+        curve = fit_spline_curve(_moved(located, keep), weights=located.depth[keep], smoothing_px=smoothing_px)
+    return curve
+
+
+def _longest_through(valid: np.ndarray, inside: np.ndarray, bridge: int) -> tuple[int, int] | None:
+    """``[start, stop)`` of the run of ``valid`` (False runs up to ``bridge`` long bridged) overlapping ``inside`` most.
+
+    The run is trimmed to its first and last valid point; None when nothing is valid.
+    """
+    best, best_count = None, 0
+    for a, b in _runs(_close_runs(valid, bridge)):
+        count = int((valid[a:b] & inside[a:b]).sum())
+        if count > best_count:
+            best, best_count = (a, b), count
+    if best is None:
+        return None
+    a, b = best
+    idx = np.flatnonzero(valid[a:b])
+    return a + int(idx[0]), a + int(idx[-1]) + 1
+
+
+def _flank_asymmetry(grey, curve: SplineCurve, t_range, width: float, span: float, clearance: float = 3.0):
+    """Relative difference of the plate levels either side of a seam, and the two levels.
+
+    Each flank's level is the 75th percentile over a strip ``span`` px wide,
+    ``clearance`` px beyond the gap's edge, along the whole seam: the upper
+    quantile is the bare steel's level, which rust, grime or a scratch on
+    one side darkens or brightens in patches only; a table beside a plate
+    differs all along (by the plate-table contrast).
+    """
+    t = np.arange(t_range[0], t_range[1] + 1e-9, 4.0)
+    if len(t) < 2:
+        t = np.asarray(t_range, dtype=np.float64)
+    near = 0.5 * width + clearance
+    offsets, profiles = normal_profiles(grey, curve.evaluate(t), curve.normal(t), near + span, 1.0)
+    left = float(np.percentile(profiles[:, (offsets <= -near) & (offsets >= -near - span)], 75))
+    right = float(np.percentile(profiles[:, (offsets >= near) & (offsets <= near + span)], 75))
+    return abs(left - right) / max(left, right, 1.0), [left, right]
+
+
+def _order(points: np.ndarray, width: np.ndarray):
+    """Start at the end with the smaller u (then the smaller v)."""
+    a, b = points[0], points[-1]
+    if (b[0], b[1]) < (a[0], a[1]):
+        return points[::-1].copy(), width[::-1].copy()
+    return points, width
+
+
+def _running_median(values: np.ndarray, window: int) -> np.ndarray:
+    """Running median over ``window`` (odd) neighbours, ends repeated."""
+    window = max(1, int(window) | 1)
+    if window == 1 or len(values) < 3:
+        return np.asarray(values, dtype=np.float64).copy()
+    return ndimage.median_filter(np.asarray(values, dtype=np.float64), size=window, mode="nearest")
+
+
+def _overlap(a: np.ndarray, b: np.ndarray, tol: float) -> float:
+    """Fraction of points of ``a`` within ``tol`` px of points ``b``."""
+    if len(a) == 0 or len(b) == 0:
+        return 0.0
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(b).query(a, k=1)
+    return float(np.mean(d <= tol))
+
+
+def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
+    """Refine one candidate chain (working-image px) and check it.
+
+    Returns ``(candidate, info)``: ``candidate`` is ``(score, points, width, info)``
+    or None when the chain is not a seam (``info["reason"]`` says why).
+    ``min_valid`` is the least fraction of the seam where its band must be found.
+    """
+    p, grey, small, valley, factor = ctx.p, ctx.grey, ctx.small, ctx.valley, ctx.factor
+    smoothing_px, threshold, diagonal, min_len = ctx.smoothing_px, ctx.threshold, ctx.diagonal, ctx.min_len
+    if len(chain) < 4:
+        return None, {"reason": "chain too short"}
+    chain_full = (chain + 0.5) * factor - 0.5
+    rows = np.clip(np.rint(chain[:, 1]).astype(int), 0, small.shape[0] - 1)
+    cols = np.clip(np.rint(chain[:, 0]).astype(int), 0, small.shape[1] - 1)
+    # The valley's matched scale says about how wide the band is.
+    half = float(np.median(valley.sigma[rows, cols])) * p.side_factor * factor
+    band = _Band(search=max(3.0, half + 1.0), half_width=max(3.0, 1.5 * half + 1.0),
+                 reach=max(3.0, 1.5 * half + 1.0) + 10.0)
+    curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold)
+    info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
+    if curve is None:
+        return None, info
+    consistent = _consistent(located, stats)
+    run = _longest_through(consistent, np.ones(len(consistent), bool),
+                           int(round(p.bridge_fraction * diagonal / p.profile_step_px)))
+    if run is None:
+        return None, {**info, "reason": "no band along the fitted curve"}
+    a, b = run
+    sel = slice(a, b)
+    valid = consistent[sel]
+    length = float(np.linalg.norm(np.diff(located.points[sel], axis=0), axis=1).sum())
+    vw = located.width[sel][valid]
+    depth = located.depth[sel][valid]
+    level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
+                                               float(np.median(vw)), p.flank_span_px)
+    width_med = float(np.median(vw))
+    left = (located.centre - 0.5 * located.width)[sel][valid]
+    right = (located.centre + 0.5 * located.width)[sel][valid]
+    jitter = [1.4826 * float(np.median(np.abs(e - _running_median(e, 15)))) for e in (left, right)]
+    # Not the edges' jitter: a shadow's ragged border bounds the dark band on a lit gap floor too.
+    penalty = (level_asymmetry / p.level_asymmetry_scale) ** 2 + (curve.residual_rms_px / p.centre_roughness_scale) ** 2
+    likeness = float(np.exp(-0.5 * penalty))
+    info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=float(np.median(depth)),
+                width_median_px=width_med,
+                width_variation=float(np.median(np.abs(vw - width_med)) / max(width_med, 1e-6)),
+                levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter,
+                fit_rms_px=curve.residual_rms_px, likeness=likeness,
+                floor=float(np.median(located.floor[sel][valid])),
+                edge_spread_px=[float(np.median(located.spread[sel][valid, k])) for k in range(2)])
+    checks = [
+        (length >= min_len, f"length {length:.0f} px < {min_len:.0f} px"),
+        (info["valid_fraction"] >= min_valid,
+         f"band found on {info['valid_fraction']:.0%} of it < {min_valid:.0%}"),
+        (info["width_variation"] <= p.max_width_variation,
+         f"width varies by {info['width_variation']:.2f} > {p.max_width_variation}"),
+        (likeness >= p.min_likeness,
+         f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: plate levels differ by "
+         f"{level_asymmetry:.0%}, centre RMS {curve.residual_rms_px:.2f} px; an outer edge's shadow?)"),
+    ]
+    failed = [message for ok, message in checks if not ok]
+    if failed:
+        return None, {**info, "reason": failed[0]}
+    keep = np.zeros(len(consistent), bool)
+    keep[sel] = valid
+    final = fit_spline_curve(_moved(located, keep), weights=located.depth[keep], smoothing_px=smoothing_px)
+    # Output: a last fit through the final (short-window, ends-sharp) centres over the band's extent.
+
+    info["fit_rms_px"] = final.residual_rms_px
+    trim = p.end_trim_px
+    t0, t1 = final.params[0] + trim, final.params[-1] - trim
+    points, t_out = final.sample(p.output_step_px, (t0, t1))
+    out_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+    if out_length < min_len:
+        return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
+    width = np.interp(t_out, final.params, _running_median(vw, 9))
+    score = length * float(np.median(depth)) * info["valid_fraction"] * likeness
+    info["score"] = score
+    return (score, points, width, info), info
+
+
+@dataclass
+class _Context:
+    """What every candidate's refinement needs."""
+
+    p: RobustParams
+    grey: np.ndarray
+    small: np.ndarray
+    valley: object
+    factor: int
+    smoothing_px: float
+    threshold: float
+    diagonal: float
+    min_len: float
+
+
+def _hough_chains(ridges, valley, level, min_length, p: RobustParams) -> list[np.ndarray]:
+    """Runs of ridge pixels on the strongest lines of the oriented Hough transform (working-image px).
+
+    Each direction's votes are divided by their median over the lines that
+    have any: texture with a grain (brushed steel) votes for its own
+    direction everywhere, a seam for one line.
+    """
+    acc, thetas, rhos = oriented_hough(ridges, valley.nx, valley.ny, p.hough_vote_cap * max(level, 1e-6))
+    if not (acc > 0).any():
+        return []
+    background = np.array([np.median(row[row > 0]) if (row > 0).any() else np.inf for row in acc])
+    acc = acc / np.maximum(background, 1e-9)[:, None]
+    chains = []
+    for k, r in hough_peaks(acc, p.hough_candidates):
+        run = line_run(ridges, valley.nx, valley.ny, thetas[k], rhos[r], 2.0, 15.0, 0.25 * min_length)
+        if len(run) >= 4 and np.linalg.norm(run[-1] - run[0]) >= 0.5 * min_length:
+            chains.append(run)
+    return chains
+
+
+@register_method("robust", RobustParams, "valley filter, sub-pixel edge pair along normals, robust spline")
+def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stages: bool = False) -> Detection:
+    """Detect weld seams with the robust method.
+
+    Parameters
+    ----------
+    rgb : ndarray, shape (H, W, 3), uint8
+    params : RobustParams, optional
+    keep_stages : bool
+        Keep the stage images (``01_grey`` ... ``06_fit``).
+
+    Returns
+    -------
+    Detection
+        ``found=False`` with a reason when no candidate passes the checks.
+    """
+    p = params or RobustParams()
+    timer = _Timer()
+    h, w = rgb.shape[:2]
+    diagonal = float(np.hypot(h, w))
+    stages: dict[str, np.ndarray] = {}
+    diag: dict = {"params": p.to_dict()}
+
+    def finish(found, seams, reason):
+        timer.ms["total"] = sum(timer.ms.values())
+        return Detection(found=found, method="robust", image_size=(w, h), seams=seams, timings_ms=timer.ms,
+                         stages=stages, diagnostics=diag, reason=reason)
+
+    grey = to_grey(rgb, p.grey_weights)
+    timer.lap("grey")
+    factor = max(1, int(round(max(h, w) / p.working_side_px)))
+    small = cv2.resize(grey, (w // factor, h // factor), interpolation=cv2.INTER_AREA) if factor > 1 else grey
+    timer.lap("reduce")
+    valley = valley_response(small, p.sigmas, p.side_factor)
+    timer.lap("valley")
+    ridges = ridge_thin(valley)
+    values = ridges[ridges > 0]
+    # The texture's ridge level; where ridges are sparse (a clean surface) they are lines, not texture.
+    level = float(np.median(values)) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
+    high = max(p.high_k * level, p.min_ridge_depth)
+    low = min(max(p.low_k * level, 0.5 * p.min_ridge_depth), high)
+    mask = hysteresis(ridges, low, high)
+    timer.lap("hysteresis")
+    diag.update(factor=factor, ridge_level=level, hysteresis=[low, high])
+    min_len_small = p.min_seam_fraction * diagonal / factor
+    _, chains = skeleton_chains(mask, 0.5 * min_len_small, 0.25 * min_len_small, max_paths=4 * p.max_candidates)
+    chains = join_chains(chains, p.join_gap_fraction * diagonal / factor)
+    chains = [c for c in chains if len(c) >= 0.4 * min_len_small]
+    # Refine the strongest: total ridge response along each chain.
+    strength = [float(ridges[np.clip(np.rint(c[:, 1]).astype(int), 0, small.shape[0] - 1),
+                             np.clip(np.rint(c[:, 0]).astype(int), 0, small.shape[1] - 1)].sum()) for c in chains]
+    order = np.argsort(strength)[::-1][: p.max_candidates]
+    chains = [chains[i] for i in order]
+    strengths = [strength[i] for i in order]
+    timer.lap("chains")
+    if keep_stages:
+        stages["01_grey"] = grey
+        scale = 255.0 / max(float(np.percentile(valley.response, 99.9)), 1.0)
+        stages["02_valley"] = cv2.resize(np.clip(valley.response * scale, 0, 255).astype(np.uint8), (w, h),
+                                         interpolation=cv2.INTER_NEAREST)
+        stages["03_hysteresis"] = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
+    if not chains and not p.hough_fallback:
+        return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
+
+    noise = noise_level(grey)
+    threshold = max(p.min_depth, p.depth_k * noise)
+    smoothing_px = p.smoothing_fraction * diagonal
+    diag.update(noise_level=noise, depth_threshold=threshold)
+    seams: list[Seam] = []
+    candidates = []
+    rejected = []
+    min_len = p.min_seam_fraction * diagonal
+    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len)
+    accepted_strength = 0.0
+    for chain, chain_strength in zip(chains, strengths):
+        # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
+        if chain_strength < p.skip_fraction * accepted_strength:
+            rejected.append({"chain_px": len(chain), "reason": "much weaker than the accepted seam (not refined)"})
+            continue
+        candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction)
+        (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+        if candidate is not None:
+            accepted_strength = max(accepted_strength, chain_strength)
+    if not candidates and p.hough_fallback:
+        # No chain was a seam: look for a long faint line, its ridges aligned but broken by texture.
+        tried = np.vstack(chains) if chains else np.zeros((0, 2))
+        for chain in _hough_chains(ridges, valley, level, min_len_small, p):
+            # A line along a chain already judged is that chain again, judged more leniently: skip it.
+            if _overlap(chain, tried, 3.0) > 0.5:
+                continue
+            candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction)
+            info["source"] = "hough"
+            (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+    timer.lap("refine")
+    candidates.sort(key=lambda c: -c[0])
+    for score, points, width, info in candidates:
+        if len(seams) >= p.max_seams:
+            break
+        if seams and score < p.min_relative_score * candidates[0][0]:
+            rejected.append({**info, "reason": f"score {score:.0f} < {p.min_relative_score:.0%} of the best seam's"})
+            continue
+        if any(_overlap(points, s.points_px, max(3.0, 0.5 * info["width_median_px"] + 2.0)) > 0.3 for s in seams):
+            rejected.append({**info, "reason": "duplicate of a stronger seam"})
+            continue
+        points, width = _order(points, width)
+        seams.append(Seam(points, width, info))
+    seams.sort(key=lambda s: -s.length_px)
+    timer.lap("select")
+    diag["rejected"] = rejected
+    diag["n_candidates"] = len(chains)
+    if keep_stages:
+        overlay = rgb.copy()
+        for s in seams:
+            pts = np.rint(s.points_px * 4).astype(np.int32).reshape(-1, 1, 2)
+            cv2.polylines(overlay, [pts], False, (255, 40, 40), 1, cv2.LINE_AA, shift=2)
+        stages["04_fit"] = overlay
+    if not seams:
+        if not rejected:
+            return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
+        reason = "no candidate passed the checks: " + "; ".join(r["reason"] for r in rejected[:3])
+        return finish(False, [], reason)
+    return finish(True, seams, "")

@@ -1,0 +1,264 @@
+"""A robust smoothing spline through noisy seam points (instead of one global polynomial).
+
+The seam's centre line is smooth but not a polynomial of low degree in
+general (a bent platband, a cut spline profile, lens distortion), and a few
+of the points located across it are wrong (rust on the edge, a scratch
+across the gap). Here:
+
+- *Curve*: a parametric cubic P-spline ``(u, v) = C(t)``, ``t`` the arc
+  length along the (lightly smoothed) input points: B-splines on knots
+  ``knot_spacing_px`` apart, coefficients by penalised least squares with a
+  third-difference penalty (Eilers and Marx 1996), which leaves parabolas
+  unbiased. The penalty is set from
+  ``smoothing_px``, the length below which bends are smoothed out, so it
+  does not depend on how densely the seam is sampled. Unlike an
+  interpolating or least-squares spline, it stays well defined across runs
+  with no data (a rust patch), and it extrapolates as the parabola of its
+  end (what following a seam beyond its ends needs).
+- *Speed*: the 4 non-zero cubic B-splines of each point in closed form and
+  the normal equations in band storage, solved by banded Cholesky.
+- *Robustness*: iteratively reweighted, Tukey's biweight on the residual
+  across the curve, its scale ``1.4826 MAD`` (at least ``min_scale_px``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy.interpolate import BSpline
+from scipy.linalg import solveh_banded
+
+__all__ = ["SplineCurve", "fit_spline_curve"]
+
+
+@dataclass
+class SplineCurve:
+    """A fitted smooth curve.
+
+    Attributes
+    ----------
+    spline : scipy.interpolate.BSpline
+        ``t -> (u, v)``, vector valued.
+    t_range : ndarray, shape (2,)
+        Parameter range covered by the data (px of arc length).
+    residual_rms_px : float
+        RMS residual across the curve of the points that kept weight > 0.5.
+    weights : ndarray, shape (N,)
+        Final robust weight of each input point (0 = outlier).
+    residuals : ndarray, shape (N,)
+        Signed residual of each input point across the curve (px).
+    params : ndarray, shape (N,)
+        Curve parameter of each input point.
+    """
+
+    spline: BSpline
+    t_range: np.ndarray
+    residual_rms_px: float
+    weights: np.ndarray
+    residuals: np.ndarray
+    params: np.ndarray
+
+    def evaluate(self, t) -> np.ndarray:
+        """Points ``(u, v)`` at parameters ``t``, shape (N, 2) (extrapolated outside the knots)."""
+        return np.asarray(self.spline(np.asarray(t, dtype=np.float64), extrapolate=True)).reshape(-1, 2)
+
+    def __post_init__(self):
+        self._derivative = self.spline.derivative()
+
+    def tangent(self, t) -> np.ndarray:
+        """Unit tangents at ``t``, shape (N, 2)."""
+        d = np.asarray(self._derivative(np.asarray(t, dtype=np.float64), extrapolate=True)).reshape(-1, 2)
+        return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+
+    def normal(self, t) -> np.ndarray:
+        """Unit normals ``(-dv, du)`` at ``t``, shape (N, 2) (the convention of ``profile.normals_of``)."""
+        d = self.tangent(t)
+        return np.column_stack([-d[:, 1], d[:, 0]])
+
+    def sample(self, step_px: float = 1.0, t_range=None) -> tuple[np.ndarray, np.ndarray]:
+        """Points about ``step_px`` apart in arc length over ``t_range`` (default: the data's).
+
+        Returns
+        -------
+        points : ndarray, shape (M, 2)
+        t : ndarray, shape (M,)
+            Their parameters.
+        """
+        lo, hi = self.t_range if t_range is None else t_range
+        if hi <= lo:
+            t = np.array([lo], np.float64)
+            return self.evaluate(t), t
+        count = max(64, int((hi - lo) / max(step_px, 1e-3) * 4) + 1)
+        dense_t = np.linspace(lo, hi, count)
+        dense = self.evaluate(dense_t)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+        n = max(2, int(np.ceil(arc[-1] / step_px)) + 1)
+        t = np.interp(np.linspace(0.0, arc[-1], n), arc, dense_t)
+        return self.evaluate(t), t
+
+    def length_px(self, t_range=None) -> float:
+        """Arc length over ``t_range`` (default: the data's)."""
+        points, _ = self.sample(1.0, t_range)
+        return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+
+
+def _chord_parameter(points: np.ndarray) -> np.ndarray:
+    """Arc length along the points after a short running mean (so noise does not stretch it)."""
+    n = len(points)
+    k = min(9, n if n % 2 == 1 else n - 1)
+    if k >= 3:
+        pad = np.pad(points, ((k // 2, k // 2), (0, 0)), mode="edge")
+        c = np.cumsum(np.vstack([np.zeros((1, 2)), pad]), axis=0)
+        smooth = (c[k:] - c[:-k]) / k
+    else:
+        smooth = points
+    step = np.linalg.norm(np.diff(smooth, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(step)])
+
+
+def _uniform_cubic_basis(t: np.ndarray, spacing: float, n_intervals: int) -> tuple[np.ndarray, np.ndarray]:
+    """The 4 non-zero uniform cubic B-splines at each ``t`` in ``[0, n_intervals * spacing]``.
+
+    With knots ``spacing * (-3 .. n_intervals + 3)``, the point in interval
+    ``j`` (local coordinate ``x`` in [0, 1)) meets coefficients ``j .. j + 3``
+    with weights ``(1-x)^3/6, (3x^3 - 6x^2 + 4)/6, (-3x^3 + 3x^2 + 3x + 1)/6, x^3/6``.
+    """
+    u = np.clip(t / spacing, 0.0, n_intervals - 1e-9)
+    first = np.floor(u).astype(np.int64)
+    x = u - first
+    x2, x3 = x * x, x * x * x
+    values = np.column_stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
+    return first, np.ascontiguousarray(values)
+
+
+@numba.njit(cache=True, nogil=True)
+def _assemble(first, values, weights, points, n_coef):
+    """Upper band storage of ``B^T W B`` and ``B^T W P`` for a B-spline design (``values[i, a]`` at column ``first[i] + a``)."""
+    n, width = values.shape
+    band = np.zeros((width, n_coef))
+    rhs = np.zeros((n_coef, 2))
+    for i in range(n):
+        w = weights[i]
+        if w == 0.0:
+            continue
+        j0 = first[i]
+        for a in range(width):
+            va = w * values[i, a]
+            rhs[j0 + a, 0] += va * points[i, 0]
+            rhs[j0 + a, 1] += va * points[i, 1]
+            for c in range(a, width):
+                band[width - 1 - (c - a), j0 + c] += va * values[i, c]
+    return band, rhs
+
+
+@numba.njit(cache=True, nogil=True)
+def _evaluate_design(first, values, coef):
+    n, width = values.shape
+    out = np.zeros((n, 2))
+    for i in range(n):
+        for a in range(width):
+            out[i, 0] += values[i, a] * coef[first[i] + a, 0]
+            out[i, 1] += values[i, a] * coef[first[i] + a, 1]
+    return out
+
+
+def _band_penalty(n_coef: int, order: int, width: int) -> np.ndarray:
+    """Upper band storage (``width`` rows) of ``D^T D``, D the ``order``-th difference matrix."""
+    stencil = np.diff(np.eye(order + 1), order, axis=0)[0]
+    band = np.zeros((width, n_coef))
+    rows = n_coef - order
+    for a in range(order + 1):
+        for c in range(a, order + 1):
+            band[width - 1 - (c - a), c:c + rows] += stencil[a] * stencil[c]
+    return band
+
+
+def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoothing_px: float = 40.0,
+                     knot_spacing_px: float | None = None, iterations: int = 4, tukey_c: float = 4.685,
+                     min_scale_px: float = 0.3) -> SplineCurve:
+    """Robust penalised cubic spline through ordered points.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        Points ``(u, v)`` in order along the curve, N >= 4.
+    weights : ndarray, shape (N,), optional
+        Prior weights (>= 0), e.g. how clearly each point was located.
+    smoothing_px : float
+        Bends shorter than about this are smoothed out.
+    knot_spacing_px : float, optional
+        Knot spacing; default ``smoothing_px / 3``.
+    iterations : int
+        Robust reweighting passes (0: plain weighted fit).
+    tukey_c : float
+        Tukey biweight constant in units of the residual scale.
+    min_scale_px : float
+        Floor on the residual scale (pixel quantisation).
+
+    Returns
+    -------
+    SplineCurve
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 2 or len(points) < 4:
+        raise ValueError(f"fit_spline_curve expects (N, 2) points with N >= 4, got shape {points.shape}")
+    if smoothing_px <= 0:
+        raise ValueError(f"smoothing_px must be > 0, got {smoothing_px!r}")
+    prior = np.ones(len(points)) if weights is None else np.clip(np.asarray(weights, dtype=np.float64), 0.0, None)
+    if prior.shape != (len(points),):
+        raise ValueError(f"weights must be shape ({len(points)},), got {prior.shape}")
+    t = _chord_parameter(points)
+    length = float(t[-1])
+    spacing = float(knot_spacing_px or smoothing_px / 3.0)
+    n_intervals = max(1, int(np.ceil(length / spacing)))
+    degree = 3
+    # Uniform knots running on past both ends (not clamped): then the
+    # coefficients of a polynomial are a polynomial in their index, and the
+    # difference penalty leaves it alone right up to the ends.
+    spacing = max(length, 1e-6) / n_intervals
+    knots = spacing * np.arange(-degree, n_intervals + degree + 1, dtype=np.float64)
+    n_coef = len(knots) - degree - 1
+    width = degree + 1
+    first, values = _uniform_cubic_basis(t, spacing, n_intervals)
+    # Third differences of the coefficients: a parabola (the paper's parabolic
+    # seam) is left unpenalised, so heavy smoothing does not bias it, near the
+    # ends either. Weighted so that the equivalent kernel is about
+    # smoothing_px wide whatever the sampling.
+    order = min(3, n_coef - 1)
+    points_per_interval = len(points) / n_intervals
+    lam = points_per_interval * (smoothing_px / spacing) ** (2 * order)
+    # Everything in band storage: no dense products or LU (the band's
+    # outside would fill with subnormal numbers, slow in some BLAS builds).
+    penalty = lam * _band_penalty(n_coef, order, width)
+    penalty[-1] += 1e-9
+    robust = np.ones(len(points))
+    residuals = np.zeros(len(points))
+    coef = None
+    for it in range(iterations + 1):
+        w = prior * robust
+        if w.sum() <= 0:
+            w = prior + 1e-12
+        band, rhs = _assemble(first, values, w, points, n_coef)
+        coef = solveh_banded(band + penalty, rhs)
+        fitted = _evaluate_design(first, values, coef)
+        # The points are dense along a smooth curve: differences of the fit give its direction.
+        tangent = np.gradient(fitted, axis=0)
+        tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        residuals = ((points - fitted) * normal).sum(axis=1)
+        if it == iterations:
+            break
+        good = prior > 0
+        scale = 1.4826 * float(np.median(np.abs(residuals[good]))) if good.any() else 0.0
+        scale = max(scale, min_scale_px)
+        u = residuals / (tukey_c * scale)
+        robust = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+    final = prior * robust
+    kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
+    rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
+    kept_t = t[final > 0] if (final > 0).any() else t
+    return SplineCurve(spline=BSpline(knots, coef, degree, extrapolate=True),
+                       t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
+                       weights=final, residuals=residuals, params=t)
