@@ -28,13 +28,13 @@ Then, beyond the paper (each step is documented where it is done):
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 
 import cv2
 import numba
 import numpy as np
 
+from ..timing import StageTimer
 from ..stages.background import boundary_polygon, polygon_mask, prune_inconsistent, side_line_test, table_level
 from ..stages.edges import adaptive_binary, dilate_erode, odd_at_least, sobel_magnitude
 from ..stages.fit import fit_seam
@@ -213,19 +213,6 @@ class PaperParams:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-class _Timer:
-    """Accumulates milliseconds per stage name."""
-
-    def __init__(self):
-        self.ms: dict[str, float] = {}
-        self._t = time.perf_counter()
-
-    def lap(self, name: str) -> None:
-        now = time.perf_counter()
-        self.ms[name] = self.ms.get(name, 0.0) + (now - self._t) * 1000.0
-        self._t = now
 
 
 def _draw_lines(rgb: np.ndarray, tests) -> np.ndarray:
@@ -457,7 +444,7 @@ def detect_paper(rgb: np.ndarray, params: PaperParams | None = None, keep_stages
     Detection
     """
     p = params or PaperParams()
-    timer = _Timer()
+    timer = StageTimer()
     h, w = rgb.shape[:2]
     diagonal = float(np.hypot(h, w))
     stages: dict[str, np.ndarray] = {}

@@ -40,13 +40,13 @@ or ridge level, or a fraction of its diagonal.
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from scipy import ndimage
 
+from ..timing import StageTimer
 from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.lines import hough_peaks, line_run, oriented_hough
@@ -219,17 +219,6 @@ class RobustParams:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-class _Timer:
-    def __init__(self):
-        self.ms: dict[str, float] = {}
-        self._t = time.perf_counter()
-
-    def lap(self, name: str) -> None:
-        now = time.perf_counter()
-        self.ms[name] = self.ms.get(name, 0.0) + (now - self._t) * 1000.0
-        self._t = now
 
 
 @dataclass
@@ -690,7 +679,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         ``found=False`` with a reason when no candidate passes the checks.
     """
     p = params or RobustParams()
-    timer = _Timer()
+    timer = StageTimer()
     h, w = rgb.shape[:2]
     diagonal = float(np.hypot(h, w))
     stages: dict[str, np.ndarray] = {}
