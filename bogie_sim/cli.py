@@ -55,11 +55,13 @@ def cmd_render(args) -> int:
 def cmd_detect(args) -> int:
     from bogie_sim.detect_command import detect_image
 
+    from bogie_sim.config import PipelineConfig
+
     summary = detect_image(
         image_path=Path(args.image),
         out_path=Path(args.out),
         camera_path=Path(args.camera) if args.camera else None,
-        method=args.method,
+        method=args.method or PipelineConfig().method,
         debug_dir=Path(args.debug) if args.debug else None,
         truth_path=Path(args.truth) if args.truth else None,
         plane_z_mm=args.plane_z_mm,
@@ -89,7 +91,8 @@ def cmd_reproduce(args) -> int:
     from bogie_sim.experiment import summary_record, write_summary
 
     suite = paper_suite(width=args.width, height=args.height, tests=args.tests)
-    methods = args.method or ["paper"]
+    # The paper's method as published, and the default detector beside it.
+    methods = args.method or ["paper", "robust"]
     all_results = []
     for method in methods:
         out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
@@ -149,8 +152,10 @@ def _parse_params(pairs: list[str] | None) -> dict:
 def cmd_regress(args) -> int:
     from bogie_sim.regress import BASELINE, main_regress
 
+    from bogie_sim.config import PipelineConfig
+
     return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,
-                        method=args.method, params=_parse_params(args.param))
+                        method=args.method or PipelineConfig().method, params=_parse_params(args.param))
 
 
 # ------------------------------------------------------------------- bench
@@ -186,7 +191,29 @@ def cmd_bench(args) -> int:
             print(f"frame: experiments/paper/parabolic_2.toml rendered at {args.width}x{args.height}")
         bench.main(["--width", str(args.width), "--height", str(args.height), "--repeats", str(args.repeats),
                     "--image", image])
+        _bench_methods(image, args.repeats)
     return 0
+
+
+def _bench_methods(image_path: str, repeats: int) -> None:
+    """Whole-detector time of every registered method on the same frame, one thread, median."""
+    import statistics
+
+    import cv2
+
+    import pipeline
+
+    cv2.setNumThreads(1)
+    rgb = pipeline.read_image(image_path)
+    print("\nevery method on the same frame, 1 thread (median ms, found)")
+    for method in pipeline.available_methods():
+        pipeline.detect(rgb, method=method)  # warm-up: numba compile / caches
+        times, found = [], False
+        for _ in range(max(repeats, 1)):
+            detection = pipeline.detect(rgb, method=method)
+            times.append(detection.timings_ms["total"])
+            found = detection.found
+        print(f"  {method:14s} {statistics.median(times):8.1f} ms   found={found}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -202,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("detect", help="find weld seams in any RGB image")
     p.add_argument("image", help="image file (PNG, JPEG, ...)")
     p.add_argument("--camera", help="camera.json: also map seams to the table plane in mm")
-    p.add_argument("--method", default="paper", help="detector (default: paper)")
+    p.add_argument("--method", default=None, help="detector (default: robust; see `pipeline.available_methods()`)")
     p.add_argument("--out", required=True, help="OUT.json")
     p.add_argument("--debug", help="folder for an image of every stage")
     p.add_argument("--truth", help="truth.json from `bogie-sim render`: print the vision error")
@@ -217,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce", help="the paper's 4 straight and 4 parabolic tests")
-    p.add_argument("--method", action="append", help="detector; repeat to compare (default: paper)")
+    p.add_argument("--method", action="append", help="detector; repeat to compare (default: paper and robust)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--width", type=int, default=None, help="camera width (default: the tests' 1280)")
     p.add_argument("--height", type=int, default=None, help="camera height (default: the tests' 960)")
@@ -245,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("regress", help="run the fixed regression scenes and compare with the baseline")
     p.add_argument("--baseline", help="baseline JSON (default experiments/baseline.json)")
     p.add_argument("--update", action="store_true", help="rewrite the baseline with this run's figures")
-    p.add_argument("--method", default="paper", help="detector (default: paper)")
+    p.add_argument("--method", default=None, help="detector (default: robust)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="detector parameter to try")
     p.set_defaults(func=cmd_regress)
 

@@ -265,7 +265,9 @@ class RobotConfig(Strict):
 
 # ---------------------------------------------------------------- pipeline
 class PipelineConfig(Strict):
-    method: str = "paper"
+    # "robust" beats the paper's method on every paper test and on the randomized
+    # low-contrast sweep (README "Results"); "paper" is the paper's method as published.
+    method: str = "robust"
     # Extra detector parameters by name (the method's own dataclass validates them).
     params: dict[str, float | int | bool | str] = Field(default_factory=dict)
     step_mm: float = Field(1.0, gt=0.05, le=20.0)

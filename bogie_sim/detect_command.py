@@ -40,7 +40,7 @@ def load_truth(path: Path) -> dict:
     return data
 
 
-def detect_image(image_path: Path, out_path: Path, camera_path: Path | None = None, method: str = "paper",
+def detect_image(image_path: Path, out_path: Path, camera_path: Path | None = None, method: str = "robust",
                  debug_dir: Path | None = None, truth_path: Path | None = None,
                  plane_z_mm: float | None = None) -> str:
     """Detect seams in ``image_path``, write ``out_path`` (design.md section 6); return a one-paragraph summary."""

@@ -33,7 +33,7 @@ TOLERANCES = {
 }
 
 
-def run_regress_suite(method: str = "paper", params: dict | None = None, folder: Path = REGRESS_DIR,
+def run_regress_suite(method: str = "robust", params: dict | None = None, folder: Path = REGRESS_DIR,
                       progress: bool = True) -> dict:
     """Run every ``folder/*.toml`` once; ``{trial: {"found": bool, metric: value}}``."""
     from tqdm import tqdm
@@ -94,7 +94,7 @@ def _read_baseline(path: Path) -> dict:
     return data
 
 
-def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: str = "paper",
+def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: str = "robust",
                  params: dict | None = None) -> int:
     """Exit status: 0 when nothing got worse (or after ``update``), 1 naming each regression."""
     # Read the baseline first: a missing or broken one is reported before minutes of trials.

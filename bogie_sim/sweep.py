@@ -66,7 +66,7 @@ class SweepConfig(Strict):
     samples: int = Field(20, ge=1, le=1_000_000)  # random mode: number of points
     seeds: int = Field(1, ge=1, le=10_000)  # trials per point, seeds seed_start, seed_start+1, ...
     seed_start: int = Field(0, ge=0)
-    methods: list[str] = Field(default_factory=lambda: ["paper"])
+    methods: list[str] | None = None  # default: the base experiment's pipeline.method
     overrides: dict[str, Any] = Field(default_factory=dict)  # fixed changes to the base, dotted paths
     axes: list[Axis] = Field(min_length=1)
     # A trial succeeds when the seam was found, the weld covers >= 95 % of it
@@ -127,7 +127,7 @@ def expand(sweep: SweepConfig, base: ExperimentConfig, source: str = "sweep") ->
         for k in range(sweep.seeds):
             seed = sweep.seed_start + k
             seeded = config.model_copy(update={"seed": seed, "name": f"{sweep.name}-p{index:04d}"})
-            for method in sweep.methods:
+            for method in sweep.methods or [base.pipeline.method]:
                 trials.append(SweepTrial(f"p{index:04d}-s{seed}-{method}", point, seed, method, seeded))
     return trials
 

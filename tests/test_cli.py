@@ -63,7 +63,7 @@ def test_detect_writes_out_json_and_vision_error(rendered, tmp_path):
                      "--truth", rendered / "fixed" / "truth.json", "--out", out, "--debug", tmp_path / "debug")
     result = json.loads(out.read_text())
     assert {"found", "image_size", "method", "seams", "timings_ms"} <= set(result)
-    assert result["image_size"] == [640, 480] and result["method"] == "paper"
+    assert result["image_size"] == [640, 480] and result["method"] == "robust"  # the default
     assert len(list((tmp_path / "debug").glob("*.png"))) >= 8
     if result["found"]:
         seam = result["seams"][0]

@@ -25,9 +25,10 @@ def test_compare_passes_within_tolerance_and_names_each_regression():
 
 
 @pytest.mark.regress
-def test_regress_passes_on_the_baseline():
+@pytest.mark.parametrize("method", ["paper", "robust"])
+def test_regress_passes_on_the_baseline(method):
     assert BASELINE.exists(), "create it with `bogie-sim regress --update`"
-    assert main_regress(BASELINE) == 0
+    assert main_regress(BASELINE, method=method) == 0
 
 
 @pytest.mark.regress
@@ -35,4 +36,4 @@ def test_regress_fails_on_a_degraded_pipeline_parameter():
     # One small median pass instead of the paper's two 10x10 ones leaves the
     # raking-light texture in the edge image: a deliberately worse setting
     # that the guard must catch.
-    assert main_regress(BASELINE, params={"median_size": 4, "median_passes": 1}) == 1
+    assert main_regress(BASELINE, method="paper", params={"median_size": 4, "median_passes": 1}) == 1

@@ -27,7 +27,9 @@ def test_small_reproduce_end_to_end(tmp_path):
                            "--height", "480", "--tests", "1"], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     trials = json.loads((out / "summary.json").read_text())["trials"]
-    assert [t["trial"] for t in trials] == ["straight_1", "parabolic_1"]
+    # Default: the paper's method and the robust one, side by side.
+    assert [(t["method"], t["trial"]) for t in trials] == [
+        ("paper", "straight_1"), ("paper", "parabolic_1"), ("robust", "straight_1"), ("robust", "parabolic_1")]
     for t in trials:
         assert {"trial", "joint", "seed", "method", "found", "metrics"} <= set(t)
         assert t["found"], t["reason"]
@@ -38,7 +40,7 @@ def test_small_reproduce_end_to_end(tmp_path):
         # The split adds up: the torch error is bounded by vision plus tracking error.
         assert m["cte_max_mm"] <= m["vision_cte_max_mm"] + m["tracking_cte_max_mm"] + 1e-6
         for name in ("fig_paths.png", "fig_errors.png", "path.json", "path.csv", "trace.csv", "image.png"):
-            assert (out / t["trial"] / name).exists(), name
+            assert (out / t["method"] / t["trial"] / name).exists(), name
     report = (out / "report.md").read_text()
     assert "straight_1" in report and "paper bound" in report
     assert (out / "report.html").exists()

@@ -49,7 +49,7 @@ def test_shipped_sweeps_expand_to_valid_trials(path):
     sweep, base = load_sweep(path)
     trials = expand(sweep, base)
     assert len(trials) == len({t.trial_id for t in trials})
-    per_point = sweep.seeds * len(sweep.methods)
+    per_point = sweep.seeds * len(sweep.methods or [base.pipeline.method])
     assert len(trials) % per_point == 0
     for t in trials[:per_point]:
         for field, value in t.point.items():
