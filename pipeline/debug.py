@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import cv2
@@ -37,14 +39,21 @@ def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path) -> li
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    images = {"input": np.asarray(rgb), **detection.stages}
+    # A method may number its own stages ("01_grey"); the file number here
+    # gives the order, so a method's own prefix is dropped, not doubled.
+    images = {"input": np.asarray(rgb), **{re.sub(r"^\d+_", "", k): v for k, v in detection.stages.items()}}
     if "fit" not in images:
         overlay = np.array(rgb, copy=True)
         for seam in detection.seams:
             pts = np.rint(seam.points_px * 4).astype(np.int32).reshape(-1, 1, 2)
             cv2.polylines(overlay, [pts], False, (255, 40, 40), 2, cv2.LINE_AA, shift=2)
         images["fit"] = overlay
-    names = [n for n in STAGE_ORDER if n in images] + sorted(set(images) - set(STAGE_ORDER))
+    if detection.stages and all(re.match(r"^\d+_", k) for k in detection.stages):
+        # The method's own numbering is its order.
+        names = ["input"] + [re.sub(r"^\d+_", "", k) for k in sorted(detection.stages)]
+        names += [n for n in images if n not in names]
+    else:
+        names = [n for n in STAGE_ORDER if n in images] + [n for n in images if n not in STAGE_ORDER]
     written = []
     for k, name in enumerate(names):
         path = out_dir / f"{k:02d}_{name}.png"

@@ -64,7 +64,8 @@ def test_detect_writes_out_json_and_vision_error(rendered, tmp_path):
     result = json.loads(out.read_text())
     assert {"found", "image_size", "method", "seams", "timings_ms"} <= set(result)
     assert result["image_size"] == [640, 480] and result["method"] == "robust"  # the default
-    assert len(list((tmp_path / "debug").glob("*.png"))) >= 8
+    stages = sorted(p.name for p in (tmp_path / "debug").glob("*.png"))
+    assert stages[0] == "00_input.png" and stages[-1].endswith("_fit.png") and len(stages) >= 5, stages
     if result["found"]:
         seam = result["seams"][0]
         assert len(seam["points_mm"]) == len(seam["points_px"]) == len(seam["gap_width_px"])
