@@ -521,6 +521,39 @@ def _flank_asymmetry(grey, curve: SplineCurve, t_range, width: float, span: floa
     return abs(left - right) / max(left, right, 1.0), [left, right]
 
 
+def _longest_without_cusp(points: np.ndarray, window: int = 10, max_turn_deg: float = 120.0) -> slice:
+    """The longest stretch of a sampled curve in which the direction never turns back.
+
+    A cusp is where the direction ``window`` samples on differs by more than
+    ``max_turn_deg``; a weld seam bends far less than that over ``window`` px.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        Curve samples about 1 px apart, in order.
+
+    Returns
+    -------
+    slice
+        Of ``points``: all of them when there is no cusp.
+    """
+    if len(points) < 2 * window + 2:
+        return slice(None)
+    seg = np.diff(points, axis=0)
+    seg /= np.maximum(np.linalg.norm(seg, axis=1, keepdims=True), 1e-12)
+    cos = np.sum(seg[:-window] * seg[window:], axis=1)
+    turned = np.flatnonzero(cos < np.cos(np.radians(max_turn_deg)))
+    if len(turned) == 0:
+        return slice(None)
+    # Each cluster of turned samples is one cusp; cut at its middle.
+    clusters = np.split(turned, np.flatnonzero(np.diff(turned) > window) + 1)
+    cuts = [0] + [int(c.mean()) + window // 2 + 1 for c in clusters] + [len(points)]
+    lengths = [np.linalg.norm(np.diff(points[a:b], axis=0), axis=1).sum() if b - a > 1 else 0.0
+               for a, b in zip(cuts[:-1], cuts[1:])]
+    best = int(np.argmax(lengths))
+    return slice(cuts[best], cuts[best + 1])
+
+
 def _order(points: np.ndarray, width: np.ndarray):
     """Start at the end with the smaller u (then the smaller v)."""
     a, b = points[0], points[-1]
@@ -618,6 +651,11 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     trim = p.end_trim_px
     t0, t1 = final.params[0] + trim, final.params[-1] - trim
     points, t_out = final.sample(p.output_step_px, (t0, t1))
+    # An end followed past the seam can refit into a curve that runs on and
+    # doubles back over itself (a cusp); the robot would weld it twice. Keep
+    # the longest stretch between cusps.
+    unfolded = _longest_without_cusp(points)
+    points, t_out = points[unfolded], t_out[unfolded]
     out_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
