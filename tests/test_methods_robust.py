@@ -232,3 +232,16 @@ def test_oriented_hough_finds_a_broken_faint_line_among_texture():
     assert np.all(np.diff(run[:, 0]) <= 0) or np.all(np.diff(run[:, 0]) >= 0)  # in order along the line
     # All but the odd texture pixel that lies on the line with a matching normal.
     assert np.mean(np.abs(run[:, 1] - (0.3 * run[:, 0] + 60)) <= 1.0) > 0.9
+
+
+def test_a_curve_that_doubles_back_is_cut_at_the_cusp():
+    from pipeline.methods.robust import _longest_without_cusp
+
+    out = np.column_stack([np.arange(0.0, 300.0), np.full(300, 50.0)])
+    back = np.column_stack([np.arange(299.0, 99.0, -1.0), np.full(200, 50.5)])
+    folded = np.vstack([out, back])
+    kept = folded[_longest_without_cusp(folded)]
+    # The longer leg, once: no x visited twice, and it spans (almost) the whole 300 px.
+    assert np.all(np.diff(kept[:, 0]) > 0) and kept[-1, 0] - kept[0, 0] > 280
+    smooth = np.column_stack([np.arange(0.0, 300.0), 0.002 * (np.arange(300.0) - 150) ** 2])
+    assert smooth[_longest_without_cusp(smooth)].shape == smooth.shape
