@@ -37,6 +37,16 @@ def _user_errors():
     return tuple(types)
 
 
+def _check_methods(methods, flag: str = "--method") -> None:
+    """A method name the registry does not know is the user's typo: one line, exit 2."""
+    import pipeline
+
+    known = pipeline.available_methods()
+    for name in methods:
+        if name is not None and name not in known:
+            raise UserError(f"{flag} {name!r}: expected one of {', '.join(known)}")
+
+
 # ------------------------------------------------------------------ render
 def cmd_render(args) -> int:
     from bogie_sim.config import load_experiment
@@ -77,6 +87,7 @@ def cmd_run(args) -> int:
     from bogie_sim.report import write_report
 
     config = load_experiment(args.experiment)
+    _check_methods([args.method or config.pipeline.method])
     results = run_suite([(config.name, config)], args.out, method=args.method)
     report = write_report(results, Path(args.out), title=f"bogie-sim run: {config.name}")
     print(f"report: {report}")
@@ -93,6 +104,7 @@ def cmd_reproduce(args) -> int:
     suite = paper_suite(width=args.width, height=args.height, tests=args.tests)
     # The paper's method as published, and the default detector beside it.
     methods = args.method or ["paper", "robust"]
+    _check_methods(methods)
     all_results = []
     for method in methods:
         out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
@@ -110,6 +122,7 @@ def cmd_sweep(args) -> int:
     from bogie_sim.sweep import load_sweep, report_sweep, run_sweep
 
     sweep, base = load_sweep(args.sweep)
+    _check_methods(sweep.methods or [base.pipeline.method], flag=f"{args.sweep}: methods")
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
     print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")
     if not args.no_report:
@@ -154,6 +167,7 @@ def cmd_regress(args) -> int:
 
     from bogie_sim.config import PipelineConfig
 
+    _check_methods([args.method])
     return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,
                         method=args.method or PipelineConfig().method, params=_parse_params(args.param))
 
@@ -217,7 +231,10 @@ def _bench_methods(image_path: str, repeats: int) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bogie-sim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="bogie-sim",
+        description="Find weld seams on steel with a camera, and test the detector in a MuJoCo welding testbed.",
+        epilog="Each command has --help. Wrong input: one line on stderr, exit code 2.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("render", help="render an experiment's scene: image, labels, camera, truth, config")

@@ -274,6 +274,22 @@ class PipelineConfig(Strict):
     lead_in_mm: float = Field(5.0, ge=0.0, le=100.0)
     lead_out_mm: float = Field(5.0, ge=0.0, le=100.0)
 
+    @model_validator(mode="after")
+    def _known_method_and_params(self):
+        # The detector's own dataclass is the schema of `params`: a typo in a
+        # parameter name is caught here, with the file and field, not mid-sweep.
+        from pipeline.methods import get_method, make_params
+
+        try:
+            info = get_method(self.method)
+        except ValueError as err:
+            raise ValueError(f"a registered detector ({err})") from None
+        try:
+            make_params(info, dict(self.params) or None)
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"parameters of method {self.method!r} ({err})") from None
+        return self
+
 
 # -------------------------------------------------------------- experiment
 class ExperimentConfig(Strict):

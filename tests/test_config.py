@@ -67,3 +67,15 @@ def test_resolved_config_round_trips_and_hash_is_stable(tmp_path):
     changed = with_overrides(config, {"surface.rust.coverage": 0.5})
     assert changed.surface.rust.coverage == 0.5
     assert config_hash(changed) != config_hash(config)
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("[pipeline]\nmethod = 'nope'\n", "a registered detector"),
+    ("[pipeline]\nmethod = 'paper'\n[pipeline.params]\nhough_bta = 0.3\n", "unknown parameter 'hough_bta'"),
+])
+def test_unknown_detector_or_parameter_is_a_config_error(tmp_path, text, expected):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=expected) as info:
+        load_experiment(path)
+    assert "field 'pipeline'" in str(info.value) and "\n" not in str(info.value)
