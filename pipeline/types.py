@@ -6,7 +6,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Seam", "Detection"]
+__all__ = ["Seam", "Detection", "start_first"]
+
+
+def start_first(points: np.ndarray, *per_point: np.ndarray):
+    """Order a seam by the rule of :class:`Seam`: start at the end with the smaller ``u``, then ``v``.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+    *per_point : ndarray, shape (N, ...)
+        Values along the seam (e.g. gap width), reversed with the points.
+
+    Returns
+    -------
+    ndarray or tuple of ndarray
+        ``points`` alone when no ``per_point`` arrays are given, else ``(points, *per_point)``.
+    """
+    a, b = points[0], points[-1]
+    arrays = (points, *per_point)
+    if (b[0], b[1]) < (a[0], a[1]):
+        arrays = tuple(x[::-1].copy() for x in arrays)
+    return arrays[0] if not per_point else arrays
 
 
 @dataclass

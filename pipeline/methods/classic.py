@@ -31,7 +31,7 @@ from ..stages.fit import fit_seam
 from ..stages.grey import to_grey
 from ..stages.median import median_filter
 from ..stages.skeleton import skeleton_chains
-from ..types import Detection, Seam
+from ..types import Detection, Seam, start_first
 from . import register_method
 
 __all__ = ["OtsuParams", "RoiThresholdParams", "detect_otsu", "detect_roi_threshold"]
@@ -120,12 +120,6 @@ def _check_common(p, name: str) -> None:
     p.grey_weights = tuple(float(x) for x in p.grey_weights)
 
 
-def _order(points: np.ndarray) -> np.ndarray:
-    """Start at the end with the smaller u (then the smaller v)."""
-    a, b = points[0], points[-1]
-    return points[::-1].copy() if (b[0], b[1]) < (a[0], a[1]) else points
-
-
 def _detect_dark(rgb: np.ndarray, p: OtsuParams, method: str, threshold_of, keep_stages: bool) -> Detection:
     """Shared steps 1 and 3-5; ``threshold_of(smoothed) -> (threshold, diagnostics)`` is step 2."""
     times: dict[str, float] = {}
@@ -203,7 +197,7 @@ def _detect_dark(rgb: np.ndarray, p: OtsuParams, method: str, threshold_of, keep
                                                                      "no dark component long enough"))
 
     fit = fit_seam(chain, p.fit_degree, p.fit_max_degree)
-    points = _order(fit.sample(p.output_step_px))
+    points = start_first(fit.sample(p.output_step_px))
     # Gap width: twice the distance to the component's border on the fitted line.
     component = (labels == chosen).astype(np.uint8)
     distance = cv2.distanceTransform(component, cv2.DIST_L2, 5)

@@ -43,7 +43,7 @@ from ..stages.hough import hough_lines
 from ..stages.median import median_passes
 from ..stages.profile import band_contrast, gap_width, noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, seam_binary, skeleton_chains, smooth
-from ..types import Detection, Seam
+from ..types import Detection, Seam, start_first
 from . import register_method
 
 __all__ = ["PaperParams", "detect_paper"]
@@ -231,14 +231,6 @@ def _draw_lines(rgb: np.ndarray, tests) -> np.ndarray:
             a, b = np.rint(test.segment).astype(int)
             cv2.line(out, tuple(a.tolist()), tuple(b.tolist()), colour, 3, cv2.LINE_AA)
     return out
-
-
-def _order(points: np.ndarray) -> np.ndarray:
-    """Start at the end with the smaller u (then the smaller v)."""
-    a, b = points[0], points[-1]
-    if (b[0], b[1]) < (a[0], a[1]):
-        return points[::-1].copy()
-    return points
 
 
 #: Percentile of the samples beside the band that stands for the plate's level.
@@ -624,7 +616,7 @@ def detect_paper(rgb: np.ndarray, params: PaperParams | None = None, keep_stages
         if any(_overlap(points, s.points_px - offset_xy, 2 * band.core) > 0.5 for s in seams):
             rejected.append({**info, "reason": "duplicate of a stronger seam"})
             continue
-        points = _order(points)
+        points = start_first(points)
         normals = normals_of(points)
         offsets, profiles = normal_profiles(grey_crop, points, normals, band.side[1], 0.25)
         width, winfo = gap_width(offsets, profiles, band.side)

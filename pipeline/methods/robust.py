@@ -54,7 +54,7 @@ from ..stages.profile import noise_level, normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import hysteresis, ridge_thin, valley_response
-from ..types import Detection, Seam
+from ..types import Detection, Seam, start_first
 from . import register_method
 
 __all__ = ["RobustParams", "detect_robust"]
@@ -554,14 +554,6 @@ def _longest_without_cusp(points: np.ndarray, window: int = 10, max_turn_deg: fl
     return slice(cuts[best], cuts[best + 1])
 
 
-def _order(points: np.ndarray, width: np.ndarray):
-    """Start at the end with the smaller u (then the smaller v)."""
-    a, b = points[0], points[-1]
-    if (b[0], b[1]) < (a[0], a[1]):
-        return points[::-1].copy(), width[::-1].copy()
-    return points, width
-
-
 def _running_median(values: np.ndarray, window: int) -> np.ndarray:
     """Running median over ``window`` (odd) neighbours, ends repeated."""
     window = max(1, int(window) | 1)
@@ -804,7 +796,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         if any(_overlap(points, s.points_px, max(3.0, 0.5 * info["width_median_px"] + 2.0)) > 0.3 for s in seams):
             rejected.append({**info, "reason": "duplicate of a stronger seam"})
             continue
-        points, width = _order(points, width)
+        points, width = start_first(points, width)
         seams.append(Seam(points, width, info))
     seams.sort(key=lambda s: -s.length_px)
     timer.lap("select")
