@@ -12,7 +12,20 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
-__all__ = ["MethodInfo", "register_method", "get_method", "available_methods", "make_params"]
+__all__ = ["MethodParams", "MethodInfo", "register_method", "get_method", "available_methods", "make_params"]
+
+
+class MethodParams:
+    """Base of every method's parameter dataclass: checks with one-line errors, and ``to_dict``."""
+
+    def _require(self, checks: list[tuple[bool, str]]) -> None:
+        """Raise ``ValueError("<Params>: <message>")`` for the first failed ``(ok, message)``."""
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"{type(self).__name__}: {message}")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)

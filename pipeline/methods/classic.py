@@ -20,7 +20,6 @@ shadow or a dark rust patch is taken for the seam as readily as the gap.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -32,13 +31,13 @@ from ..stages.grey import to_grey
 from ..stages.median import median_filter
 from ..stages.skeleton import skeleton_chains
 from ..types import Detection, Seam, start_first
-from . import register_method
+from . import MethodParams, register_method
 
 __all__ = ["OtsuParams", "RoiThresholdParams", "detect_otsu", "detect_roi_threshold"]
 
 
 @dataclass
-class OtsuParams:
+class OtsuParams(MethodParams):
     """Parameters of the ``otsu`` baseline.
 
     Attributes
@@ -75,10 +74,18 @@ class OtsuParams:
     output_step_px: float = 1.0
 
     def __post_init__(self):
-        _check_common(self, type(self).__name__)
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        self._require([
+            (len(tuple(self.grey_weights)) == 3, "grey_weights must be 3 numbers (R, G, B)"),
+            (int(self.median_size) == self.median_size and self.median_size >= 1, "median_size must be an integer >= 1"),
+            (int(self.opening_size) == self.opening_size and self.opening_size >= 1, "opening_size must be an integer >= 1"),
+            (0.0 < self.min_seam_fraction < 1.0, "min_seam_fraction must be in (0, 1)"),
+            (self.max_width_fraction > 0, "max_width_fraction must be > 0"),
+            (self.fit_degree is None or (int(self.fit_degree) == self.fit_degree and self.fit_degree >= 1),
+             "fit_degree must be None or an integer >= 1"),
+            (self.fit_max_degree >= 1, "fit_max_degree must be >= 1"),
+            (self.output_step_px > 0, "output_step_px must be > 0"),
+        ])
+        self.grey_weights = tuple(float(x) for x in self.grey_weights)
 
 
 @dataclass
@@ -98,26 +105,7 @@ class RoiThresholdParams(OtsuParams):
 
     def __post_init__(self):
         super().__post_init__()
-        if not 0.0 < self.roi_fraction <= 1.0:
-            raise ValueError(f"RoiThresholdParams: roi_fraction must be in (0, 1], got {self.roi_fraction!r}")
-
-
-def _check_common(p, name: str) -> None:
-    checks = [
-        (len(tuple(p.grey_weights)) == 3, "grey_weights must be 3 numbers (R, G, B)"),
-        (int(p.median_size) == p.median_size and p.median_size >= 1, "median_size must be an integer >= 1"),
-        (int(p.opening_size) == p.opening_size and p.opening_size >= 1, "opening_size must be an integer >= 1"),
-        (0.0 < p.min_seam_fraction < 1.0, "min_seam_fraction must be in (0, 1)"),
-        (p.max_width_fraction > 0, "max_width_fraction must be > 0"),
-        (p.fit_degree is None or (int(p.fit_degree) == p.fit_degree and p.fit_degree >= 1),
-         "fit_degree must be None or an integer >= 1"),
-        (p.fit_max_degree >= 1, "fit_max_degree must be >= 1"),
-        (p.output_step_px > 0, "output_step_px must be > 0"),
-    ]
-    for ok, message in checks:
-        if not ok:
-            raise ValueError(f"{name}: {message}")
-    p.grey_weights = tuple(float(x) for x in p.grey_weights)
+        self._require([(0.0 < self.roi_fraction <= 1.0, f"roi_fraction must be in (0, 1], got {self.roi_fraction!r}")])
 
 
 def _detect_dark(rgb: np.ndarray, p: OtsuParams, method: str, threshold_of, keep_stages: bool) -> Detection:

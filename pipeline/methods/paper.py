@@ -27,7 +27,6 @@ Then, beyond the paper (each step is documented where it is done):
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -44,13 +43,13 @@ from ..stages.median import median_passes
 from ..stages.profile import band_contrast, gap_width, noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, seam_binary, skeleton_chains, smooth
 from ..types import Detection, Seam, start_first
-from . import register_method
+from . import MethodParams, register_method
 
 __all__ = ["PaperParams", "detect_paper"]
 
 
 @dataclass
-class PaperParams:
+class PaperParams(MethodParams):
     """Parameters of the paper's method; defaults are the paper's where it gives them.
 
     Lengths named ``*_px`` are pixels; ``*_fraction`` are fractions of the
@@ -205,14 +204,10 @@ class PaperParams:
              "band_side_px must be (near, far) with far > near > 0"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
         ]
-        for ok, message in checks:
-            if not ok:
-                raise ValueError(f"PaperParams: {message}")
+        self._require(checks)
         self.grey_weights = tuple(float(x) for x in self.grey_weights)
         self.band_side_px = tuple(float(x) for x in self.band_side_px)
 
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
 
 
 def _draw_lines(rgb: np.ndarray, tests) -> np.ndarray:

@@ -39,7 +39,6 @@ or ridge level, or a fraction of its diagonal.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -55,13 +54,13 @@ from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import hysteresis, ridge_thin, valley_response
 from ..types import Detection, Seam, start_first
-from . import register_method
+from . import MethodParams, register_method
 
 __all__ = ["RobustParams", "detect_robust"]
 
 
 @dataclass
-class RobustParams:
+class RobustParams(MethodParams):
     """Parameters of the robust method.
 
     Lengths named ``*_px`` are pixels of the full image; ``*_fraction`` are
@@ -211,14 +210,10 @@ class RobustParams:
             (self.max_seams >= 1, "max_seams must be >= 1"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
         ]
-        for ok, message in checks:
-            if not ok:
-                raise ValueError(f"RobustParams: {message}")
+        self._require(checks)
         self.grey_weights = tuple(float(x) for x in self.grey_weights)
         self.sigmas = tuple(float(x) for x in self.sigmas)
 
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
 
 
 @dataclass
