@@ -7,7 +7,6 @@ photo from a real camera. With ``--truth`` (a ``truth.json`` from
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +22,9 @@ class TruthFileError(ValueError):
 
 def load_truth(path: Path) -> dict:
     """Read ``truth.json``; one-line :class:`TruthFileError` naming the file and field otherwise."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise TruthFileError(f"{path}: no such truth file") from None
-    except (OSError, json.JSONDecodeError) as err:
-        raise TruthFileError(f"{path}: not a readable JSON truth file ({err})") from None
+    from pipeline.io import read_json
+
+    data = read_json(path, "truth file", TruthFileError)
     seams = data.get("seams") if isinstance(data, dict) else None
     if not isinstance(seams, list) or not seams:
         raise TruthFileError(f"{path}: field 'seams' must be a non-empty list (as written by `bogie-sim render`)")

@@ -9,7 +9,6 @@ the baseline after an intended change.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from bogie_sim.config import ConfigError, load_experiment, with_overrides
@@ -82,12 +81,10 @@ def compare(current: dict, baseline: dict) -> list[str]:
 
 def _read_baseline(path: Path) -> dict:
     """``{"methods": {name: {"trials": {trial: {metric: value}}}}}``; one-line error otherwise."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no baseline; create it with `bogie-sim regress --update`") from None
-    except json.JSONDecodeError as err:
-        raise ConfigError(f"{path}: not a JSON baseline file ({err})") from None
+    from pipeline.io import read_json
+
+    data = read_json(path, "baseline file", ConfigError,
+                     missing="no baseline; create it with `bogie-sim regress --update`")
     methods = data.get("methods") if isinstance(data, dict) else None
     if not isinstance(methods, dict) or not all(isinstance(v, dict) and "trials" in v for v in methods.values()):
         raise ConfigError(f"{path}: field 'methods' must map each method to {{\"trials\": {{...}}}}")

@@ -15,6 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .io import read_json
+
 __all__ = ["CameraModel", "CameraFileError"]
 
 
@@ -118,14 +120,7 @@ class CameraModel:
     @classmethod
     def load(cls, path: str | Path) -> "CameraModel":
         """Read ``camera.json``; a bad file raises :class:`CameraFileError` naming it."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise CameraFileError(f"{path}: no such camera file") from None
-        except (OSError, json.JSONDecodeError) as err:
-            raise CameraFileError(f"{path}: not a readable JSON camera file ({err})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_json(path, "camera file", CameraFileError), source=str(path))
 
     # ------------------------------------------------------------ geometry
     @property

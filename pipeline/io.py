@@ -1,17 +1,39 @@
-"""Reading images from files, with one-line errors that name the file."""
+"""Reading images and JSON files, with one-line errors that name the file."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-__all__ = ["ImageReadError", "read_image", "write_image"]
+__all__ = ["ImageReadError", "read_image", "write_image", "read_json"]
 
 
 class ImageReadError(OSError):
     """An image file is missing or cannot be decoded; the message is one line naming it."""
+
+
+def read_json(path: str | Path, what: str, error: type[Exception] = ValueError, missing: str | None = None):
+    """Parsed JSON of ``path``; a missing or unreadable file raises ``error`` with one line naming it.
+
+    Parameters
+    ----------
+    what : str
+        What the file is, for the message ("camera file", "truth file", ...).
+    error : exception type
+        Raised with ``"<path>: no such <what>"`` or ``"<path>: not a readable JSON <what> (<why>)"``.
+    missing : str, optional
+        Message for a missing file instead of ``"no such <what>"`` (e.g. how to create it).
+    """
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: {missing or f'no such {what}'}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise error(f"{path}: not a readable JSON {what} ({err})") from None
 
 
 def read_image(path: str | Path) -> np.ndarray:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import CameraModel
+from .io import read_json
 from .types import Seam
 
 __all__ = ["WeldPath", "plan", "seam_to_plane_mm", "resample_polyline"]
@@ -90,13 +91,7 @@ class WeldPath:
     @classmethod
     def load_json(cls, path: str | Path) -> "WeldPath":
         """Read a path written by :meth:`save_json`; a bad file raises ``ValueError`` naming it."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no such weld path file") from None
-        except (OSError, json.JSONDecodeError) as err:
-            raise ValueError(f"{path}: not a readable JSON weld path ({err})") from None
+        data = read_json(path, "weld path file")
         missing = [k for k in ("points_mm", "z_mm", "gap_width_mm", "welding", "travel_speed_mm_s") if k not in data]
         if missing:
             raise ValueError(f"{path}: missing field '{missing[0]}'")
