@@ -43,6 +43,7 @@ class TrialResult:
     path: object = None
     trace: object = None
     truth: object = None
+    contrast: dict = field(default_factory=dict)
 
 
 def _seam_to_follow(detection):
@@ -144,7 +145,8 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> Tria
         result.metrics = {"coverage": 0.0}
 
     # Measured contrast of this image, so that sweeps can plot accuracy against it.
-    for key, value in measure_contrast(frame).items():
+    result.contrast = measure_contrast(frame)
+    for key, value in result.contrast.items():
         if isinstance(value, (int, float)) or value is None:
             result.metrics[f"contrast_{key}"] = value
     result.metrics.update({f"time_{k}": v for k, v in timings.items()})
@@ -169,12 +171,14 @@ def summary_record(result: TrialResult) -> dict:
 def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> None:
     """Write a trial's image, detection, path, trace, metrics and figures to ``trial_dir``."""
     import pipeline
+    from bogie_sim.render_output import truth_record
 
     trial_dir.mkdir(parents=True, exist_ok=True)
     write_png_atomic(trial_dir / "image.png", result.frame.rgb)
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
-    write_json_atomic(trial_dir / "truth.json", result.truth.to_dict())
+    # The same truth.json as `bogie-sim render` writes (design.md section 6).
+    write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast))
     if result.detection is not None and result.detection.stages:
         pipeline.save_debug(result.detection, result.frame.rgb, trial_dir / "stages")
     if result.path is not None:
