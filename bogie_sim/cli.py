@@ -14,6 +14,9 @@ from pathlib import Path
 import bogie_sim  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
 
 EXIT_USAGE = 2
+MAX_SEED = 2**63 - 1  # what TOML (and the config's `seed` field) can hold
+MAX_WORKERS = 256
+SCHEDULER_CONNECT_S = 3.0
 
 
 class UserError(Exception):
@@ -26,8 +29,11 @@ def _user_errors():
     from pipeline.camera import CameraFileError
 
     from bogie_sim.detect_command import TruthFileError
+    from bogie_sim.io import OutputError
+    from bogie_sim.budget import BudgetError
+    from bogie_sim.store import StoreBusyError
 
-    types = [UserError, ConfigError, CameraFileError, TruthFileError]
+    types = [UserError, ConfigError, CameraFileError, TruthFileError, OutputError, StoreBusyError, BudgetError]
     try:
         from pipeline.io import ImageReadError
 
@@ -47,15 +53,70 @@ def _check_methods(methods, flag: str = "--method") -> None:
             raise UserError(f"{flag} {name!r}: expected one of {', '.join(known)}")
 
 
+def _check_seed(seed: int | None) -> None:
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise UserError(f"--seed {seed}: expected an integer from 0 to {MAX_SEED} (2**63 - 1)")
+
+
+def _check_workers(workers: int) -> None:
+    if not 1 <= workers <= MAX_WORKERS:
+        raise UserError(f"--workers {workers}: expected a number of processes from 1 to {MAX_WORKERS}")
+
+
+def _check_count(value: int | None, flag: str, least: int) -> None:
+    if value is not None and value < least:
+        raise UserError(f"{flag} {value}: expected a whole number of at least {least}")
+
+
+def _check_scheduler(address: str | None) -> None:
+    """A Dask scheduler address that answers, within seconds, not Dask's 30 s wait."""
+    if address is None:
+        return
+    import socket
+    from urllib.parse import urlsplit
+
+    hint = "expected tcp://HOST:PORT of a running `dask scheduler` (or leave --scheduler out to run locally)"
+    try:
+        parts = urlsplit(address)
+        host, port = parts.hostname, parts.port
+    except ValueError as err:
+        raise UserError(f"--scheduler {address!r}: {err}; {hint}") from None
+    if parts.scheme not in ("tcp", "tls") or not host or port is None or parts.path not in ("", "/"):
+        raise UserError(f"--scheduler {address!r}: {hint}")
+    try:
+        with socket.create_connection((host, port), timeout=SCHEDULER_CONNECT_S):
+            pass
+    except OSError as err:
+        why = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise UserError(f"--scheduler {address}: cannot connect ({why}) within {SCHEDULER_CONNECT_S:.0f} s; "
+                        f"is the scheduler running there? (or leave --scheduler out to run locally)") from None
+
+
+def _check_budget(args, estimate) -> None:
+    """Refuse a run whose estimated cost is above the budget (docs/guard.md), unless asked."""
+    from bogie_sim.budget import BudgetError
+
+    if estimate.over and not getattr(args, "over_budget", False):
+        raise BudgetError(estimate.refusal())
+
+
 # ------------------------------------------------------------------ render
 def cmd_render(args) -> int:
+    from bogie_sim.budget import estimate_experiment
     from bogie_sim.config import load_experiment
+    from bogie_sim.experiment import mujoco_warnings
+    from bogie_sim.io import output_dir
     from bogie_sim.render_output import write_render
 
+    _check_seed(args.seed)
     config = load_experiment(args.experiment)
     if args.seed is not None:
         config = config.model_copy(update={"seed": args.seed})
-    written = write_render(config, Path(args.out))
+    _check_budget(args, estimate_experiment(config, physics=False, source=args.experiment))
+    with mujoco_warnings() as warned:
+        written = write_render(config, output_dir(args.out, "--out"))
+    if warned:
+        print(f"bogie-sim render: note: {len(warned)} MuJoCo warning(s), first: {warned[0]}", file=sys.stderr)
     for path in written:
         print(path)
     return 0
@@ -86,12 +147,26 @@ def cmd_run(args) -> int:
     from bogie_sim.experiment import run_suite
     from bogie_sim.report import write_report
 
+    from bogie_sim.budget import estimate_experiment
+    from bogie_sim.io import output_dir
+
     config = load_experiment(args.experiment)
     _check_methods([args.method or config.pipeline.method])
+    _check_budget(args, estimate_experiment(config, source=args.experiment))
+    output_dir(args.out, "--out")
     results = run_suite([(config.name, config)], args.out, method=args.method)
+    _note_warnings(results)
     report = write_report(results, Path(args.out), title=f"bogie-sim run: {config.name}")
     print(f"report: {report}")
     return 0
+
+
+def _note_warnings(results) -> None:
+    """One stderr line per trial whose physics MuJoCo warned about (the warnings are in its record)."""
+    for r in results:
+        if r.mujoco_warnings:
+            print(f"bogie-sim: note: trial {r.trial}: {int(r.metrics.get('mujoco_warnings', 0))} MuJoCo warning(s), "
+                  f"first: {r.mujoco_warnings[0]}", file=sys.stderr)
 
 
 def cmd_reproduce(args) -> int:
@@ -101,10 +176,17 @@ def cmd_reproduce(args) -> int:
 
     from bogie_sim.experiment import summary_record, write_summary
 
+    from bogie_sim.budget import estimate_suite
+    from bogie_sim.io import output_dir
+
+    _check_count(args.tests, "--tests", 1)
     suite = paper_suite(width=args.width, height=args.height, tests=args.tests)
     # The paper's method as published, and the default detector beside it.
     methods = args.method or ["paper", "robust"]
     _check_methods(methods)
+    _check_budget(args, estimate_suite([config for _, config in suite], runs_per_config=len(methods),
+                                       source="reproduce"))
+    output_dir(args.out, "--out")
     all_results = []
     for method in methods:
         out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
@@ -121,8 +203,16 @@ def cmd_reproduce(args) -> int:
 def cmd_sweep(args) -> int:
     from bogie_sim.sweep import load_sweep, report_sweep, run_sweep
 
+    from bogie_sim.budget import estimate_sweep
+    from bogie_sim.io import output_dir
+
+    _check_workers(args.workers)
+    _check_count(args.worst, "--worst", 0)
     sweep, base = load_sweep(args.sweep)
     _check_methods(sweep.methods or [base.pipeline.method], flag=f"{args.sweep}: methods")
+    _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
+    output_dir(args.out, "--out")
+    _check_scheduler(args.scheduler)
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
     print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")
     if not args.no_report:
@@ -132,8 +222,12 @@ def cmd_sweep(args) -> int:
 
 def cmd_compare(args) -> int:
     import pipeline
+    from bogie_sim.budget import estimate_sweep
+    from bogie_sim.io import output_dir
     from bogie_sim.sweep import load_sweep, report_sweep, run_sweep
 
+    _check_workers(args.workers)
+    _check_count(args.worst, "--worst", 0)
     sweep, base = load_sweep(args.sweep)
     methods = args.methods.split(",") if args.methods else pipeline.available_methods()
     unknown = [m for m in methods if m not in pipeline.available_methods()]
@@ -141,6 +235,9 @@ def cmd_compare(args) -> int:
         raise UserError(f"--methods: unknown method {unknown[0]!r}; expected some of "
                         f"{', '.join(pipeline.available_methods())}")
     sweep = sweep.model_copy(update={"methods": methods, "name": f"{sweep.name}-compare"})
+    _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
+    output_dir(args.out, "--out")
+    _check_scheduler(args.scheduler)
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
     print(f"results: {store}")
     print(f"report: {report_sweep(sweep, base, args.out, worst_k=args.worst, source=args.sweep)}")
@@ -167,7 +264,11 @@ def cmd_regress(args) -> int:
 
     from bogie_sim.config import PipelineConfig
 
+    from bogie_sim.io import output_file
+
     _check_methods([args.method])
+    if args.update and args.baseline:
+        output_file(args.baseline, "--baseline")
     return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,
                         method=args.method or PipelineConfig().method, params=_parse_params(args.param))
 
@@ -178,7 +279,15 @@ def cmd_bench(args) -> int:
 
     from pipeline import bench
 
+    _check_count(args.repeats, "--repeats", 1)
+    _check_count(args.width, "--width", 32)
+    _check_count(args.height, "--height", 32)
+
     if args.testbed:
+        if args.out:
+            from bogie_sim.io import output_file
+
+            output_file(args.out, "--out")
         from bogie_sim.bench_testbed import print_table, time_trial_steps
         from bogie_sim.io import write_json_atomic
         from bogie_sim.reproduce import PAPER_DIR
@@ -189,6 +298,10 @@ def cmd_bench(args) -> int:
             write_json_atomic(args.out, figures)
         return 0
     image = args.image
+    if args.out:
+        from bogie_sim.io import output_file
+
+        output_file(args.out, "--out")
     with tempfile.TemporaryDirectory() as tmp:
         if image is None:
             # A rendered workshop scene, not a synthetic one: the texture,
@@ -241,6 +354,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", help="experiment TOML file")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--seed", type=int, help="override the experiment's seed")
+    p.add_argument("--over-budget", action="store_true",
+                   help="run even when the estimated cost is above the budget (docs/guard.md)")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("detect", help="find weld seams in any RGB image")
@@ -258,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("experiment", help="experiment TOML file")
     p.add_argument("--method", default=None, help="detector (default: the experiment's)")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--over-budget", action="store_true",
+                   help="run even when the estimated cost is above the budget (docs/guard.md)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce", help="the paper's 4 straight and 4 parabolic tests")
@@ -266,6 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=None, help="camera width (default: the tests' 1280)")
     p.add_argument("--height", type=int, default=None, help="camera height (default: the tests' 960)")
     p.add_argument("--tests", type=int, default=None, help="run only the first N of each joint type")
+    p.add_argument("--over-budget", action="store_true",
+                   help="run even when the estimated cost is above the budget (docs/guard.md)")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("sweep", help="vary config fields over a grid or random samples; resumable")
@@ -275,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port: run the trials on that cluster")
     p.add_argument("--worst", type=int, default=5, help="worst trials to re-run with stage images (default 5)")
     p.add_argument("--no-report", action="store_true", help="only run and store the trials")
+    p.add_argument("--over-budget", action="store_true",
+                   help="run even when the estimated cost is above the budget (docs/guard.md)")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("compare", help="every detector on the same scenes of a sweep, side by side")
@@ -284,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port")
     p.add_argument("--worst", type=int, default=5)
+    p.add_argument("--over-budget", action="store_true",
+                   help="run even when the estimated cost is above the budget (docs/guard.md)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("regress", help="run the fixed regression scenes and compare with the baseline")

@@ -9,20 +9,71 @@ them together and writes what they return.
 
 from __future__ import annotations
 
+import re
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml
-from bogie_sim.io import write_json_atomic, write_png_atomic, write_text_atomic
+from bogie_sim.io import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 
-__all__ = ["TrialResult", "run_trial", "run_suite", "summary_record", "write_summary"]
+__all__ = ["TrialResult", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
+           "mujoco_warnings"]
 
 # Where the planned path starts: the seam end nearest the robot's home corner,
 # so every trial welds in the same direction (-x to +x for the default pose).
 HOME_MM = (-1000.0, 0.0)
+
+
+def safe_name(name: str) -> str:
+    """``name`` as one folder name that stays inside its parent: ``../../x`` -> ``x``, ``/tmp/a b`` -> ``tmp_a_b``.
+
+    Letters, digits, ``.``, ``_`` and ``-`` are kept; every other run of
+    characters (``/``, ``\\``, spaces, ...) becomes one ``_``; leading and
+    trailing dots and underscores go, so no name is ``.``, ``..`` or hidden.
+    """
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._")[:120]
+    return cleaned or "trial"
+
+
+# Every open `mujoco_warnings()` block collects each warning (they nest: a sweep
+# worker's block around a trial's own).
+_WARNING_SINKS: list[list[str]] = []
+_PREVIOUS_HANDLER: list = []
+
+
+def _on_mujoco_warning(message: str) -> None:
+    for sink in _WARNING_SINKS:
+        sink.append(" ".join(str(message).split()))
+
+
+@contextmanager
+def mujoco_warnings():
+    """Collect MuJoCo's warnings into a list instead of the console and ``MUJOCO_LOG.TXT``.
+
+    MuJoCo's own handler prints each warning and appends it to
+    ``MUJOCO_LOG.TXT`` in the working directory (tens of MB when a simulation
+    goes unstable); inside this block they go to the yielded list, which the
+    trial's record counts. The handler is process-wide: trials running at the
+    same time in threads of one process (a Dask worker with several threads)
+    each count all of them.
+    """
+    import mujoco
+
+    sink: list[str] = []
+    if not _WARNING_SINKS:
+        _PREVIOUS_HANDLER[:] = [mujoco.get_mju_user_warning()]
+        mujoco.set_mju_user_warning(_on_mujoco_warning)
+    _WARNING_SINKS.append(sink)
+    try:
+        yield sink
+    finally:
+        _WARNING_SINKS.remove(sink)
+        if not _WARNING_SINKS:
+            mujoco.set_mju_user_warning(_PREVIOUS_HANDLER[0] if _PREVIOUS_HANDLER else None)
 
 
 @dataclass
@@ -44,6 +95,7 @@ class TrialResult:
     trace: object = None
     truth: object = None
     contrast: dict = field(default_factory=dict)
+    mujoco_warnings: list = field(default_factory=list)  # the first few, verbatim
 
 
 def _seam_to_follow(detection):
@@ -67,7 +119,8 @@ def run_trial(
     config : ExperimentConfig
         The resolved experiment.
     trial : str, optional
-        Name of the trial (folder name under ``out_dir``); defaults to ``config.name``.
+        Name of the trial; defaults to ``config.name``. It becomes
+        :func:`safe_name` of it, the folder under ``out_dir``.
     method : str, optional
         Detector name; defaults to ``config.pipeline.method``.
     seed : int, optional
@@ -84,16 +137,19 @@ def run_trial(
     if seed != config.seed:
         config = config.model_copy(update={"seed": seed})
     method = method or config.pipeline.method
-    trial = trial or config.name
+    trial = safe_name(trial or config.name)
     timings: dict[str, float] = {}
 
-    tic = time.perf_counter()
-    scene = scene_mod.build(config, seed)
-    timings["build_s"] = time.perf_counter() - tic
-    try:
-        result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None)
-    finally:
-        scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
+    with mujoco_warnings() as warned:
+        tic = time.perf_counter()
+        scene = scene_mod.build(config, seed)
+        timings["build_s"] = time.perf_counter() - tic
+        try:
+            result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None)
+        finally:
+            scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
+    result.metrics["mujoco_warnings"] = float(len(warned))
+    result.mujoco_warnings = list(warned[:20])
     if out_dir is not None:
         write_trial(result, Path(out_dir) / trial, figures=figures)
     return result
@@ -138,11 +194,16 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> Tria
         # The planned welding waypoints are the detected seam on the table plane,
         # resampled: the vision error is measured on them.
         detected_mm = path.points_mm[path.welding]
-        result.metrics = metrics_mod.evaluate(trace, truth, path, detected_mm=detected_mm,
+        # Scored on what the camera shows (a close-up or oblique view holds part of the seam).
+        seen = metrics_mod.in_view(truth, frame.seam_in_view)
+        result.metrics = metrics_mod.evaluate(trace, seen if seen is not None else truth, path,
+                                              detected_mm=detected_mm,
                                               detected_gap_mm=path.gap_width_mm[path.welding])
         result.path, result.trace = path, trace
     else:
         result.metrics = {"coverage": 0.0}
+    visible = frame.seam_in_view
+    result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
 
     # Measured contrast of this image, so that sweeps can plot accuracy against it.
     result.contrast = measure_contrast(frame)
@@ -165,6 +226,7 @@ def summary_record(result: TrialResult) -> dict:
         "reason": result.reason,
         "config_hash": config_hash(result.config),
         "metrics": result.metrics,
+        **({"mujoco_warning": result.mujoco_warnings[0]} if result.mujoco_warnings else {}),
     }
 
 
@@ -173,7 +235,7 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
     import pipeline
     from bogie_sim.render_output import truth_record
 
-    trial_dir.mkdir(parents=True, exist_ok=True)
+    output_dir(trial_dir)
     write_png_atomic(trial_dir / "image.png", result.frame.rgb)
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
@@ -217,8 +279,7 @@ def run_suite(
     """
     from tqdm import tqdm
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = output_dir(out_dir)
     results: list[TrialResult] = []
     bar = tqdm(configs, desc="trials", unit="trial", disable=not progress, dynamic_ncols=True)
     for name, config in bar:

@@ -9,12 +9,14 @@ the baseline after an intended change.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from bogie_sim.config import ConfigError, load_experiment, with_overrides
 from bogie_sim.io import write_json_atomic
 
-__all__ = ["REGRESS_DIR", "BASELINE", "TOLERANCES", "run_regress_suite", "compare", "main_regress"]
+__all__ = ["REGRESS_DIR", "BASELINE", "TOLERANCES", "DEGRADATIONS", "run_regress_suite", "compare", "main_regress",
+           "detector_overrides"]
 
 ROOT = Path(__file__).resolve().parent.parent
 REGRESS_DIR = ROOT / "experiments" / "regress"
@@ -32,9 +34,39 @@ TOLERANCES = {
 }
 
 
+# Deliberately worse settings, one per method, that the guard must catch
+# (tests/test_regress.py runs each). The paper's: one 4x4 median pass instead of
+# two 10x10 ones, which leaves the raking-light texture in the edge image.
+# Robust's, of the same weight on its own parameters: a spline ten times
+# stiffer, which cuts the corners of the curved seams.
+DEGRADATIONS = {
+    "paper": {"median_size": 4, "median_passes": 1},
+    "robust": {"smoothing_fraction": 0.3},
+}
+
+
+def detector_overrides(config, method: str, params: dict | None) -> dict:
+    """Dotted overrides that make ``config`` run ``method`` with ``params``.
+
+    The method and its parameters are one setting: parameters written in a
+    scene for its own method are kept (``params`` on top) when the method is
+    the same, and dropped when another method runs, whose parameters they are not.
+    """
+    same = config.pipeline.method == method
+    merged = {**(dict(config.pipeline.params) if same else {}), **(params or {})}
+    return {"pipeline.method": method, "pipeline.params": merged}
+
+
 def run_regress_suite(method: str = "robust", params: dict | None = None, folder: Path = REGRESS_DIR,
                       progress: bool = True) -> dict:
-    """Run every ``folder/*.toml`` once; ``{trial: {"found": bool, metric: value}}``."""
+    """Run every ``folder/*.toml`` once; ``{trial: {"found": bool, metric: value}}``.
+
+    Raises
+    ------
+    ConfigError
+        ``params`` that ``method`` does not have, or of the wrong type: one
+        line, before any scene runs.
+    """
     from tqdm import tqdm
 
     from bogie_sim.experiment import run_trial
@@ -42,11 +74,16 @@ def run_regress_suite(method: str = "robust", params: dict | None = None, folder
     files = sorted(folder.glob("*.toml"))
     if not files:
         raise ConfigError(f"{folder}: no regression scenes (*.toml)")
-    results = {}
-    for path in tqdm(files, desc="regress", unit="scene", disable=not progress):
+    configs = []
+    for path in files:
         config = load_experiment(path)
-        if params:
-            config = with_overrides(config, {f"pipeline.params.{k}": v for k, v in params.items()})
+        try:
+            configs.append(with_overrides(config, detector_overrides(config, method, params)))
+        except ConfigError as err:
+            shown = " ".join(f"{k}={v!r}" for k, v in (params or {}).items())
+            raise ConfigError(f"--param {shown}: {str(err).split(': ', 1)[-1]}") from None
+    results = {}
+    for config in tqdm(configs, desc="regress", unit="scene", disable=not progress):
         result = run_trial(config, trial=config.name, method=method, figures=False)
         entry = {"found": bool(result.found)}
         entry.update({k: result.metrics.get(k) for k in TOLERANCES})
@@ -63,20 +100,32 @@ def compare(current: dict, baseline: dict) -> list[str]:
             problems.append(f"{trial}: missing from the current run")
             continue
         if base.get("found") and not now.get("found"):
-            problems.append(f"{trial}: seam no longer found")
+            problems.append(f"{trial}: found true -> false (seam no longer found)")
             continue
         for metric, (abs_tol, rel_tol, direction) in TOLERANCES.items():
             b, c = base.get(metric), now.get(metric)
             if b is None:
                 continue
+            if not _finite(b):
+                problems.append(f"{trial}: {metric} baseline {b!r} is not a finite number; "
+                                f"rewrite it with `bogie-sim regress --update`")
+                continue
             if c is None:
                 problems.append(f"{trial}: {metric} no longer measured (baseline {b:.3f})")
+                continue
+            if not _finite(c):
+                # NaN compares false with everything: without this it would pass.
+                problems.append(f"{trial}: {metric} {b:.3f} -> {c!r} (not a finite number)")
                 continue
             allowed = max(abs_tol, rel_tol * abs(b))
             worse = (c - b) if direction == "lower" else (b - c)
             if worse > allowed:
                 problems.append(f"{trial}: {metric} {b:.3f} -> {c:.3f} (worse by {worse:.3f}, tolerance {allowed:.3f})")
     return problems
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _read_baseline(path: Path) -> dict:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from bogie_sim.config import ExperimentConfig, resolved_toml
-from bogie_sim.io import write_json_atomic, write_png_atomic, write_text_atomic
+from bogie_sim.io import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 
 __all__ = ["write_render", "truth_record", "label_preview"]
 
@@ -86,8 +86,7 @@ def _write_cameras(scene, config, out_dir, render, measure_contrast) -> list[Pat
         # The fixed camera sees the whole workpiece with the robot parked out
         # of view; the hand-eye camera looks at the seam from above the torch.
         frame = render.capture(scene, name, data=hand_eye_data(scene) if name == "hand_eye" else None)
-        folder = out_dir / name if several else out_dir
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = output_dir(out_dir / name if several else out_dir)
         written.append(write_png_atomic(folder / "image.png", frame.rgb))
         written.append(write_png_atomic(folder / "labels.png", frame.labels))
         write_png_atomic(folder / "labels_preview.png", label_preview(frame.labels))

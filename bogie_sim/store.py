@@ -5,20 +5,31 @@ the store with all its metrics or not at all, whatever kills the process
 (SIGKILL included). Only the coordinating process writes, so there is no
 write contention; resuming a sweep skips every trial id already stored with
 the same config hash and runs the rest: nothing lost, nothing duplicated.
+
+A writer holds an exclusive lock on ``results.sqlite.lock`` beside the store
+for as long as it is open, so a second sweep into the same folder is refused
+at once (:class:`StoreBusyError`) instead of running every trial again; the
+operating system drops the lock when the process ends, however it ends.
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import json
+import os
 import sqlite3
 import time
 from pathlib import Path
 
 from bogie_sim.io import to_jsonable, write_text_atomic
 
-__all__ = ["ResultStore"]
+__all__ = ["ResultStore", "StoreBusyError"]
+
+
+class StoreBusyError(RuntimeError):
+    """Another process is writing the same results store; one line naming it and that process."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS trials (
@@ -42,11 +53,20 @@ class ResultStore:
     ----------
     path : Path
         The SQLite file (created when missing).
+    writer : bool
+        Take the store's lock (a sweep that adds trials); readers (a report)
+        do not need it.
+
+    Raises
+    ------
+    StoreBusyError
+        ``writer`` and another process holds the lock.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, writer: bool = False):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = self._acquire() if writer else None
         # WAL keeps readers (a report) from blocking the writer; synchronous=FULL
         # makes each commit durable before the next trial is counted as done.
         self._db = sqlite3.connect(self.path, timeout=30.0)
@@ -55,8 +75,26 @@ class ResultStore:
         self._db.executescript(_SCHEMA)
         self._db.commit()
 
+    def _acquire(self) -> int:
+        lock_path = self.path.with_name(self.path.name + ".lock")
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise StoreBusyError(f"{self.path}: another sweep is writing this store ({holder}); wait for it to "
+                                 f"finish or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()}, since {time.strftime('%Y-%m-%d %H:%M:%S')}\n".encode(), 0)
+        return fd
+
     def close(self) -> None:
         self._db.close()
+        if self._lock is not None:
+            fcntl.flock(self._lock, fcntl.LOCK_UN)
+            os.close(self._lock)
+            self._lock = None
 
     def __enter__(self):
         return self

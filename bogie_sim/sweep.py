@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import tomllib
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -24,6 +25,9 @@ from bogie_sim.config import ConfigError, ExperimentConfig, Strict, _describe, c
 __all__ = ["SweepConfig", "SweepTrial", "load_sweep", "expand", "run_sweep", "trial_record"]
 
 Scalar = float | int | bool | str
+# Dask's own default is 30 s; the CLI has already checked that the port answers.
+DASK_CONNECT_S = 10
+MAX_SEED = 2**63 - 1
 
 
 class Axis(Strict):
@@ -100,6 +104,10 @@ def load_sweep(path: str | Path) -> tuple[SweepConfig, ExperimentConfig]:
         sweep = SweepConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(f"{path}: {_describe(err.errors()[0])}") from None
+    last_seed = sweep.seed_start + sweep.seeds - 1
+    if last_seed > MAX_SEED:
+        raise ConfigError(f"{path}: field 'seed_start': expected seed_start + seeds - 1 <= {MAX_SEED} (2**63 - 1), "
+                          f"got {last_seed}")
     base_path = (path.parent / sweep.base).resolve()
     base = load_experiment(base_path)
     if sweep.overrides:
@@ -135,18 +143,34 @@ def expand(sweep: SweepConfig, base: ExperimentConfig, source: str = "sweep") ->
 def trial_record(config_data: dict, trial_id: str, method: str) -> dict:
     """Run one trial in a worker and return its ``summary.json`` record (picklable in and out)."""
     from bogie_sim.config import validate_dict
-    from bogie_sim.experiment import run_trial, summary_record
+    from bogie_sim.experiment import mujoco_warnings, run_trial, summary_record
 
     config = validate_dict(config_data, source=trial_id)
-    try:
-        return summary_record(run_trial(config, trial=trial_id, method=method, figures=False))
-    except ValueError as err:
-        # A point of the sweep that cannot be built (e.g. a platband wider than
-        # the curve's radius) is a result, not a reason to stop the other
-        # trials: it is stored with its error and shown in the report.
-        return {"trial": trial_id, "joint": config.workpiece.profile, "joint_type": config.workpiece.joint,
-                "seed": config.seed, "method": method, "found": False, "reason": f"error: {err}",
-                "error": str(err), "config_hash": config_hash(config), "metrics": {}}
+    with mujoco_warnings() as warned:
+        try:
+            return summary_record(run_trial(config, trial=trial_id, method=method, figures=False))
+        except Exception as err:  # noqa: BLE001: every failure of one trial is that trial's result
+            # A point of the sweep that cannot be built (e.g. a platband wider than
+            # the curve's radius), or whose physics blows up, is a result, not a
+            # reason to stop the other trials: it is stored with its error and
+            # shown in the report, and a rerun does not try it again.
+            return failed_record(trial_id, config, method, err, warned)
+
+
+def failed_record(trial_id: str, config: ExperimentConfig, method: str, err: BaseException,
+                  warned: list[str] | None = None) -> dict:
+    """The stored result of a trial that raised: its reason, and how many MuJoCo warnings came first."""
+    kind = "" if isinstance(err, ValueError) else f"{type(err).__name__}: "
+    text = " ".join(f"{kind}{err}".split())[:500] or type(err).__name__
+    record = {"trial": trial_id, "joint": config.workpiece.profile, "joint_type": config.workpiece.joint,
+              "seed": config.seed, "method": method, "found": False, "reason": f"error: {text}",
+              "error": text, "config_hash": config_hash(config), "metrics": {}}
+    if warned is not None:
+        record["mujoco_warnings"] = len(warned)
+        record["metrics"]["mujoco_warnings"] = float(len(warned))
+        if warned:
+            record["mujoco_warning"] = warned[0]
+    return record
 
 
 def _submit_local(workers: int):
@@ -161,7 +185,13 @@ def _submit_local(workers: int):
 def _submit_dask(address: str):
     from distributed import Client, as_completed
 
-    client = Client(address, timeout="30s")
+    from bogie_sim.config import ConfigError
+
+    try:
+        client = Client(address, timeout=f"{DASK_CONNECT_S}s")
+    except (OSError, TimeoutError, ValueError) as err:
+        raise ConfigError(f"--scheduler {address}: cannot connect to a Dask scheduler within {DASK_CONNECT_S} s "
+                          f"({type(err).__name__}: {' '.join(str(err).split())[:200]})") from None
     # pure=False: two trials with equal arguments are still two runs of the store's keys.
     return client, (lambda fn, *a: client.submit(fn, *a, pure=False)), as_completed
 
@@ -191,7 +221,7 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
 
     out_dir = Path(out_dir)
     trials = expand(sweep, base, source=source)
-    store = ResultStore(out_dir / "results.sqlite")
+    store = ResultStore(out_dir / "results.sqlite", writer=True)
     done = store.done()
     todo = [t for t in trials if done.get(t.trial_id) != t.config_hash]
     if limit is not None:
@@ -210,7 +240,16 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
             futures[future] = t
         for future in as_completed(list(futures)):
             t = futures[future]
-            record = future.result()
+            try:
+                record = future.result()
+            except BrokenProcessPool as err:
+                # The worker process died (killed, out of memory): which trial killed
+                # it is not known, so nothing is stored and a rerun resumes.
+                raise ConfigError(f"{source}: a worker process died while running trials ({type(err).__name__}); "
+                                  f"{len(store.done())} trials are stored; run the same command to resume, "
+                                  f"with fewer --workers if the machine ran out of memory") from None
+            except Exception as err:  # noqa: BLE001: e.g. a result that could not be sent back
+                record = failed_record(t.trial_id, t.config, t.method, err)
             store.add(t.trial_id, t.config_hash, t.point, t.seed, record)
             bar.update(1)
     finally:

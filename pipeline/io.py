@@ -8,7 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-__all__ = ["ImageReadError", "read_image", "write_image", "read_json"]
+__all__ = ["ImageReadError", "read_image", "to_uint8", "write_image", "read_json"]
 
 
 class ImageReadError(OSError):
@@ -42,9 +42,9 @@ def read_image(path: str | Path) -> np.ndarray:
     Parameters
     ----------
     path : str or Path
-        PNG, JPEG, TIFF, BMP... anything OpenCV decodes. 16-bit images are
-        scaled to 8 bits; grey images are replicated to 3 channels; alpha is
-        dropped.
+        PNG, JPEG, TIFF, BMP... anything OpenCV decodes. Deeper images are
+        scaled to 8 bits by :func:`to_uint8`; grey images are replicated to
+        3 channels; alpha is dropped.
 
     Returns
     -------
@@ -69,15 +69,70 @@ def read_image(path: str | Path) -> np.ndarray:
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if image is None:
         raise ImageReadError(f"{path}: not a readable image (OpenCV cannot decode it)")
-    if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
-    elif image.dtype != np.uint8:
-        image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
-    if image.ndim == 2:
-        return np.repeat(image[:, :, None], 3, axis=2)
-    if image.shape[2] == 4:
-        image = image[:, :, :3]
+    if image.ndim == 3 and image.shape[2] == 4:
+        image = image[:, :, :3]  # alpha is not light: it takes no part in the scaling either
+    elif image.ndim == 3 and image.shape[2] == 2:
+        image = image[:, :, 0]  # grey + alpha
+    try:
+        image = to_uint8(image)
+    except ValueError as err:
+        raise ImageReadError(f"{path}: {err}") from None
+    if image.ndim == 2 or image.shape[2] == 1:
+        return np.repeat(image.reshape(image.shape[0], image.shape[1], 1), 3, axis=2)
     return np.ascontiguousarray(image[:, :, ::-1])
+
+
+def to_uint8(image: np.ndarray) -> np.ndarray:
+    """Scale an image of any numeric dtype to uint8, keeping brightness linear.
+
+    - uint8 is returned as is.
+    - Unsigned integers keep their scale within the bit depth they use:
+      the smallest ``b >= 8`` with ``max < 2**b`` (a 12-bit camera stored in
+      16 bits, values up to 4095, is divided by 4095/255; a 16-bit file whose
+      values stay below 256 is already 8-bit data). A plain ``>> 8`` would
+      turn both into black.
+    - Floats in [0, 1] are the usual normalised light: times 255. Other
+      floats and signed integers are stretched from their minimum to their
+      maximum.
+    - Non-finite pixels (NaN, inf: a dead or saturated pixel in a float TIFF)
+      take no part in the scaling and become 0, so one bad pixel does not
+      make the whole image NaN or black.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W) or (H, W, C)
+
+    Returns
+    -------
+    ndarray, same shape, uint8
+
+    Raises
+    ------
+    ValueError
+        When no pixel is finite, or the dtype is not numeric.
+    """
+    image = np.asarray(image)
+    if image.dtype == np.uint8:
+        return image
+    if image.dtype == np.bool_:
+        return image.astype(np.uint8) * 255
+    if not (np.issubdtype(image.dtype, np.integer) or np.issubdtype(image.dtype, np.floating)):
+        raise ValueError(f"pixels of dtype {image.dtype} are not numbers")
+    values = image.astype(np.float64)
+    finite = np.isfinite(values)
+    if not finite.any():
+        raise ValueError("no pixel has a finite value")
+    low, high = float(values[finite].min()), float(values[finite].max())
+    if np.issubdtype(image.dtype, np.unsignedinteger):
+        bits = max(8, int(high).bit_length())
+        low, high = 0.0, float(2**bits - 1)
+    elif np.issubdtype(image.dtype, np.floating) and low >= 0.0 and high <= 1.0:
+        low, high = 0.0, 1.0
+    elif np.issubdtype(image.dtype, np.signedinteger) and low >= 0 and high <= 255:
+        low, high = 0.0, 255.0
+    scale = 255.0 / (high - low) if high > low else 0.0
+    scaled = np.where(finite, (values - low) * scale, 0.0)
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
 
 
 def write_image(path: str | Path, image: np.ndarray) -> None:

@@ -1,5 +1,6 @@
 """The sweep results store and sweep expansion (no rendering needed)."""
 
+import os
 import sqlite3
 from pathlib import Path
 
@@ -74,3 +75,40 @@ def test_bad_sweep_field_names_the_point(tmp_path):
     sweep, base = load_sweep(path)
     with pytest.raises(ConfigError, match="surface.rust.coverge"):
         expand(sweep, base, source=str(path))
+
+
+def test_a_second_writer_is_refused_until_the_first_closes(tmp_path):
+    from bogie_sim.store import StoreBusyError
+
+    path = tmp_path / "results.sqlite"
+    first = ResultStore(path, writer=True)
+    try:
+        with pytest.raises(StoreBusyError, match=rf"{path}: another sweep is writing this store \(pid {os.getpid()}"):
+            ResultStore(path, writer=True)
+        with ResultStore(path) as reader:  # a report reads while a sweep writes
+            assert reader.done() == {}
+    finally:
+        first.close()
+    with ResultStore(path, writer=True) as again:
+        again.add("t0", "h", {}, 0, _record(0))
+        assert again.done() == {"t0": "h"}
+
+
+def test_the_lock_goes_with_a_killed_writer(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "results.sqlite"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from bogie_sim.store import ResultStore; "
+                               f"s = ResultStore({str(path)!r}, writer=True); print('locked', flush=True); "
+                               "time.sleep(60)"], cwd=REPO, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        from bogie_sim.store import StoreBusyError
+
+        with pytest.raises(StoreBusyError, match=f"pid {holder.pid}"):
+            ResultStore(path, writer=True)
+    finally:
+        holder.kill()
+        holder.wait()
+    ResultStore(path, writer=True).close()

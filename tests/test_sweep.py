@@ -83,3 +83,98 @@ def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
         differ = {k for k in set(local[trial_id][1]) | set(dask[trial_id][1])
                   if local[trial_id][1].get(k) != dask[trial_id][1].get(k)}
         assert local[trial_id][0] == dask[trial_id][0] and not differ, (trial_id, differ)
+
+
+def _nan_step():
+    """Make MuJoCo warn once (an unstable simulation), as a trial whose physics blows up does."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='.1'/></body>"
+                                           "</worldbody></mujoco>")
+    data = mujoco.MjData(model)
+    data.qpos[:] = float("nan")
+    mujoco.mj_step(model, data)
+
+
+def test_a_trial_that_raises_anything_is_stored_with_its_reason_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    import bogie_sim.experiment as experiment
+    import bogie_sim.sweep as sweep_mod
+
+    calls = []
+
+    def fake_run_trial(config, trial=None, method=None, **_):
+        calls.append(trial)
+        if config.surface.contrast == 0.05:
+            _nan_step()
+            raise RuntimeError("the physics went unstable")
+        if config.surface.contrast == 0.08:
+            raise KeyError("a bug, not a bad setting")
+        return experiment.TrialResult(trial=trial, config=config, seed=config.seed, method=method, found=True,
+                                      metrics={"coverage": 1.0, "cte_max_mm": 0.1})
+
+    def thread_pool(workers):
+        pool = ThreadPoolExecutor(max_workers=1)
+        return pool, pool.submit, as_completed
+
+    monkeypatch.setattr(experiment, "run_trial", fake_run_trial)
+    monkeypatch.setattr(sweep_mod, "_submit_local", thread_pool)
+    monkeypatch.chdir(tmp_path)
+    sweep, base = load_sweep(_write_sweep(tmp_path, [0.02, 0.05, 0.08, 0.11]))
+    run_sweep(sweep, base, tmp_path / "out", progress=False)
+    with ResultStore(tmp_path / "out" / "results.sqlite") as store:
+        rows = {r["point"]["surface.contrast"]: r for r in store.rows()}
+    assert sorted(rows) == [0.02, 0.05, 0.08, 0.11] and len(calls) == 4
+    assert rows[0.02]["found"] and not rows[0.02]["record"].get("error")
+    assert rows[0.05]["record"]["error"] == "RuntimeError: the physics went unstable"
+    assert rows[0.05]["record"]["mujoco_warnings"] == 1 and "QPOS" in rows[0.05]["record"]["mujoco_warning"]
+    assert rows[0.08]["record"]["error"].startswith("KeyError:") and not rows[0.08]["found"]
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists(), "MuJoCo's warnings must not land in the working directory"
+    # A rerun does not hit the failing trials again: they are results.
+    run_sweep(sweep, base, tmp_path / "out", progress=False)
+    assert len(calls) == 4
+
+
+def test_mujoco_warnings_are_counted_not_printed_or_logged(tmp_path, monkeypatch, capfd):
+    from bogie_sim.experiment import mujoco_warnings
+
+    monkeypatch.chdir(tmp_path)
+    with mujoco_warnings() as outer:
+        with mujoco_warnings() as inner:
+            _nan_step()
+    assert len(inner) == len(outer) == 1 and "unstable" in inner[0]
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    import mujoco
+
+    assert mujoco.get_mju_user_warning() is None  # MuJoCo's own handler is back
+
+
+def test_a_second_sweep_on_the_same_folder_is_refused(tmp_path, capsys):
+    from bogie_sim.cli import main
+
+    sweep_file = _write_sweep(tmp_path, [0.02])
+    out = tmp_path / "out"
+    with ResultStore(out / "results.sqlite", writer=True):
+        code = main(["sweep", str(sweep_file), "--out", str(out), "--no-report"])
+        err = capsys.readouterr().err
+    assert code == 2 and "another sweep is writing this store" in err and len(err.strip().splitlines()) == 1
+    with ResultStore(out / "results.sqlite") as store:
+        assert store.rows() == []
+
+
+def test_a_sweep_named_to_escape_writes_only_inside_out(tmp_path):
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    (work / "base.toml").write_text('name = "../../../escaped-base"\n[camera]\nwidth = 160\nheight = 120\n')
+    sweep = work / "sweep.toml"
+    sweep.write_text('name = "../../../escaped"\nbase = "base.toml"\n'
+                     '[[axes]]\nfield = "surface.contrast"\nvalues = [0.05]\n')
+    before = set(tmp_path.rglob("*"))
+    proc = subprocess.run([sys.executable, "-m", "bogie_sim.cli", "sweep", str(sweep), "--out", str(work / "out"),
+                           "--workers", "1", "--worst", "1"], cwd=work, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    new = set(tmp_path.rglob("*")) - before
+    assert new and all(p == work / "out" or work / "out" in p.parents for p in new), sorted(new)
+    assert "Traceback" not in proc.stderr
