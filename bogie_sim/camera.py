@@ -25,7 +25,9 @@ camera delivers, in physical order:
    defocus (Gaussian point spread), vignetting (radial fall-off);
 2. sensor, during the exposure: motion blur (a line kernel), exposure gain,
    shot noise (signal-dependent), read noise (Gaussian), saturation at full
-   scale;
+   scale; or, with ``sensor.model = "emva"``, the EMVA 1288 sensor of
+   :mod:`bogie_sim.emva` (auto-exposure, electrons, fixed-pattern noise,
+   ADC bits, white balance);
 3. camera processing: gamma (tone curve), quantisation to 8 bits, JPEG
    compression.
 
@@ -43,6 +45,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from bogie_sim import emva
 from bogie_sim.config import CameraConfig
 from pipeline.camera import CameraModel
 
@@ -337,10 +340,11 @@ def sensor_is_neutral(config: CameraConfig) -> bool:
         and config.noise.sigma == 0
         and config.gamma == 1.0
         and config.jpeg_quality is None
+        and config.sensor.model == "simple"
     )
 
 
-def apply_sensor(rgb: np.ndarray, config: CameraConfig, rng: np.random.Generator) -> np.ndarray:
+def apply_sensor(rgb: np.ndarray, config: CameraConfig, rng: np.random.Generator, pattern_seed: int = 0) -> np.ndarray:
     """The camera's image of a clean render: optics, sensor, processing (module docstring).
 
     Parameters
@@ -352,6 +356,9 @@ def apply_sensor(rgb: np.ndarray, config: CameraConfig, rng: np.random.Generator
         ``jpeg_quality``.
     rng : numpy.random.Generator
         Noise source (``Scene.rng_sensor``); drawn from only when noise is on.
+    pattern_seed : int
+        Seed of the sensor's fixed-pattern noise (one per camera; the
+        EMVA model, :mod:`bogie_sim.emva`).
 
     Returns
     -------
@@ -368,8 +375,19 @@ def apply_sensor(rgb: np.ndarray, config: CameraConfig, rng: np.random.Generator
     image = vignette(image, config.vignetting)
     # 2. sensor, integrating over the exposure
     image = motion_blur(image, config.blur.motion_px, config.blur.motion_angle_deg)
-    image = image * np.float32(config.exposure)
-    image = add_noise(image, config.noise.sigma, config.noise.shot, rng)
+    if config.sensor.model == "emva":
+        sensor = config.sensor
+        exposure, gain = float(config.exposure), 1.0
+        if sensor.auto_exposure:
+            # Longer exposure first (more photons), then gain (louder noise).
+            factor = emva.auto_exposure(image * np.float32(exposure), sensor.ae_target)
+            longer = min(factor, sensor.ae_max_exposure)
+            exposure, gain = exposure * longer, factor / longer
+        dn = emva.expose(image, sensor, exposure, rng, pattern_seed)
+        image = emva.white_balance(dn * np.float32(gain / emva.max_dn(sensor)), sensor)
+    else:
+        image = image * np.float32(config.exposure)
+        image = add_noise(image, config.noise.sigma, config.noise.shot, rng)
     image = np.clip(image, 0.0, 1.0)
     # 3. processing
     image = apply_gamma(image, config.gamma)

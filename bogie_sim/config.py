@@ -34,6 +34,7 @@ __all__ = [
 Fraction = Annotated[float, Field(ge=0.0, le=1.0)]
 Grey = Annotated[float, Field(ge=0.0, le=1.0)]
 Colour = tuple[Grey, Grey, Grey]
+Position = Annotated[float, Field(ge=-1e5, le=1e5)]  # mm: within 100 m of the origin
 
 
 class ConfigError(ValueError):
@@ -41,7 +42,9 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    # NaN and infinity are never physical settings: refuse them everywhere,
+    # before they reach MuJoCo (where they end in warnings or black images).
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------- workpiece
@@ -80,7 +83,7 @@ class WorkpieceConfig(Strict):
     control_points_mm: list[tuple[float, float]] = Field(
         default_factory=lambda: [(0.0, 0.0), (65.0, 8.0), (135.0, 19.0), (200.0, 13.0)]
     )
-    centre_mm: tuple[float, float] = (0.0, 0.0)
+    centre_mm: tuple[Position, Position] = (0.0, 0.0)
     yaw_deg: float = Field(0.0, ge=-180.0, le=180.0)
     core_width_mm: float = Field(60.0, gt=10.0, le=1000.0)
     platband_width_mm: float = Field(50.0, gt=5.0, le=500.0)
@@ -90,6 +93,12 @@ class WorkpieceConfig(Strict):
     chamfer_mm: float = Field(0.0, ge=0.0, le=10.0)
     gap: GapConfig = GapConfig()
     misalignment: MisalignmentConfig = MisalignmentConfig()
+
+    @model_validator(mode="after")
+    def _chamfer_below_thickness(self):
+        if self.chamfer_mm >= self.thickness_mm:
+            raise ValueError(f"chamfer_mm ({self.chamfer_mm}) smaller than thickness_mm ({self.thickness_mm})")
+        return self
 
     @model_validator(mode="after")
     def _spline_points(self):
@@ -104,7 +113,7 @@ class WorkpieceConfig(Strict):
 class GrainConfig(Strict):
     """Brushed / rolling grain: fine streaks along one direction."""
 
-    direction_deg: float = 0.0
+    direction_deg: float = Field(0.0, ge=-360.0, le=360.0)
     strength: Fraction = 0.04
     scale_mm: float = Field(0.6, gt=0.05)
 
@@ -129,7 +138,7 @@ class ScratchConfig(Strict):
     length_mm: float = Field(30.0, gt=0.0)
     width_mm: float = Field(0.3, gt=0.0)
     brightness: float = Field(0.12, ge=-1.0, le=1.0)
-    orientation_deg: float = 0.0
+    orientation_deg: float = Field(0.0, ge=-360.0, le=360.0)
     orientation_spread_deg: float = Field(60.0, ge=0.0, le=180.0)
 
 
@@ -149,13 +158,31 @@ class MarkerConfig(Strict):
     brightness: float = Field(0.35, ge=-1.0, le=1.0)
 
 
-class FinishConfig(Strict):
-    """Base finish and material of one part (table or plate)."""
+FinishType = Literal["default", "mill_scale", "shot_blasted", "ground", "rusty", "primed"]
 
+
+class FinishConfig(Strict):
+    """Base finish and material of one part (table, core or platband).
+
+    ``type`` is the shop's name for the surface; it adjusts the texture
+    layers of this part (:func:`bogie_sim.surface.part_surface`): mill scale
+    (blue-grey oxide blotches over most of it), shot-blasted (matte, fine
+    isotropic speckle, no grain), ground (bright, strong brushed streaks,
+    more specular), rusty (orange-brown over much of it), primed (a matte
+    coat of ``primer_colour``: little texture left). ``default`` keeps the
+    layers as set under ``surface``. ``base_grey`` is the part's albedo-like
+    grey in [0, 1], so two plates differ in brightness by their ratio.
+    """
+
+    type: FinishType = "default"
     base_grey: Grey = 0.5
+    # Micro-roughness in [0, 1]: rougher spreads the highlight (MuJoCo's
+    # shininess is its complement) and dims it.
+    roughness: Fraction | None = None
     specular: Fraction = 0.3
     shininess: Fraction = 0.4
     reflectance: Fraction = 0.0
+    primer_colour: Colour = (0.42, 0.30, 0.26)
 
 
 class SurfaceConfig(Strict):
@@ -169,6 +196,11 @@ class SurfaceConfig(Strict):
     contrast: float = Field(0.06, ge=-0.5, le=0.5)
     table: FinishConfig = FinishConfig(base_grey=0.42)
     plate: FinishConfig = FinishConfig(base_grey=0.42)
+    # Per-plate finishes; None takes ``plate``. Plates of different batches
+    # differ: ``core.base_grey = 0.25`` beside ``platband.base_grey = 0.75``
+    # is a 3x brightness ratio.
+    core: FinishConfig | None = None
+    platband: FinishConfig | None = None
     texel_mm: float = Field(0.5, gt=0.05, le=5.0)
     grain: GrainConfig = GrainConfig()
     mill_scale: MillScaleConfig = MillScaleConfig()
@@ -179,23 +211,92 @@ class SurfaceConfig(Strict):
 
 
 # ---------------------------------------------------------------- lighting
+LightColour = tuple[
+    Annotated[float, Field(ge=0.0, le=20.0)], Annotated[float, Field(ge=0.0, le=20.0)],
+    Annotated[float, Field(ge=0.0, le=20.0)]]
+Kelvin = Annotated[float, Field(ge=1500.0, le=12000.0)]
+
+
 class LightConfig(Strict):
-    pos_mm: tuple[float, float, float] = (0.0, 0.0, 1500.0)
+    pos_mm: tuple[Position, Position, Position] = (0.0, 0.0, 1500.0)
     # Direction the light points to; a spot / directional light.
-    dir: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    dir: tuple[Position, Position, Position] = (0.0, 0.0, -1.0)
     directional: bool = False
-    diffuse: Colour = (0.6, 0.6, 0.6)
-    specular: Colour = (0.3, 0.3, 0.3)
+    # Colour at the reference distance (or everywhere without fall-off); may
+    # exceed 1 for a lamp so close that it saturates.
+    diffuse: LightColour = (0.6, 0.6, 0.6)
+    specular: LightColour = (0.3, 0.3, 0.3)
     castshadow: bool = True
     cutoff_deg: float = Field(60.0, gt=0.0, le=90.0)
+    # Beam shape of a spot: intensity cos(angle off axis)^exponent inside the
+    # cutoff (OpenGL's and MuJoCo's convention, whose default is 10); 0 is a
+    # bare bulb, 2 a broad reflector.
+    spot_exponent: float = Field(10.0, ge=0.0, le=128.0)
+    # Inverse-square fall-off of a near lamp: irradiance is ``diffuse`` at
+    # ``reference_distance_mm`` from the lamp and scales as (r0 / r)^2.
+    inverse_square: bool = False
+    reference_distance_mm: float = Field(300.0, gt=1.0, le=1e5)
+    # Colour temperature of the lamp (a tint on diffuse and specular); None: neutral.
+    colour_temperature_k: Kelvin | None = None
+    # "hand_eye": carried with the hand-eye camera (a ring light); pos_mm and
+    # dir are then in that camera's frame (it looks along its -z).
+    mount: Literal["world", "hand_eye"] = "world"
+
+    @model_validator(mode="after")
+    def _direction(self):
+        if not any(abs(v) > 0 for v in self.dir):
+            raise ValueError("dir must be a non-zero vector (the direction the lamp points to)")
+        return self
+
+
+LightingPreset = Literal[
+    "workshop", "diffuse", "low_angle", "hand_lamp", "ring_light", "overhead_strips", "daylight_side", "custom"
+]
 
 
 class LightingConfig(Strict):
-    """Ambient plus lights. ``preset`` fills ``lights`` and ``ambient`` when they are not given."""
+    """Ambient plus lights. ``preset`` fills ``lights`` and ``ambient`` when they are not given.
 
-    preset: Literal["workshop", "diffuse", "low_angle", "custom"] = "workshop"
+    The ``lamp_*`` settings place the near lamp of ``hand_lamp`` (and the
+    side of ``daylight_side``) around the camera's target; the colour
+    temperature tints every preset lamp (warm tungsten ~3000 K, daylight
+    ~6500 K).
+    """
+
+    preset: LightingPreset = "workshop"
     ambient: Colour | None = None
     lights: list[LightConfig] | None = None
+    lamp_distance_mm: float = Field(300.0, ge=50.0, le=5000.0)
+    lamp_elevation_deg: float = Field(45.0, ge=5.0, le=90.0)
+    lamp_azimuth_deg: float = Field(-135.0, ge=-360.0, le=360.0)
+    colour_temperature_k: Kelvin | None = None
+    # Scales every preset lamp and the ambient (a dimmer or brighter shop).
+    intensity: float = Field(1.0, gt=0.0, le=10.0)
+
+    @model_validator(mode="after")
+    def _lights_given(self):
+        if self.lights is not None and len(self.lights) == 0 and self.ambient is None:
+            raise ValueError("at least one light, or an ambient level (lights = [] with no ambient renders black)")
+        return self
+
+
+class RenderConfig(Strict):
+    """How images are rendered.
+
+    ``backend = "classic"`` is MuJoCo's OpenGL renderer, which lights per
+    vertex and shadows through shadow maps; ``"deferred"`` takes MuJoCo's
+    textures and lamps and lights the table and plates per pixel, with
+    exact shadows from the geometry (:mod:`bogie_sim.shading`): near lamps
+    fall off as they should. ``ambient_occlusion``
+    darkens the ambient (sky-like) part of the light where the geometry
+    hides the sky: the gap's floor and walls, the foot of a standing
+    platband, the table next to a plate (:mod:`bogie_sim.occlusion`).
+    """
+
+    backend: Literal["classic", "deferred"] = "deferred"
+    ambient_occlusion: bool = True
+    # Azimuths sampled per point for the occlusion integral.
+    occlusion_azimuths: int = Field(16, ge=4, le=64)
 
 
 # ------------------------------------------------------------------ camera
@@ -204,10 +305,45 @@ class NoiseConfig(Strict):
     shot: float = Field(0.0, ge=0.0, le=0.2)  # photon noise: std = shot * sqrt(signal)
 
 
+class SensorConfig(Strict):
+    """An image sensor after EMVA 1288 (``model = "emva"``); ``"simple"`` keeps ``camera.noise``.
+
+    Irradiance (the render, linear in [0, 1] of full scale at ``exposure`` 1)
+    becomes photo-electrons ``full_well_e * exposure * E * (1 + PRNU)``, with
+    Poisson shot noise; dark signal ``dark_e`` with a fixed pattern of
+    ``dsnu_e``; Gaussian read noise ``read_noise_e``; then digital numbers at
+    ``gain_e_per_dn`` electrons per DN, clipped to ``bit_depth`` bits. The
+    photon transfer curve is ``var(DN) = mean(DN - dark) / gain + (read^2 + dark_e) / gain^2``.
+    """
+
+    model: Literal["simple", "emva"] = "simple"
+    full_well_e: float = Field(10000.0, ge=100.0, le=1e6)
+    # None: full well fills the ADC range (gain = full_well / (2^bits - 1)).
+    gain_e_per_dn: float | None = Field(None, gt=0.0, le=1e4)
+    read_noise_e: float = Field(5.0, ge=0.0, le=500.0)
+    dark_e: float = Field(2.0, ge=0.0, le=1e4)
+    dsnu_e: float = Field(1.0, ge=0.0, le=500.0)
+    prnu: float = Field(0.01, ge=0.0, le=0.2)
+    bit_depth: int = Field(12, ge=8, le=16)
+    # Auto-exposure meters the scene, centre-weighted, to put its mean at
+    # ``ae_target`` of full scale (linear), as camera firmware does.
+    auto_exposure: bool = False
+    ae_target: float = Field(0.18, gt=0.01, lt=1.0)
+    # The longest exposure auto-exposure may choose, relative to the nominal
+    # one (motion blur and frame rate cap it); beyond it the camera raises
+    # its gain, which amplifies the noise with the signal.
+    ae_max_exposure: float = Field(4.0, ge=1.0, le=1000.0)
+    # Per-channel gains (R, G, B) after the ADC; "auto" is grey-world
+    # balancing, "none" keeps the lamps' colour cast.
+    white_balance: Literal["none", "auto", "fixed"] = "none"
+    wb_gains: tuple[Annotated[float, Field(gt=0.0, le=8.0)], Annotated[float, Field(gt=0.0, le=8.0)],
+                    Annotated[float, Field(gt=0.0, le=8.0)]] = (1.0, 1.0, 1.0)
+
+
 class BlurConfig(Strict):
     defocus_px: float = Field(0.0, ge=0.0, le=20.0)  # Gaussian sigma
     motion_px: float = Field(0.0, ge=0.0, le=50.0)  # length of a linear motion streak
-    motion_angle_deg: float = 0.0
+    motion_angle_deg: float = Field(0.0, ge=-360.0, le=360.0)
 
 
 class DistortionConfig(Strict):
@@ -225,9 +361,13 @@ class CameraConfig(Strict):
     # is ~6 px wide and survives the paper's 10x10 median.
     fovy_deg: float = Field(18.0, gt=1.0, lt=170.0)
     height_mm: float = Field(800.0, gt=50.0, le=5000.0)  # above the table top
-    tilt_deg: float = Field(0.0, ge=0.0, le=60.0)  # from vertical, looking towards +y
-    target_mm: tuple[float, float] = (0.0, 0.0)  # point on the table at the image centre
+    tilt_deg: float = Field(0.0, ge=0.0, le=60.0)  # from vertical
+    # Direction the tilted camera looks towards, from +y (0) towards -x
+    # (counter-clockwise seen from above): 0 is the camera on the -y side looking to +y.
+    azimuth_deg: float = Field(0.0, ge=-360.0, le=360.0)
+    target_mm: tuple[Position, Position] = (0.0, 0.0)  # point on the table at the image centre
     noise: NoiseConfig = NoiseConfig()
+    sensor: SensorConfig = SensorConfig()
     blur: BlurConfig = BlurConfig()
     vignetting: Fraction = 0.0  # relative fall-off at the image corner
     exposure: float = Field(1.0, gt=0.0, le=10.0)
@@ -252,12 +392,13 @@ class RobotConfig(Strict):
     max_accel_mm_s2: float = Field(200.0, gt=1.0, le=1e5)
     approach_speed_mm_s: float = Field(80.0, gt=0.1, le=1000.0)
     # Position servo: stiffness per axis and damping ratio (critically damped = 1).
-    kp: float = Field(20000.0, gt=0.0)
+    kp: float = Field(20000.0, gt=0.0, le=1e8)
     damping_ratio: float = Field(1.0, gt=0.0, le=5.0)
     record_hz: float = Field(200.0, ge=100.0, le=10000.0)
     elbow: Literal["up", "down"] = "up"  # arm model only
     # Imperfections.
-    base_offset_mm: tuple[float, float] = (0.0, 0.0)
+    base_offset_mm: tuple[Annotated[float, Field(ge=-100.0, le=100.0)],
+                          Annotated[float, Field(ge=-100.0, le=100.0)]] = (0.0, 0.0)
     encoder_resolution_mm: float = Field(0.0, ge=0.0, le=1.0)
     friction: float = Field(0.0, ge=0.0, le=100.0)  # Coulomb joint friction, N (or N m)
     backlash_mm: float = Field(0.0, ge=0.0, le=2.0)
@@ -299,6 +440,7 @@ class ExperimentConfig(Strict):
     surface: SurfaceConfig = SurfaceConfig()
     lighting: LightingConfig = LightingConfig()
     camera: CameraConfig = CameraConfig()
+    render: RenderConfig = RenderConfig()
     hand_eye: HandEyeConfig = HandEyeConfig()
     robot: RobotConfig = RobotConfig()
     pipeline: PipelineConfig = PipelineConfig()
@@ -362,7 +504,9 @@ def set_dotted(data: dict, dotted: str, value) -> None:
     keys = dotted.split(".")
     node = data
     for key in keys[:-1]:
-        node = node.setdefault(key, {})
+        if node.get(key) is None:
+            node[key] = {}  # an unset optional table (surface.core = None): start it empty
+        node = node[key]
         if not isinstance(node, dict):
             raise ConfigError(f"field '{dotted}': '{key}' is not a table")
     node[keys[-1]] = value

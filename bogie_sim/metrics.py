@@ -182,6 +182,49 @@ def _truth_mm(truth):
     return _points(truth, "truth"), None
 
 
+@dataclass(frozen=True)
+class SeamStretch:
+    """The part of a ground-truth seam that a camera sees (GroundTruth-like for :func:`evaluate`)."""
+
+    centreline_m: np.ndarray
+    gap_width_m: np.ndarray
+    first: int
+    last: int
+
+
+def in_view(truth, visible: np.ndarray | None):
+    """The longest stretch of the seam that the image shows, to score a view that holds only part of it.
+
+    A close-up or an oblique view cuts the seam at the frame or hides part
+    of it behind a standing platband; the detector can only be asked for
+    what it sees, so coverage and errors are measured on the longest run of
+    visible stations (``Frame.seam_in_view``).
+
+    Parameters
+    ----------
+    truth : GroundTruth
+    visible : ndarray of bool, shape (N,), or None
+        Per centreline station; ``None`` or all true returns ``truth``.
+
+    Returns
+    -------
+    GroundTruth or SeamStretch
+        ``None`` when no station is visible.
+    """
+    if visible is None or np.all(visible):
+        return truth
+    visible = np.asarray(visible, dtype=bool)
+    if not visible.any():
+        return None
+    padded = np.concatenate([[False], visible, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    starts, ends = edges[::2], edges[1::2]
+    k = int(np.argmax(ends - starts))
+    first, last = int(starts[k]), int(ends[k])
+    return SeamStretch(np.asarray(truth.centreline_m)[first:last], np.asarray(truth.gap_width_m)[first:last],
+                       first, last - 1)
+
+
 def _welding_points(trace_or_points):
     """(points_mm, t or None) of the welding samples of a Trace, or the points given."""
     if hasattr(trace_or_points, "actual_mm"):

@@ -22,17 +22,20 @@ visible.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from bogie_sim.camera import apply_sensor, camera_model, lens_remap
+from bogie_sim.camera import apply_sensor, camera_model, intrinsics, lens_remap
+from bogie_sim.occlusion import occlusion_image, pixel_points, surface_normals
+from bogie_sim.shading import scene_lamps, shade
 from bogie_sim.config import CameraConfig
 from bogie_sim.scene import LABELS, Scene
 from pipeline.camera import CameraModel
 
-__all__ = ["Frame", "capture", "gap_coverage", "renderer_for"]
+__all__ = ["Frame", "capture", "gap_coverage", "renderer_for", "seam_in_view"]
 
 # Something must be this much nearer than the gap's opening to hide it: far
 # below the 10 mm of a plate or the torch, above the depth change across one
@@ -63,6 +66,9 @@ class Frame:
     gap_coverage : ndarray, shape (H, W), float32
         Fraction in [0, 1] of each pixel's footprint that sees into the gap
         (extension of the contract).
+    seam_in_view : ndarray of bool, shape (N,)
+        Per ground-truth centreline station: inside the image and not hidden
+        (by a standing platband, the torch) from this camera.
     """
 
     name: str
@@ -72,6 +78,7 @@ class Frame:
     labels: np.ndarray
     camera: CameraModel
     gap_coverage: np.ndarray
+    seam_in_view: np.ndarray | None = None
 
 
 # --------------------------------------------------------------- renderers
@@ -95,6 +102,66 @@ def _render_option() -> mujoco.MjvOption:
     # Sites (torch tip marker) are decoration, not scene content.
     option.sitegroup[:] = 0
     return option
+
+
+# ------------------------------------------------------- ambient occlusion
+def _render_pass(scene: Scene, renderer, data, cam_id: int, fovys: tuple[float, float], lamps: bool = True,
+                 ambient: tuple[float, float, float] | None = None) -> np.ndarray:
+    """One colour render of the canvas; ``lamps=False`` turns every lamp off, ``ambient`` replaces the ambient.
+
+    ``fovys`` is ``(canvas, camera)``: the canvas is rendered with the
+    camera's focal length but a wider field of view, for this render only.
+    """
+    model = scene.model
+    active = model.light_active.copy()
+    saved_ambient = model.vis.headlight.ambient.copy()
+    if not lamps:
+        model.light_active[:] = 0
+    if ambient is not None:
+        model.vis.headlight.ambient[:] = ambient
+    model.cam_fovy[cam_id] = fovys[0]
+    try:
+        renderer.update_scene(data, camera=cam_id, scene_option=_render_option())
+        return renderer.render()
+    finally:
+        model.light_active[:] = active
+        model.vis.headlight.ambient[:] = saved_ambient
+        model.cam_fovy[cam_id] = fovys[1]
+
+
+def _deferred(scene: Scene, renderer, data, cam_id, fovys, canvas, depth, labels, geom_ids) -> np.ndarray:
+    """The ``deferred`` backend: MuJoCo's albedo, lit per pixel by :func:`bogie_sim.shading.shade`."""
+    model = scene.model
+    field = scene.height_field()
+    surface = np.isin(labels, (LABELS["table"], LABELS["core"], LABELS["platband"])) & np.isfinite(depth)
+    # MuJoCo's own lighting only where the height field does not reach (robot, background).
+    if (~surface & np.isfinite(depth)).any():
+        rgb = _render_pass(scene, renderer, data, cam_id, fovys).astype(np.float32) / 255.0
+    else:
+        rgb = np.zeros((*depth.shape, 3), np.float32)
+    albedo = _render_pass(scene, renderer, data, cam_id, fovys, lamps=False, ambient=(1.0, 1.0, 1.0))
+    points = pixel_points(canvas, depth)[surface]
+    normals = surface_normals(points, field)
+    if scene.config.render.ambient_occlusion:
+        sky = occlusion_image(canvas, depth, field, scene.config.render.occlusion_azimuths,
+                              seam_xy=scene.truth.centreline_m[:, :2])[surface]
+    else:
+        sky = np.ones(len(points), np.float32)
+    material = model.geom_matid[geom_ids[surface]]
+    has_material = material >= 0
+    specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
+    shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
+    camera_pos = -canvas.R.T @ canvas.t
+    rgb[surface] = shade(albedo[surface].astype(np.float32) / 255.0, points, normals, sky,
+                         model.vis.headlight.ambient, scene_lamps(model, data), camera_pos, specular, shininess,
+                         field)
+    return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def _occlude_ambient(rgb: np.ndarray, ambient: np.ndarray, sky: np.ndarray) -> np.ndarray:
+    """``rgb - (1 - F) * ambient``: the ambient light reaches a point in proportion to its sky view factor."""
+    lit = rgb.astype(np.float32) - ambient.astype(np.float32) * (1.0 - sky)[..., None]
+    return np.clip(np.rint(lit), 0, 255).astype(np.uint8)
 
 
 # --------------------------------------------------------------------- gap
@@ -212,6 +279,26 @@ def gap_coverage(camera: CameraModel, truth, depth: np.ndarray | None = None) ->
     return coverage
 
 
+def seam_in_view(camera: CameraModel, truth, depth: np.ndarray) -> np.ndarray:
+    """Which centreline stations the image shows: inside the frame, in front, and not hidden.
+
+    A station is hidden when the rendered depth at its pixel is nearer than
+    the station by more than :data:`OCCLUSION_TOLERANCE_M` (something stands
+    between it and the camera).
+    """
+    points = np.asarray(truth.centreline_m, dtype=float)
+    in_front = (points @ camera.R.T + camera.t)[:, 2] > 0
+    uv = camera.project(points)
+    inside = in_front & (uv[:, 0] >= 0) & (uv[:, 1] >= 0) & (uv[:, 0] <= camera.width - 1) \
+        & (uv[:, 1] <= camera.height - 1)
+    visible = np.zeros(len(points), bool)
+    if inside.any():
+        pixel = np.rint(uv[inside]).astype(np.int64)
+        station_depth = (points[inside] @ camera.R.T + camera.t)[:, 2]
+        visible[inside] = depth[pixel[:, 1], pixel[:, 0]] >= station_depth - OCCLUSION_TOLERANCE_M
+    return visible
+
+
 # ----------------------------------------------------------------- capture
 def _camera_size(scene: Scene, camera: str) -> tuple[int, int]:
     if camera not in scene.camera_sizes:
@@ -269,7 +356,6 @@ def capture(
         renderer.update_scene(data, camera=cam_id, scene_option=_render_option())
     finally:
         model.cam_fovy[cam_id] = fovy
-    rgb = renderer.render()
     renderer.enable_depth_rendering()
     depth = renderer.render()
     renderer.disable_depth_rendering()
@@ -281,6 +367,18 @@ def capture(
     geom_ids = np.where(is_geom, segmentation[..., 0], 0)
     labels = np.where(is_geom, scene.geom_labels[geom_ids], LABELS["background"]).astype(np.uint8)
     depth = np.where(segmentation[..., 0] >= 0, depth, np.inf).astype(np.float32)
+    canvas = dataclasses.replace(camera_model(model, data, cam_id, lens.canvas_width, lens.canvas_height),
+                                 K=intrinsics(lens.canvas_fovy_deg, lens.canvas_width, lens.canvas_height))
+    options = scene.config.render
+    if options.backend == "deferred":
+        rgb = _deferred(scene, renderer, data, cam_id, (lens.canvas_fovy_deg, fovy), canvas, depth, labels, geom_ids)
+    else:
+        rgb = _render_pass(scene, renderer, data, cam_id, (lens.canvas_fovy_deg, fovy))
+        if options.ambient_occlusion and np.any(model.vis.headlight.ambient > 0):
+            ambient = _render_pass(scene, renderer, data, cam_id, (lens.canvas_fovy_deg, fovy), lamps=False)
+            sky = occlusion_image(canvas, depth, scene.height_field(), options.occlusion_azimuths,
+                                  seam_xy=scene.truth.centreline_m[:, :2])
+            rgb = _occlude_ambient(rgb, ambient, sky)
 
     rgb_clean = lens.apply(rgb)
     depth = lens.apply(depth, nearest=True)
@@ -294,10 +392,11 @@ def capture(
 
     return Frame(
         name=camera,
-        rgb=apply_sensor(rgb_clean, sensor, scene.rng_sensor),
+        rgb=apply_sensor(rgb_clean, sensor, scene.rng_sensor, pattern_seed=scene.seed * 4 + (camera == "hand_eye")),
         rgb_clean=rgb_clean,
         depth=depth,
         labels=labels,
         camera=cam,
         gap_coverage=coverage,
+        seam_in_view=seam_in_view(cam, scene.truth, depth),
     )

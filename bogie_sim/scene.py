@@ -35,8 +35,8 @@ import numpy as np
 
 from bogie_sim.camera import intrinsics, lens_remap
 from bogie_sim.config import CameraConfig, ExperimentConfig
-from bogie_sim.lighting import resolve_lighting
-from bogie_sim.surface import make_texture, material_params
+from bogie_sim.lighting import light_colours, resolve_lighting
+from bogie_sim.surface import make_texture, material_params, part_finish
 from bogie_sim.workpiece import GroundTruth, PlateMesh, Workpiece, build_workpiece
 
 __all__ = [
@@ -63,6 +63,8 @@ TEXTURE_MARGIN_M = 0.03
 # Half-size of the hand-eye camera's view around the torch, generous: its
 # image must stay on the textured area while the torch follows the seam.
 HAND_EYE_REACH_M = 0.2
+# Largest ambient-occlusion height field (cells): 32 MB of float32.
+MAX_FIELD_CELLS = 8_000_000
 # Candidate values per robot joint when searching for a parking pose.
 PARK_GRID = 5
 
@@ -113,6 +115,32 @@ class Scene:
     # One offscreen renderer (GL context) per image size, made on first use
     # by bogie_sim.render and freed by close().
     _renderers: dict = field(default_factory=dict, repr=False)
+    _height_field: object = field(default=None, repr=False)
+
+    def height_field(self):
+        """The workpiece as a height field for ambient occlusion (:mod:`bogie_sim.occlusion`), made once.
+
+        It spans the textured table (what any camera sees), no farther than
+        the occlusion reach from the plates; the cell resolves the narrowest
+        gap and keeps the field under :data:`MAX_FIELD_CELLS`.
+        """
+        if self._height_field is None:
+            from bogie_sim import occlusion
+
+            top = max(float(p.vertices_m[:, 2].max()) for p in self.workpiece.plates)
+            reach = occlusion.REACH_HEIGHTS * top
+            wx0, wy0, wx1, wy1 = self.workpiece.extent_m
+            tx0, ty0, tx1, ty1 = self.table_texture_extent_m
+            extent = (max(tx0, wx0 - reach), max(ty0, wy0 - reach), min(tx1, wx1 + reach), min(ty1, wy1 + reach))
+            if not (extent[2] > extent[0] and extent[3] > extent[1]):
+                # The workpiece lies outside every view: its own surroundings only.
+                extent = (wx0 - reach, wy0 - reach, wx1 + reach, wy1 + reach)
+            gap = float(np.min(self.truth.root_gap_width_m[self.truth.root_gap_width_m > 0], initial=1.0))
+            cell = min(occlusion.CELL_M, max(gap / occlusion.CELLS_ACROSS_GAP, 2e-5))
+            area = (extent[2] - extent[0]) * (extent[3] - extent[1])
+            cell = max(cell, float(np.sqrt(area / MAX_FIELD_CELLS)))
+            self._height_field = occlusion.height_field(self.workpiece.plates, extent, cell)
+        return self._height_field
 
     def new_data(self) -> mujoco.MjData:
         """Fresh ``MjData`` with the robot parked (:attr:`park_qpos`) and kinematics computed."""
@@ -155,8 +183,12 @@ def fixed_camera_pose(camera: CameraConfig) -> tuple[np.ndarray, np.ndarray]:
     """Position and orientation of the fixed camera from its configuration.
 
     The camera is ``height_mm`` above the table, its optical axis tilted by
-    ``tilt_deg`` from vertical towards +y and through ``target_mm`` on the
-    table; image right is world +x, image up is world +y at zero tilt.
+    ``tilt_deg`` from vertical and through ``target_mm`` on the table. At
+    ``azimuth_deg = 0`` it stands on the -y side looking towards +y, image
+    right is world +x and image up world +y; ``azimuth_deg`` turns the whole
+    set-up counter-clockwise (seen from above) about the vertical through
+    the target, so any viewing direction of a welder's oblique view is one
+    setting.
 
     Returns
     -------
@@ -167,11 +199,15 @@ def fixed_camera_pose(camera: CameraConfig) -> tuple[np.ndarray, np.ndarray]:
         world coordinates, like ``data.cam_xmat``.
     """
     tilt = np.deg2rad(camera.tilt_deg)
+    azimuth = np.deg2rad(camera.azimuth_deg)
     height = camera.height_mm * MM
-    tx, ty = (v * MM for v in camera.target_mm)
-    pos = np.array([tx, ty - height * np.tan(tilt), height])
-    xmat = np.column_stack([[1.0, 0.0, 0.0], [0.0, np.cos(tilt), np.sin(tilt)], [0.0, -np.sin(tilt), np.cos(tilt)]])
-    return pos, xmat
+    target = np.array([camera.target_mm[0] * MM, camera.target_mm[1] * MM, 0.0])
+    turn = np.array([[np.cos(azimuth), -np.sin(azimuth), 0.0], [np.sin(azimuth), np.cos(azimuth), 0.0],
+                     [0.0, 0.0, 1.0]])
+    offset = turn @ np.array([0.0, -height * np.tan(tilt), height])
+    xmat = turn @ np.column_stack([[1.0, 0.0, 0.0], [0.0, np.cos(tilt), np.sin(tilt)],
+                                   [0.0, -np.sin(tilt), np.cos(tilt)]])
+    return target + offset, xmat
 
 
 def _camera_setup(config: ExperimentConfig) -> dict[str, tuple[int, int, float]]:
@@ -218,8 +254,28 @@ def _set_cameras(spec: mujoco.MjSpec, config: ExperimentConfig) -> dict[str, tup
 
 
 # -------------------------------------------------------------------- light
+def _light_mounts(spec: mujoco.MjSpec, config: ExperimentConfig) -> dict:
+    """Where the cameras are, for lamps carried on them (``lighting.resolve_lighting``'s ``mounts``)."""
+    pos, _ = fixed_camera_pose(config.camera)
+    mounts = {"fixed_mm": tuple(pos / MM), "hand_eye": bool(config.hand_eye.enabled), "hand_eye_height_mm": 150.0}
+    if config.hand_eye.enabled and spec.camera("hand_eye") is not None:
+        # The torch tip works at the plate's top; the camera sits above it on the carriage.
+        height = _hand_eye_height(spec)
+        if height is not None:
+            mounts["hand_eye_height_mm"] = height / MM
+    return mounts
+
+
+def _hand_eye_height(spec: mujoco.MjSpec) -> float | None:
+    """Height of the hand-eye camera above the torch tip (metres), when both hang from one body."""
+    camera, tip = spec.camera("hand_eye"), spec.site("torch_tip")
+    if camera is None or tip is None or camera.parent.name != tip.parent.name:
+        return None
+    return float(camera.pos[2] - tip.pos[2])
+
+
 def _set_lights(spec: mujoco.MjSpec, config: ExperimentConfig) -> None:
-    lighting = resolve_lighting(config.lighting, config.camera.target_mm)
+    lighting = resolve_lighting(config.lighting, config.camera.target_mm, _light_mounts(spec, config))
     # The model's own lamp only lights scene.xml when viewed on its own.
     for light in list(spec.lights):
         spec.delete(light)
@@ -236,16 +292,34 @@ def _set_lights(spec: mujoco.MjSpec, config: ExperimentConfig) -> None:
         direction = np.asarray(light.dir, dtype=float)
         if not np.linalg.norm(direction) > 0:
             raise ValueError(f"lighting.lights[{index}].dir must be a non-zero vector, got {light.dir}")
-        spec.worldbody.add_light(
+        parent = spec.worldbody
+        pos, direction = np.asarray(light.pos_mm, dtype=float) * MM, direction / np.linalg.norm(direction)
+        if light.mount == "hand_eye":
+            camera = spec.camera("hand_eye")
+            if camera is None or not config.hand_eye.enabled:
+                raise ValueError(f"lighting.lights[{index}].mount = 'hand_eye' needs hand_eye.enabled = true")
+            parent = camera.parent
+            # The lamp's pose is given in the camera's frame: move it into the camera's body.
+            rotation = np.zeros(9)
+            mujoco.mju_quat2Mat(rotation, np.asarray(camera.quat, dtype=float))
+            rotation = rotation.reshape(3, 3)
+            pos, direction = np.asarray(camera.pos, dtype=float) + rotation @ pos, rotation @ direction
+        diffuse, specular = light_colours(light)
+        added = parent.add_light(
             name=f"light_{index}",
-            pos=np.asarray(light.pos_mm, dtype=float) * MM,
-            dir=direction / np.linalg.norm(direction),
+            pos=pos,
+            dir=direction,
             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL if light.directional else mujoco.mjtLightType.mjLIGHT_SPOT,
-            diffuse=list(light.diffuse),
-            specular=list(light.specular),
+            diffuse=diffuse,
+            specular=specular,
             castshadow=bool(light.castshadow),
             cutoff=float(light.cutoff_deg),
+            exponent=float(light.spot_exponent),
         )
+        if light.inverse_square and not light.directional:
+            # OpenGL's attenuation 1 / (c0 + c1 d + c2 d^2), d in metres:
+            # exactly `diffuse` at the reference distance, (r0 / r)^2 elsewhere.
+            added.attenuation = [0.0, 0.0, 1.0 / (light.reference_distance_mm * MM) ** 2]
 
 
 # ----------------------------------------------------------------- textures
@@ -365,9 +439,11 @@ def _add_plates(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCon
     for plate in workpiece.plates:
         vertices, faces, unfolded = plate_render_mesh(plate)
         extent = _snap((*(unfolded.min(axis=0) - texel), *(unfolded.max(axis=0) + texel)), texel)
-        rgb = make_texture(config.surface, "plate", extent, rng)
+        # Each plate its own finish (surface.core / surface.platband, else surface.plate).
+        rgb = make_texture(config.surface, plate.name, extent, rng)
         _add_texture(spec, f"{plate.name}_texture", rgb)
-        _add_material(spec, f"{plate.name}_steel", config.surface.plate, texture=f"{plate.name}_texture")
+        _add_material(spec, f"{plate.name}_steel", part_finish(config.surface, plate.name),
+                      texture=f"{plate.name}_texture")
         _add_mesh(spec, f"{plate.name}_mesh", vertices, faces, _texture_uv(unfolded, extent[:2], rgb, texel))
         body.add_geom(
             name=plate.name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{plate.name}_mesh",

@@ -44,8 +44,18 @@ import numpy as np
 
 from bogie_sim.config import FinishConfig, SurfaceConfig
 
-__all__ = ["TextureLayers", "build_texture", "make_texture", "material_params", "texture_shape"]
+__all__ = [
+    "TextureLayers", "build_texture", "make_texture", "material_params", "texture_shape", "part_finish",
+    "part_surface", "PARTS",
+]
 
+# The parts that carry a surface; "plate" is both plates' shared finish.
+PARTS = ("table", "plate", "core", "platband")
+
+# A primer coat hides the steel: this fraction of the steel's own colour shows through.
+PAINT_SHOW_THROUGH = 0.1
+# Grey standard deviation of the speckle of a shot-blasted (grainless) surface.
+BLAST_SPECKLE = 0.025
 # Grain streaks are this many times longer than they are wide.
 GRAIN_ASPECT = 30.0
 # Fine isotropic speckle, relative to the grain strength (the grain is never pure streaks).
@@ -356,14 +366,15 @@ def build_texture(
     """
     if not isinstance(surface, SurfaceConfig):
         raise TypeError(f"surface must be a SurfaceConfig, got {type(surface).__name__}")
-    if part not in ("table", "plate"):
-        raise ValueError(f"part must be 'table' or 'plate', got {part!r}")
+    if part not in PARTS:
+        raise ValueError(f"part must be one of {PARTS}, got {part!r}")
     if not isinstance(rng, np.random.Generator):
         raise TypeError("rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed))")
     texel_mm = surface.texel_mm
     shape = texture_shape(extent_m, texel_mm)
-    finish = surface.plate if part == "plate" else surface.table
-    base = finish.base_grey + (surface.contrast if part == "plate" else 0.0)
+    finish = part_finish(surface, part)
+    surface = part_surface(surface, finish)
+    base = finish.base_grey + (0.0 if part == "table" else surface.contrast)
 
     # One independent stream per layer, drawn from `rng` alone: changing one
     # layer's settings (a scratch count, a coverage) leaves the others as they were.
@@ -380,9 +391,81 @@ def build_texture(
     markers = _marker_mask(surface, shape, texel_mm, draw["markers"])
 
     channels = _compose(surface, grey, mill, grime, rust, rust_mottle, scratches, markers)
+    if finish.type == "primed":
+        _paint(channels, finish, grey - np.float32(base))
     image = _to_uint8(channels)
     masks = {"mill_scale": mill, "grime": grime, "rust": rust, "scratches": scratches, "markers": markers}
     return TextureLayers(rgb=image, masks=masks, texel_m=texel_mm * 1e-3)
+
+
+def _paint(channels: list[np.ndarray], finish: FinishConfig, relief: np.ndarray) -> None:
+    """A matte primer coat over the steel, in place: its colour, scaled by ``base_grey``.
+
+    Paint fills the grain: :data:`PAINT_SHOW_THROUGH` of the steel's colour
+    (scratches and markers included) shows through the coat, plus the faint
+    relief of the grain beneath it.
+    """
+    scale = np.float32(finish.base_grey / max(float(np.mean(finish.primer_colour)), 1e-6))
+    for channel, colour in zip(channels, finish.primer_colour):
+        channel *= np.float32(PAINT_SHOW_THROUGH)
+        channel += np.float32(1.0 - PAINT_SHOW_THROUGH) * (np.float32(colour) * scale + relief)
+
+
+def part_finish(surface: SurfaceConfig, part: str) -> FinishConfig:
+    """The finish of one part: ``surface.core`` / ``surface.platband`` when set, else ``surface.plate``."""
+    if part == "table":
+        return surface.table
+    own = getattr(surface, part, None) if part in ("core", "platband") else None
+    return own if own is not None else surface.plate
+
+
+def part_surface(surface: SurfaceConfig, finish: FinishConfig) -> SurfaceConfig:
+    """The texture layers of a part with a finish ``type``: ``surface`` adjusted to that finish.
+
+    Each type changes the layers the way the process leaves steel (the
+    numbers are the layer settings a fitter would call "most of it",
+    "little", "none"; the user's own setting wins where it asks for more):
+
+    - ``mill_scale``: hot-rolled plate, oxide over most of the surface
+      (coverage at least 0.6, darker), faint rolling grain;
+    - ``shot_blasted``: matte and uniform, no grain streaks (isotropic
+      speckle only), no mill scale, fine dents;
+    - ``ground``: a grinder's strong directional streaks, no mill scale,
+      lighter rust;
+    - ``rusty``: rust over at least half of it;
+    - ``primed``: a matte coat (:func:`_paint`) over faint grain; no mill
+      scale or rust show;
+    - ``default``: ``surface`` unchanged.
+
+    Returns
+    -------
+    SurfaceConfig
+        A copy; ``surface`` is not modified.
+    """
+    kind = finish.type
+    if kind == "default":
+        return surface
+    update: dict = {}
+    grain, mill, rust = surface.grain, surface.mill_scale, surface.rust
+    if kind == "mill_scale":
+        update["mill_scale"] = mill.model_copy(update={
+            "coverage": max(mill.coverage, 0.6), "darkness": max(mill.darkness, 0.1)})
+        update["grain"] = grain.model_copy(update={"strength": 0.5 * grain.strength})
+    elif kind == "shot_blasted":
+        update["grain"] = grain.model_copy(update={"strength": 0.0})
+        update["mill_scale"] = mill.model_copy(update={"coverage": 0.0})
+    elif kind == "ground":
+        update["grain"] = grain.model_copy(update={"strength": max(2.5 * grain.strength, 0.08),
+                                                   "scale_mm": max(grain.scale_mm, 0.4)})
+        update["mill_scale"] = mill.model_copy(update={"coverage": 0.0})
+        update["rust"] = rust.model_copy(update={"coverage": 0.3 * rust.coverage})
+    elif kind == "rusty":
+        update["rust"] = rust.model_copy(update={"coverage": max(rust.coverage, 0.5)})
+    elif kind == "primed":
+        update["grain"] = grain.model_copy(update={"strength": 0.3 * grain.strength})
+        update["mill_scale"] = mill.model_copy(update={"coverage": 0.0})
+        update["rust"] = rust.model_copy(update={"coverage": 0.0})
+    return surface.model_copy(update=update)
 
 
 def _patches(layer, shape, texel_mm: float, edge: float, octaves: int, rng) -> np.ndarray:
@@ -397,10 +480,16 @@ def _patches(layer, shape, texel_mm: float, edge: float, octaves: int, rng) -> n
 
 
 def _grain(surface: SurfaceConfig, shape, texel_mm: float, rng) -> np.ndarray:
-    """Grey offsets of brushed grain plus fine speckle, shape (H, W), float32."""
+    """Grey offsets of brushed grain plus fine speckle, shape (H, W), float32.
+
+    With no grain (a shot-blasted part) the speckle stays: a blasted surface
+    is matte and mottled, not uniform (:data:`BLAST_SPECKLE`).
+    """
     config = surface.grain
     streaks = grain_noise(shape, config.scale_mm / texel_mm, config.direction_deg, rng)
     speckle = rng.standard_normal(shape, dtype=np.float32)
+    if config.strength == 0.0:
+        return np.float32(BLAST_SPECKLE) * speckle
     return np.float32(config.strength) * (streaks + np.float32(SPECKLE_RELATIVE) * speckle)
 
 
@@ -491,8 +580,23 @@ def material_params(finish: FinishConfig) -> dict[str, float]:
         ``{"specular", "shininess", "reflectance"}``, floats in [0, 1], the
         names of MuJoCo ``<material>`` attributes (``MjsMaterial`` fields).
     """
-    return {
-        "specular": float(finish.specular),
-        "shininess": float(finish.shininess),
-        "reflectance": float(finish.reflectance),
-    }
+    specular, shininess = float(finish.specular), float(finish.shininess)
+    if finish.roughness is not None:
+        # A rough surface spreads the highlight (low Phong exponent) and
+        # returns less of it in any one direction.
+        shininess = 1.0 - float(finish.roughness)
+        specular *= 1.0 - 0.7 * float(finish.roughness)
+    elif finish.type in FINISH_MATERIAL:
+        specular, shininess = FINISH_MATERIAL[finish.type]
+    return {"specular": specular, "shininess": shininess, "reflectance": float(finish.reflectance)}
+
+
+# (specular, shininess) of the finish types when no roughness is given: blasted
+# and primed are matte, ground is the shiniest steel, mill scale dull.
+FINISH_MATERIAL = {
+    "mill_scale": (0.2, 0.3),
+    "shot_blasted": (0.08, 0.1),
+    "ground": (0.5, 0.6),
+    "rusty": (0.05, 0.1),
+    "primed": (0.1, 0.2),
+}

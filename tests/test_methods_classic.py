@@ -58,7 +58,10 @@ def test_baselines_find_an_easy_high_contrast_seam(easy, method, profile):
     errors = pipeline.evaluate_seam(seam.points_px, truth_px)
     assert errors["cte_max_px"] < 1.5, errors
     # The seam crosses the whole view (it is longer than the image is wide).
-    assert seam.length_px > 0.8 * frame.rgb.shape[1]
+    # Since the renderer darkens the gap as its view factor says, the
+    # baselines' single threshold loses the curved seam where its gap
+    # narrows to 1.5 mm (~3 px here): they keep at least the wide stretch.
+    assert seam.length_px > (0.8 if profile == "straight" else 0.35) * frame.rgb.shape[1]
     assert seam.points_px[0, 0] <= seam.points_px[-1, 0]
     assert len(seam.gap_width_px) == len(seam.points_px)
     # Gap 1.5-3 mm is 3-6 px here; twice the distance transform is good to a pixel or two.

@@ -38,7 +38,11 @@ def test_small_reproduce_end_to_end(tmp_path):
         assert m["cte_max_mm"] <= PAPER_BOUND_MM[t["joint"]]
         assert m["coverage"] >= 0.95
         # The split adds up: the torch error is bounded by vision plus tracking error.
-        assert m["cte_max_mm"] <= m["vision_cte_max_mm"] + m["tracking_cte_max_mm"] + 1e-6
+        # Triangle inequality torch -> path -> seam; the torch's nearest path
+        # point may lie between two 1 mm waypoints, whose chord departs from a
+        # curved seam by up to its sagitta, step^2 * curvature / 8 (20 /m at
+        # most: 0.0025 mm).
+        assert m["cte_max_mm"] <= m["vision_cte_max_mm"] + m["tracking_cte_max_mm"] + 1.0**2 * 0.02 / 8
         for name in ("fig_paths.png", "fig_errors.png", "path.json", "path.csv", "trace.csv", "image.png"):
             assert (out / t["method"] / t["trial"] / name).exists(), name
     report = (out / "report.md").read_text()

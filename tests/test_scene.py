@@ -200,7 +200,8 @@ def test_recompile_after_editing_the_spec():
 def test_presets_resolve_and_explicit_values_override():
     for preset in PRESETS:
         resolved = resolve_lighting(LightingConfig(preset=preset), (10.0, 20.0))
-        assert resolved.lights and len(resolved.lights) <= MAX_LIGHTS
+        # Overcast light is all sky (ambient, occluded by the geometry); every other preset has lamps.
+        assert (preset == "diffuse") != bool(resolved.lights) and len(resolved.lights) <= MAX_LIGHTS
         for light in resolved.lights:
             assert np.linalg.norm(light.dir) == pytest.approx(1.0)
     assert resolve_lighting(LightingConfig(preset="diffuse", ambient=(0.1, 0.2, 0.3))).ambient == (0.1, 0.2, 0.3)

@@ -93,8 +93,8 @@ def test_grain_runs_along_its_direction():
 
 
 def test_bad_arguments_say_what_was_expected():
-    with pytest.raises(ValueError, match="'table' or 'plate'"):
-        make_texture(SurfaceConfig(), "core", EXTENT, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="part must be one of"):
+        make_texture(SurfaceConfig(), "gap", EXTENT, np.random.default_rng(0))
     with pytest.raises(ValueError, match="xmax > xmin"):
         make_texture(SurfaceConfig(), "table", (0.1, 0.0, 0.0, 0.1), np.random.default_rng(0))
     with pytest.raises(TypeError, match="Generator"):
