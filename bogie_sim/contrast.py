@@ -33,7 +33,7 @@ import numpy as np
 
 from bogie_sim.scene import LABELS
 
-__all__ = ["grey", "measure_contrast", "BAND_MM", "EDGE_PX"]
+__all__ = ["grey", "measure_contrast", "measure_seam_contrast", "ratios", "BAND_MM", "EDGE_PX"]
 
 # Width of the band either side of a boundary that is compared: wider than a
 # plate's shadow, narrow enough that lighting fall-off does not enter.
@@ -123,4 +123,100 @@ def measure_contrast(frame) -> dict:
     result = {"grey": "0.3 R + 0.6 G + 0.1 B", "band_px": band}
     result |= _pair(values, plate_edge, table_edge, "plate_table")
     result |= _pair(values, seam, plate_by_seam, "seam_plate")
-    return result
+    # The two plates beside the seam, each on its own (a butt joint of two
+    # batches, a lamp nearer one of them).
+    core = cv2.erode((labels == LABELS["core"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
+    platband = cv2.erode((labels == LABELS["platband"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
+    near = near_gap <= band + EDGE_PX
+    result |= _pair(values, core & near, platband & near, "plate_plate")
+    return result | ratios(result)
+
+
+def ratios(result: dict) -> dict:
+    """The three brightness ratios a photograph and a render can be compared by.
+
+    ``seam_plate_ratio``: seam over the plates beside it (below 1: a dark
+    gap); ``plate_plate_ratio``: brighter over darker plate beside the seam
+    (1: equal plates; 3: one lit or finished three times brighter);
+    ``plate_table_ratio``: plates over table. ``None`` where a region is
+    missing (a close-up shows no table).
+    """
+    def ratio(pair, symmetric=False):
+        if not pair or pair[1] is None or pair[0] is None or min(pair) <= 0:
+            return None
+        a, b = float(pair[0]), float(pair[1])
+        return max(a, b) / min(a, b) if symmetric else a / b
+
+    return {
+        "seam_plate_ratio": ratio(result.get("seam_plate_mean_grey")),
+        "plate_plate_ratio": ratio(result.get("plate_plate_mean_grey"), symmetric=True),
+        "plate_table_ratio": ratio(result.get("plate_table_mean_grey")),
+    }
+
+
+# Across a seam marked on a photograph: profiles every PROFILE_STEP_PX along
+# it; the seam is the darkest point within SEAM_HALF_PX of the mark, the
+# plates the median of each flank from FLANK_START to FLANK_END times the
+# seam's half-width estimate (the mark is a person's click, not sub-pixel).
+PROFILE_STEP_PX = 2.0
+SEAM_HALF_PX = 3.0
+FLANK_START = 3.0
+FLANK_END = 12.0
+
+
+def measure_seam_contrast(rgb: np.ndarray, seam_px: np.ndarray, half_width_px: float | None = None) -> dict:
+    """Seam-to-plate and plate-to-plate brightness of a photograph along a marked seam.
+
+    Parameters
+    ----------
+    rgb : ndarray, shape (H, W, 3), uint8
+    seam_px : ndarray, shape (N, 2)
+        The seam as a polyline ``(u, v)`` in pixels, N >= 2 (clicked or written by the user).
+    half_width_px : float, optional
+        Half the gap's width in pixels; default ``max(SEAM_HALF_PX, 0.4 %
+        of the image diagonal)``, about a 1.5 mm gap in a view 400 mm across.
+
+    Returns
+    -------
+    dict
+        ``seam_plate_mean_grey`` ([seam, plates]), ``plate_plate_mean_grey``
+        ([left flank, right flank] seen walking along the polyline),
+        ``profiles`` (how many were measured) and :func:`ratios`.
+    """
+    values = grey(np.asarray(rgb))
+    seam_px = np.asarray(seam_px, dtype=float)
+    if seam_px.ndim != 2 or seam_px.shape[1] != 2 or len(seam_px) < 2 or not np.isfinite(seam_px).all():
+        raise ValueError("the seam must be a polyline of at least 2 finite [u, v] points")
+    h, w = values.shape
+    half = half_width_px if half_width_px is not None else max(SEAM_HALF_PX, 0.004 * np.hypot(w, h))
+    steps = np.linalg.norm(np.diff(seam_px, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    if arc[-1] <= 0:
+        raise ValueError("the seam's points are all the same point")
+    stations = np.arange(0.0, arc[-1], PROFILE_STEP_PX)
+    centre = np.column_stack([np.interp(stations, arc, seam_px[:, 0]), np.interp(stations, arc, seam_px[:, 1])])
+    tangent = np.gradient(centre, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    offsets = np.arange(-FLANK_END * half, FLANK_END * half + 0.5, 0.5)
+    u = centre[:, None, 0] + offsets[None, :] * normal[:, None, 0]
+    v = centre[:, None, 1] + offsets[None, :] * normal[:, None, 1]
+    inside = ((u >= 0) & (v >= 0) & (u <= w - 1) & (v <= h - 1)).all(axis=1)
+    if not inside.any():
+        raise ValueError("no stretch of the seam has both its flanks inside the image")
+    profiles = cv2.remap(values.astype(np.float32), u[inside].astype(np.float32), v[inside].astype(np.float32),
+                         cv2.INTER_LINEAR)
+    middle = np.abs(offsets) <= half
+    left = (offsets <= -FLANK_START * half)
+    right = (offsets >= FLANK_START * half)
+    seam = profiles[:, middle].min(axis=1)
+    result = {
+        "grey": "0.3 R + 0.6 G + 0.1 B",
+        "half_width_px": float(half),
+        "profiles": int(inside.sum()),
+        "seam_plate_mean_grey": [float(np.median(seam)),
+                                 float(np.median(np.concatenate([profiles[:, left], profiles[:, right]], axis=1)))],
+        "plate_plate_mean_grey": [float(np.median(profiles[:, left])), float(np.median(profiles[:, right]))],
+        "plate_table_mean_grey": None,
+    }
+    return result | ratios(result)
