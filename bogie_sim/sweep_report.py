@@ -112,6 +112,62 @@ def _contrast_figure(rows, max_cte_mm: float, out: Path) -> Path | None:
     return path
 
 
+# The measured contrasts whose distribution the report shows, and the label of each.
+CONTRASTS = {
+    "contrast_seam_plate_ratio": "seam / plate brightness",
+    "contrast_plate_plate_ratio": "brighter / darker plate",
+    "contrast_plate_table_ratio": "plate / table brightness",
+}
+
+
+def _contrast_distributions(rows, max_cte_mm: float, out: Path) -> tuple[Path | None, list[str]]:
+    """Histogram of each measured contrast over the scenes, and each method's success against it.
+
+    Returns the figure and a Markdown table of the distributions'
+    percentiles (one entry per scene: every method sees the same image).
+    """
+    keys = [k for k in CONTRASTS if any(r["metrics"].get(k) is not None for r in rows)]
+    if not keys:
+        return None, []
+    methods = sorted({r["method"] for r in rows})
+    fig, axes = plt.subplots(2, len(keys), figsize=(4.2 * len(keys), 6.4), squeeze=False)
+    lines = ["## Measured contrasts", "",
+             "One value per scene (5th, 25th, 50th, 75th, 95th percentile); `bogie-sim contrast` measures "
+             "the same on a photograph.", "", "| contrast | scenes | p5 | p25 | p50 | p75 | p95 |",
+             "|---|---|---|---|---|---|---|"]
+    for column, key in enumerate(keys):
+        scenes = {}
+        for r in rows:
+            if r["metrics"].get(key) is not None:
+                scenes.setdefault(str(r["point"]), r["metrics"][key])
+        values = np.array(list(scenes.values()), dtype=float)
+        axes[0, column].hist(values, bins=20, color="0.5")
+        axes[0, column].set_xlabel(CONTRASTS[key])
+        axes[0, column].set_ylabel("scenes")
+        q = np.percentile(values, [5, 25, 50, 75, 95])
+        lines.append(f"| {CONTRASTS[key]} | {len(values)} | " + " | ".join(f"{v:.2f}" for v in q) + " |")
+        edges = np.unique(np.quantile(values, np.linspace(0, 1, 7)))
+        for method in methods:
+            group = [r for r in rows if r["method"] == method and r["metrics"].get(key) is not None]
+            x = np.array([r["metrics"][key] for r in group], dtype=float)
+            ok = np.array([succeeded(r, max_cte_mm) for r in group])
+            index = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, max(len(edges) - 2, 0))
+            centres, rates = [], []
+            for b in range(max(len(edges) - 1, 1)):
+                if np.any(index == b):
+                    centres.append(float(np.median(x[index == b])))
+                    rates.append(float(ok[index == b].mean()))
+            axes[1, column].plot(centres, rates, "o-", label=method)
+        axes[1, column].set_xlabel(CONTRASTS[key] + " (sextiles)")
+        axes[1, column].set_ylabel(f"success (cov >= 95 %, max CTE <= {max_cte_mm} mm)")
+        axes[1, column].set_ylim(-0.05, 1.05)
+        axes[1, column].grid(alpha=0.3)
+    axes[1, 0].legend(fontsize=8)
+    path = out / "fig_contrast_distributions.png"
+    _save(fig, path)
+    return path, lines + [""]
+
+
 def _median_metric(rows, key: str) -> float:
     values = [r["metrics"].get(key) for r in rows if r["found"]]
     values = [v for v in values if v is not None]
@@ -153,6 +209,9 @@ def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte
     contrast = _contrast_figure(rows, max_cte_mm, out_dir)
     if contrast:
         figures.append(contrast)
+    distributions, contrast_lines = _contrast_distributions(rows, max_cte_mm, out_dir)
+    if distributions:
+        figures.append(distributions)
     methods = sorted({r["method"] for r in rows})
     md = [f"# {title}", "", f"{len(rows)} trials. Success: found, coverage >= 95 %, max CTE <= {max_cte_mm} mm.", "",
           "| method | trials | found | success | median max CTE mm | p95 max CTE mm | median gap err RMSE mm |",
@@ -172,6 +231,7 @@ def write_sweep_report(rows: list[dict], out_dir: Path, axes: list[str], max_cte
         md += [f"{len(errors)} trials could not be built (counted as failures):", ""]
         md += [f"- {r['trial_id']} {r['point']}: {r['record']['error']}" for r in errors[:20]] + [""]
     md += _where_methods_fail(rows, axes, max_cte_mm)
+    md += contrast_lines
     for fig in figures:
         md.append(f"![{fig.stem}]({fig.name})")
     if worst:
