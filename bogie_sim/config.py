@@ -383,6 +383,10 @@ class HandEyeConfig(Strict):
     width: int = Field(640, ge=32, le=8192)
     height: int = Field(480, ge=32, le=8192)
     fovy_deg: float = Field(50.0, gt=1.0, lt=170.0)
+    # Where the robot points the camera when the pipeline plans from it
+    # (pipeline.camera = "hand_eye"): the table point at the image centre;
+    # None: camera.target_mm.
+    look_at_mm: tuple[Position, Position] | None = None
 
 
 # ------------------------------------------------------------------- robot
@@ -411,6 +415,10 @@ class PipelineConfig(Strict):
     method: str = "robust"
     # Extra detector parameters by name (the method's own dataclass validates them).
     params: dict[str, float | int | bool | str] = Field(default_factory=dict)
+    # The image the seam is found in: the fixed overview camera, or the
+    # hand-eye camera on the torch carriage posed over hand_eye.look_at_mm
+    # (a close-up; needs hand_eye.enabled).
+    camera: Literal["fixed", "hand_eye"] = "fixed"
     step_mm: float = Field(1.0, gt=0.05, le=20.0)
     lead_in_mm: float = Field(5.0, ge=0.0, le=100.0)
     lead_out_mm: float = Field(5.0, ge=0.0, le=100.0)
@@ -444,6 +452,12 @@ class ExperimentConfig(Strict):
     hand_eye: HandEyeConfig = HandEyeConfig()
     robot: RobotConfig = RobotConfig()
     pipeline: PipelineConfig = PipelineConfig()
+
+    @model_validator(mode="after")
+    def _image_source_exists(self):
+        if self.pipeline.camera == "hand_eye" and not self.hand_eye.enabled:
+            raise ValueError("pipeline.camera = 'hand_eye' needs hand_eye.enabled = true")
+        return self
 
 
 # ------------------------------------------------------------------ helpers

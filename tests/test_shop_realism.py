@@ -125,3 +125,19 @@ def test_oblique_views_keep_the_truth_on_the_gap_labels(azimuth):
             assert not (frame.labels == LABELS["gap"]).any(), azimuth
         labels = frame.labels[pixels[seen, 1], pixels[seen, 0]]
         assert np.all(labels == LABELS["gap"]), (joint, azimuth)
+
+
+def test_hand_eye_camera_is_posed_over_the_look_point_and_feeds_the_pipeline():
+    from bogie_sim.experiment import hand_eye_pose
+
+    config = validate_dict({"hand_eye": {"enabled": True, "width": 320, "height": 240, "look_at_mm": (20.0, 5.0)},
+                            "pipeline": {"camera": "hand_eye"}})
+    with scene_mod.build(config) as scene:
+        frame = render_mod.capture(scene, "hand_eye", hand_eye_pose(scene))
+        z = scene.truth.surface_z_m
+    centre = frame.camera.project(np.array([[0.020, 0.005, z]]))[0]
+    np.testing.assert_allclose(centre, [159.5, 119.5], atol=0.5)
+    # A close-up: the 200 mm seam leaves the 170 mm view, and the frame says which stretch it shows.
+    assert 0.3 < frame.seam_in_view.mean() < 1.0
+    with pytest.raises(ValueError, match="hand_eye.enabled"):
+        validate_dict({"pipeline": {"camera": "hand_eye"}})
