@@ -211,8 +211,8 @@ def cmd_sweep(args) -> int:
     sweep, base = load_sweep(args.sweep)
     _check_methods(sweep.methods or [base.pipeline.method], flag=f"{args.sweep}: methods")
     _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
-    output_dir(args.out, "--out")
     _check_scheduler(args.scheduler)
+    output_dir(args.out, "--out")
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
     print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")
     if not args.no_report:
@@ -236,8 +236,8 @@ def cmd_compare(args) -> int:
                         f"{', '.join(pipeline.available_methods())}")
     sweep = sweep.model_copy(update={"methods": methods, "name": f"{sweep.name}-compare"})
     _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
-    output_dir(args.out, "--out")
     _check_scheduler(args.scheduler)
+    output_dir(args.out, "--out")
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
     print(f"results: {store}")
     print(f"report: {report_sweep(sweep, base, args.out, worst_k=args.worst, source=args.sweep)}")
@@ -267,6 +267,10 @@ def cmd_regress(args) -> int:
     from bogie_sim.io import output_file
 
     _check_methods([args.method])
+    if args.update and args.param:
+        # The baseline is each method's default setting; a tried parameter is compared with it, not stored.
+        raise UserError("--update with --param: the baseline holds each method's defaults; "
+                        "change the default in pipeline/methods, then --update without --param")
     if args.update and args.baseline:
         output_file(args.baseline, "--baseline")
     return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,

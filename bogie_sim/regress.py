@@ -160,6 +160,10 @@ def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: s
         print(f"baseline updated for method {method!r}: {baseline_path}")
         return 0
     baseline = stored["methods"][method]["trials"]
+    for trial in sorted(set(current) - set(baseline)):
+        # Not a failure, but not guarded either until the baseline has it.
+        print(f"note: {trial}: no baseline for this scene yet; add it with "
+              f"`bogie-sim regress --method {method} --update`")
     problems = compare(current, baseline)
     for line in problems:
         print(f"REGRESSION {line}")

@@ -193,7 +193,7 @@ def test_malformed_or_unreachable_scheduler_fails_within_seconds(capsys, tmp_pat
     code, _, err = cli(capsys, "sweep", _tiny_sweep(tmp_path), "--out", tmp_path / "out", "--scheduler", address)
     assert time.monotonic() - start < 8, "must not wait Dask's 30 s"
     assert_one_line_error(code, err, "--scheduler", "tcp://")
-    assert not (tmp_path / "out" / "results.sqlite").exists()
+    assert not (tmp_path / "out").exists()
 
 
 def test_sweep_seeds_past_the_largest_seed_are_one_line(capsys, tmp_path):
@@ -350,3 +350,24 @@ def test_float_image_of_no_finite_pixel_is_one_line(tmp_path):
     cv2.imwrite(str(path), np.full((40, 40), np.nan, np.float32))
     with pytest.raises(ImageReadError, match="no pixel has a finite value"):
         read_image(path)
+
+
+def test_detect_debug_folder_that_is_a_file_is_refused_before_anything_is_written(capsys, seam_image, tmp_path):
+    (tmp_path / "debug").write_text("keep me")
+    code, _, err = cli(capsys, "detect", seam_image / "image.png", "--out", tmp_path / "o.json",
+                       "--debug", tmp_path / "debug")
+    assert_one_line_error(code, err, "--debug", "expected a folder")
+    assert not (tmp_path / "o.json").exists() and (tmp_path / "debug").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("args", [["regress", "--update", "--baseline", "{dir}"],
+                                  ["regress", "--update", "--param", "hough_beta=0.5", "--method", "paper"], ["bench", "--out", "{dir}"],
+                                  ["bench", "--repeats", "0"], ["reproduce", "--out", "{dir}/r", "--tests", "0"],
+                                  ["sweep", "{sweep}", "--out", "{dir}/s", "--worst", "-1"]])
+def test_other_bad_options_are_one_line(capsys, tmp_path, args):
+    sweep = _tiny_sweep(tmp_path)
+    args = [a.format(dir=tmp_path, sweep=sweep) for a in args]
+    before = files_under(tmp_path)
+    code, _, err = cli(capsys, *args)
+    assert_one_line_error(code, err)
+    assert files_under(tmp_path) == before
