@@ -32,8 +32,10 @@ def _user_errors():
     from bogie_sim.io import OutputError
     from bogie_sim.budget import BudgetError
     from bogie_sim.store import StoreBusyError
+    from bogie_sim.contrast_command import SeamFileError
 
-    types = [UserError, ConfigError, CameraFileError, TruthFileError, OutputError, StoreBusyError, BudgetError]
+    types = [UserError, ConfigError, CameraFileError, TruthFileError, OutputError, StoreBusyError, BudgetError,
+             SeamFileError]
     try:
         from pipeline.io import ImageReadError
 
@@ -138,6 +140,38 @@ def cmd_detect(args) -> int:
         plane_z_mm=args.plane_z_mm,
     )
     print(summary)
+    return 0
+
+
+# ---------------------------------------------------------------- contrast
+def cmd_contrast(args) -> int:
+    from bogie_sim import contrast_command
+    from bogie_sim.io import output_file
+
+    out = output_file(args.out, "--out") if args.out else None
+    try:
+        result = contrast_command.run(Path(args.image), Path(args.seam), out,
+                                      Path(args.reference) if args.reference else None)
+    except ValueError as err:
+        if isinstance(err, contrast_command.SeamFileError):
+            raise
+        raise UserError(f"{args.seam}: {err}") from None
+    measured = result["measured"]
+    print(f"{args.image}: {measured['profiles']} profiles across the seam "
+          f"(grey = {measured['grey']}, seam half-width {measured['half_width_px']:.1f} px)")
+    for name, placed in result["against_sweep"].items():
+        value = placed["value"]
+        if value is None:
+            print(f"  {name:18s} not measurable here")
+        elif placed["percentile"] is None:
+            print(f"  {name:18s} {value:6.3f}")
+        else:
+            low, high = placed["sweep_range"]
+            verdict = "inside" if placed["covered"] else "OUTSIDE"
+            print(f"  {name:18s} {value:6.3f}   percentile {placed['percentile']:5.1f} of the shop sweep's scenes "
+                  f"(range {low:.3f}..{high:.3f}): {verdict} what the testbed covers")
+    if result["reference"] is None:
+        print("  (no shop-sweep reference found: run the shop sweep, see README 'The testbed looks like the shop')")
     return 0
 
 
@@ -372,6 +406,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plane-z-mm", type=float, default=None,
                    help="height of the seam plane above the table (default: truth's, else 0)")
     p.set_defaults(func=cmd_detect)
+
+    p = sub.add_parser("contrast", help="seam and plate contrast of a photograph, against the shop sweep's scenes")
+    p.add_argument("image", help="image file (PNG, JPEG, ...)")
+    p.add_argument("--seam", required=True,
+                   help="SEAM.json: {\"points_px\": [[u, v], ...]} (or a detect OUT.json, or a bare list)")
+    p.add_argument("--reference", help="contrast reference JSON (default: the shipped shop sweep's)")
+    p.add_argument("--out", help="also write the figures to this JSON file")
+    p.set_defaults(func=cmd_contrast)
 
     p = sub.add_parser("run", help="run one experiment end to end (detect, plan, weld, measure)")
     p.add_argument("experiment", help="experiment TOML file")

@@ -67,3 +67,25 @@ def test_render_and_photograph_measures_agree():
     assert 2.8 < labelled["plate_plate_ratio"] < 3.6
     assert marked["plate_plate_ratio"] == pytest.approx(labelled["plate_plate_ratio"], rel=0.1)
     assert marked["seam_plate_ratio"] < 0.6 and labelled["seam_plate_ratio"] < 0.6
+
+
+def test_cli_places_a_photograph_among_the_reference(tmp_path, capsys):
+    from bogie_sim.cli import main
+
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "photo.jpg"), _photo()[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    (tmp_path / "seam.json").write_text(json.dumps({"points_px": [[160, 5], [160, 235]]}))
+    reference = {"seam_plate_ratio": [0.1, 0.3, 0.5, 0.7], "plate_plate_ratio": [1.0, 1.2, 1.4],
+                 "plate_table_ratio": [1.1]}
+    (tmp_path / "ref.json").write_text(json.dumps(reference))
+    code = main(["contrast", str(tmp_path / "photo.jpg"), "--seam", str(tmp_path / "seam.json"),
+                 "--reference", str(tmp_path / "ref.json"), "--out", str(tmp_path / "out.json")])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "plate_plate_ratio" in printed and "OUTSIDE" in printed  # 3x plates: beyond the reference's 1.4
+    result = json.loads((tmp_path / "out.json").read_text())
+    assert result["against_sweep"]["seam_plate_ratio"]["covered"] is True
+    (tmp_path / "bad.json").write_text("{}")
+    assert main(["contrast", str(tmp_path / "photo.jpg"), "--seam", str(tmp_path / "bad.json")]) == 2
+    assert "field 'points_px'" in capsys.readouterr().err
