@@ -155,40 +155,6 @@ def run_trial(
     return result
 
 
-def hand_eye_pose(scene, look_at_mm=None):
-    """Robot state with the hand-eye camera looking at ``look_at_mm`` (default ``hand_eye.look_at_mm``).
-
-    The camera sits beside the torch, so the tip is placed over the look
-    point, the camera's view centre found on the seam plane, and the tip
-    moved by the difference (the camera rides rigidly with the tip: one
-    correction is exact).
-    """
-    import mujoco
-
-    from bogie_sim import kinematics, robot
-
-    config = scene.config
-    target = np.asarray(look_at_mm if look_at_mm is not None else
-                        (config.hand_eye.look_at_mm or config.camera.target_mm), dtype=float) * 1e-3
-    kin = kinematics.kinematics_from_model(scene.model, config.robot.model)
-    joints = ("x", "y") if config.robot.model == "gantry" else ("shoulder", "elbow")
-    axes = robot._axes(scene.model, joints)
-    data = scene.new_data()
-    cam = scene.model.camera("hand_eye").id
-    z = scene.truth.surface_z_m
-    tip = target.copy()
-    for _ in range(2):
-        q = kin.ik(tip[None, :], label="hand_eye.look_at_mm")[0]
-        robot._set_joints(scene.model, data, axes, q)
-        mujoco.mj_forward(scene.model, data)
-        position, axis = data.cam_xpos[cam], -data.cam_xmat[cam].reshape(3, 3)[:, 2]
-        if abs(axis[2]) < 1e-9:
-            break
-        seen = position[:2] + axis[:2] * (z - position[2]) / axis[2]
-        tip = tip + (target - seen)
-    return data
-
-
 def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> TrialResult:
     import pipeline
     from bogie_sim import metrics as metrics_mod
@@ -197,7 +163,9 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> Tria
 
     tic = time.perf_counter()
     if config.pipeline.camera == "hand_eye":
-        frame = render.capture(scene, "hand_eye", hand_eye_pose(scene))
+        from bogie_sim.render_output import hand_eye_data
+
+        frame = render.capture(scene, "hand_eye", hand_eye_data(scene))
     else:
         frame = render.capture(scene, "fixed")
     timings["render_s"] = time.perf_counter() - tic
@@ -277,7 +245,8 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
     # The same truth.json as `bogie-sim render` writes (design.md section 6).
-    write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast))
+    write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast,
+                                                             result.frame.seam_in_view))
     if result.detection is not None and result.detection.stages:
         pipeline.save_debug(result.detection, result.frame.rgb, trial_dir / "stages")
     if result.path is not None:

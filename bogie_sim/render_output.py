@@ -23,7 +23,7 @@ def label_preview(labels: np.ndarray) -> np.ndarray:
     return colours[labels]
 
 
-def truth_record(truth, camera, contrast: dict) -> dict:
+def truth_record(truth, camera, contrast: dict, in_view=None) -> dict:
     """``truth.json``: the seam in mm, its gap, and its projection through ``camera.json``."""
     record = truth.to_dict()
     points_px = camera.project(truth.centreline_m)
@@ -34,16 +34,22 @@ def truth_record(truth, camera, contrast: dict) -> dict:
         "points_px": points_px.tolist(),
         "gap_width_mm": (truth.gap_width_m * 1000.0).tolist(),
     }
+    if in_view is not None:
+        # Which stations this image shows (inside the frame, not hidden): a
+        # close-up or an oblique view holds part of the seam.
+        seam["in_view"] = [bool(v) for v in in_view]
     extra = {k: v for k, v in record.items() if k not in ("points_mm", "gap_width_mm", "joint", "profile")}
     return {"seams": [seam], "surface_z_mm": truth.surface_z_m * 1000.0, "contrast": contrast, **extra}
 
 
-def hand_eye_data(scene):
-    """MjData with the torch placed so the hand-eye camera looks at the seam's midpoint.
+def hand_eye_data(scene, look_at_mm=None):
+    """MjData with the torch placed so that the hand-eye camera looks at a table point.
 
-    The camera sits beside the torch on the carriage (or the arm's wrist), so
-    the torch goes to the midpoint minus that offset; two passes settle the
-    offset for the arm, whose wrist rotates with the joints.
+    The point is ``look_at_mm``, else ``hand_eye.look_at_mm``, else the
+    seam's midpoint. The camera sits beside the torch on the carriage (or
+    the arm's wrist), so the tip goes over the point, the camera's optical
+    axis is followed to the seam plane, and the tip moves by the miss; two
+    passes settle it for the arm, whose wrist turns with the joints.
     """
     import mujoco
 
@@ -51,13 +57,17 @@ def hand_eye_data(scene):
 
     robot = scene.config.robot
     kin = kinematics_from_model(scene.model, robot.model)
-    centre = scene.truth.centreline_m
-    target = centre[len(centre) // 2, :2]
+    chosen = look_at_mm if look_at_mm is not None else scene.config.hand_eye.look_at_mm
+    if chosen is not None:
+        target = np.asarray(chosen, dtype=float) * 1e-3
+    else:
+        centre = scene.truth.centreline_m
+        target = centre[len(centre) // 2, :2]
     data = scene.new_data()
     camera_id = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, "hand_eye")
-    site_id = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_SITE, "torch_tip")
+    z = scene.truth.surface_z_m
     tip = target.copy()
-    for _ in range(2):
+    for _ in range(3):
         q = kin.ik(tip[None], elbow=robot.elbow)[0] if robot.model == "arm" else kin.ik(tip[None])[0]
         for name, value in zip(kin.joints, q):
             for joint in (name, f"{name}_motor"):
@@ -65,8 +75,11 @@ def hand_eye_data(scene):
                 if jid >= 0:
                     data.qpos[scene.model.jnt_qposadr[jid]] = value
         mujoco.mj_forward(scene.model, data)
-        offset = data.cam_xpos[camera_id][:2] - data.site_xpos[site_id][:2]
-        tip = target - offset
+        position, axis = data.cam_xpos[camera_id], -data.cam_xmat[camera_id].reshape(3, 3)[:, 2]
+        if abs(axis[2]) < 1e-9:
+            break  # a camera looking sideways never meets the plane
+        seen = position[:2] + axis[:2] * (z - position[2]) / axis[2]
+        tip = tip + (target - seen)
     return data
 
 
@@ -92,7 +105,7 @@ def _write_cameras(scene, config, out_dir, render, measure_contrast) -> list[Pat
         write_png_atomic(folder / "labels_preview.png", label_preview(frame.labels))
         frame.camera.save(folder / "camera.json")
         written.append(folder / "camera.json")
-        written.append(write_json_atomic(folder / "truth.json", truth_record(scene.truth, frame.camera,
-                                                                               measure_contrast(frame))))
+        written.append(write_json_atomic(folder / "truth.json", truth_record(
+            scene.truth, frame.camera, measure_contrast(frame), frame.seam_in_view)))
         written.append(write_text_atomic(folder / "config.toml", resolved_toml(config)))
     return written

@@ -128,12 +128,12 @@ def test_oblique_views_keep_the_truth_on_the_gap_labels(azimuth):
 
 
 def test_hand_eye_camera_is_posed_over_the_look_point_and_feeds_the_pipeline():
-    from bogie_sim.experiment import hand_eye_pose
+    from bogie_sim.render_output import hand_eye_data
 
     config = validate_dict({"hand_eye": {"enabled": True, "width": 320, "height": 240, "look_at_mm": (20.0, 5.0)},
                             "pipeline": {"camera": "hand_eye"}})
     with scene_mod.build(config) as scene:
-        frame = render_mod.capture(scene, "hand_eye", hand_eye_pose(scene))
+        frame = render_mod.capture(scene, "hand_eye", hand_eye_data(scene))
         z = scene.truth.surface_z_m
     centre = frame.camera.project(np.array([[0.020, 0.005, z]]))[0]
     np.testing.assert_allclose(centre, [159.5, 119.5], atol=0.5)
