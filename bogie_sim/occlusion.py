@@ -180,100 +180,6 @@ class HeightField:
             self._stack = (levels, np.ascontiguousarray(stack))
         return self._stack
 
-    def distance_to(self, level: float) -> np.ndarray:
-        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level."""
-        key = float(level)
-        if key not in self._distances:
-            taller = (self.heights >= level).astype(np.uint8)
-            self._distances[key] = cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5) * np.float32(self.cell)
-        return self._distances[key]
-
-    def clearance(self, xy: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Distance from points at heights ``z`` to the nearest cell taller than them (inf: none)."""
-        levels, distances = self.level_distances()
-        cols = np.clip(np.rint((xy[:, 0] - self.origin[0]) / self.cell).astype(np.int64), 0, self.heights.shape[1] - 1)
-        rows = np.clip(np.rint((xy[:, 1] - self.origin[1]) / self.cell).astype(np.int64), 0, self.heights.shape[0] - 1)
-        clear = np.full(len(xy), np.inf)
-        for index, level in enumerate(levels):
-            above = z < level - ON_SURFACE_M
-            clear[above] = np.minimum(clear[above], distances[index, rows[above], cols[above]])
-        return clear
-
-    def far_view_factor(self, xy: np.ndarray, z: np.ndarray, azimuths: int) -> np.ndarray:
-        """Sky view factor of up-facing points far from walls, from a coarse grid made once.
-
-        Nodes every :data:`FAR_GRID_M` hold the factor of the surface at
-        their own height, where they are at least ``NEAR_M - 1.5 grid``
-        clear of anything taller; a point takes the bilinear value of its
-        four nodes when all four lie at its height, else ``NaN`` (compute
-        it exactly).
-        """
-        key = int(azimuths)
-        if key not in self._far:
-            self._far[key] = self._far_grid(key)
-        grid, grid_heights, step = self._far[key]
-        gx = (xy[:, 0] - self.origin[0]) / step
-        gy = (xy[:, 1] - self.origin[1]) / step
-        j0 = np.clip(np.floor(gx).astype(np.int64), 0, grid.shape[1] - 2)
-        i0 = np.clip(np.floor(gy).astype(np.int64), 0, grid.shape[0] - 2)
-        fx, fy = np.clip(gx - j0, 0, 1), np.clip(gy - i0, 0, 1)
-        out = np.zeros(len(xy))
-        ok = np.ones(len(xy), bool)
-        for di, dj, weight in ((0, 0, (1 - fx) * (1 - fy)), (0, 1, fx * (1 - fy)), (1, 0, (1 - fx) * fy),
-                               (1, 1, fx * fy)):
-            value = grid[i0 + di, j0 + dj]
-            ok &= np.isfinite(value) & (np.abs(grid_heights[i0 + di, j0 + dj] - z) <= ON_SURFACE_M)
-            out += weight * np.nan_to_num(value)
-        return np.where(ok, out, np.nan).astype(np.float32)
-
-    def _far_grid(self, azimuths: int):
-        step = max(FAR_GRID_M, self.cell)
-        rows = int(np.floor((self.heights.shape[0] - 1) * self.cell / step)) + 1
-        cols = int(np.floor((self.heights.shape[1] - 1) * self.cell / step)) + 1
-        gx, gy = np.meshgrid(np.arange(cols) * step + self.origin[0], np.arange(rows) * step + self.origin[1])
-        xy = np.column_stack([gx.ravel(), gy.ravel()])
-        z = self.sample(xy).astype(np.float64)
-        clear = self.clearance(xy, z)
-        top = float(self.heights.max())
-        reach = REACH_HEIGHTS * max(top, self.cell)
-        values = np.full(len(xy), np.nan)
-        values[clear >= reach] = 1.0
-        todo = np.nonzero((clear < reach) & (clear >= NEAR_M - 1.5 * step))[0]
-        if len(todo):
-            points = np.column_stack([xy[todo], z[todo]])
-            values[todo] = sky_view_factor(points, self, max(azimuths // 2, 8), reach, None, clear[todo])
-        return values.reshape(rows, cols), z.reshape(rows, cols), step
-
-    def level_distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """The distinct heights above the table and, per height, the distance to the nearest cell that high.
-
-        Returns
-        -------
-        levels : ndarray, shape (L,), float32, ascending
-        distances : ndarray, shape (L, rows, cols), float32, metres
-        """
-        if self._stack is None:
-            levels = np.unique(self.heights)
-            levels = levels[levels > 0].astype(np.float32)
-            stack = np.stack([self.distance_to(level) for level in levels]) if len(levels) else \
-                np.zeros((0, *self.heights.shape), np.float32)
-            self._stack = (levels, np.ascontiguousarray(stack))
-        return self._stack
-
-    def distance_to(self, level: float) -> np.ndarray:
-        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level."""
-        key = float(level)
-        if key not in self._distances:
-            taller = (self.heights >= level).astype(np.uint8)
-            self._distances[key] = cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5) * np.float32(self.cell)
-        return self._distances[key]
-
-    def pyramid(self):
-        """The field's maximum pyramid (:func:`_max_pyramid`), made once."""
-        if self._pyramid is None:
-            self._pyramid = _max_pyramid(self.heights)
-        return self._pyramid
-
     def sample(self, xy: np.ndarray) -> np.ndarray:
         """Height at world points ``(N, 2)`` (nearest cell; 0 outside the grid)."""
         cols = np.rint((xy[:, 0] - self.origin[0]) / self.cell).astype(np.int64)
@@ -324,6 +230,15 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
 
 
 @njit(cache=True)
+def next_level(levels, height):  # pragma: no cover - numba
+    """Index of the lowest of the ascending ``levels`` above ``height``; -1 when none is."""
+    for k in range(levels.shape[0]):
+        if levels[k] > height:
+            return k
+    return -1
+
+
+@njit(cache=True)
 def _horizon(px, py, pz, ux, uy, r, reach, heights, levels, distances, origin_x, origin_y, cell):  # pragma: no cover
     """Tangent of the horizon elevation from ``(px, py, pz)`` along ``(ux, uy)`` (0: the horizontal).
 
@@ -345,12 +260,7 @@ def _horizon(px, py, pz, ux, uy, r, reach, heights, levels, distances, origin_x,
         rise = (height - pz) / r
         if rise > best:
             best = rise
-        floor = max(height, pz) + tolerance
-        index = -1
-        for k in range(levels.shape[0]):
-            if levels[k] > floor:
-                index = k
-                break
+        index = next_level(levels, max(height, pz) + tolerance)
         if index < 0:
             break
         skip = distances[index, row, col] - 0.75 * cell

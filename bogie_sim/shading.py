@@ -33,6 +33,8 @@ import mujoco
 import numpy as np
 from numba import njit, prange
 
+from bogie_sim.occlusion import next_level
+
 __all__ = ["Lamp", "scene_lamps", "shade", "shadow_visibility"]
 
 
@@ -99,11 +101,7 @@ def _visibility(points, to_lamp, lamp_distance, heights, levels, distances, orig
             if heights[row, col] > z:
                 out[i] = 0.0
                 break
-            index = -1
-            for k in range(levels.shape[0]):
-                if levels[k] > z:
-                    index = k
-                    break
+            index = next_level(levels, z)
             if index < 0:
                 break  # above everything: nothing can block any more
             skip = max(distances[index, row, col] - 0.75 * cell, 0.5 * cell)
