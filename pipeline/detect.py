@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from .methods import available_methods, get_method, make_params
-from .types import Detection
+from .types import Detection, ends_at_border
 
 __all__ = ["detect", "as_rgb", "MIN_IMAGE_SIDE"]
 
@@ -66,6 +66,11 @@ def detect(rgb: np.ndarray, method: str = "paper", params=None, keep_stages: boo
     parameters = make_params(info, params)
     result = info.run(image, parameters, keep_stages)
     result.method = method
+    for seam in result.seams:
+        if seam.truncated is None:
+            # A method that does not say: an end within a median-width of the border is cut by it.
+            seam.truncated = ends_at_border(seam.points_px, result.image_size,
+                                            max(3.0, float(np.median(seam.gap_width_px)) if len(seam.gap_width_px) else 3.0))
     result.timings_ms["total"] = (time.perf_counter() - start) * 1000.0
     return result
 

@@ -6,7 +6,39 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Seam", "Detection", "start_first"]
+__all__ = ["Seam", "Detection", "start_first", "ends_at_border"]
+
+
+def ends_at_border(points: np.ndarray, image_size: tuple[int, int], margin_px: float) -> tuple[bool, bool]:
+    """Whether each end of a seam lies within ``margin_px`` of the image border.
+
+    A seam whose end is that close to the border is cut by the frame: the
+    profiles across it lose one flank there, so no detector can tell that
+    the gap ends; its real end is out of view.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        ``(u, v)`` px, start first.
+    image_size : (int, int)
+        ``(width, height)``.
+    margin_px : float
+        About the half-width of what the detector reads across the seam.
+
+    Returns
+    -------
+    (bool, bool)
+        ``(start, end)``.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) == 0:
+        return (False, False)
+    w, h = image_size
+
+    def cut(p):
+        return bool(min(p[0], p[1], w - 1 - p[0], h - 1 - p[1]) <= margin_px)
+
+    return (cut(points[0]), cut(points[-1]))
 
 
 def start_first(points: np.ndarray, *per_point: np.ndarray):
@@ -43,17 +75,34 @@ class Seam:
         Gap width across the seam at each point, pixels.
     info : dict
         Per-seam diagnostics (fit degree, residual, band contrast...).
+    confidence : float or None
+        How sure the method is that this is a seam, 0..1 (the evidence
+        behind it is in ``info["evidence"]``); None for a method that does
+        not estimate one (written as ``null``).
+    truncated : (bool, bool) or None
+        Whether the start and the end of the seam are cut by the image
+        border (the seam goes on out of view) rather than being its real
+        ends; None until :func:`pipeline.detect` sets it by
+        :func:`ends_at_border` for a method that does not.
     """
 
     points_px: np.ndarray
     gap_width_px: np.ndarray
     info: dict = field(default_factory=dict)
+    confidence: float | None = None
+    truncated: tuple[bool, bool] | None = None
 
     def __post_init__(self):
         self.points_px = np.asarray(self.points_px, dtype=np.float64).reshape(-1, 2)
         self.gap_width_px = np.asarray(self.gap_width_px, dtype=np.float64).reshape(-1)
         if len(self.gap_width_px) != len(self.points_px):
             raise ValueError(f"Seam: {len(self.points_px)} points but {len(self.gap_width_px)} gap widths")
+        if self.confidence is not None:
+            if not np.isfinite(self.confidence) or not 0.0 <= float(self.confidence) <= 1.0:
+                raise ValueError(f"Seam: confidence must be in [0, 1], got {self.confidence!r}")
+            self.confidence = float(self.confidence)
+        if self.truncated is not None:
+            self.truncated = (bool(self.truncated[0]), bool(self.truncated[1]))
 
     @property
     def length_px(self) -> float:
@@ -64,7 +113,9 @@ class Seam:
 
     def to_dict(self, camera=None, plane_z_m: float = 0.0) -> dict:
         """The seam entry of ``OUT.json``; ``points_mm`` (world x, y) only with a camera."""
-        out = {"points_px": self.points_px.tolist(), "gap_width_px": self.gap_width_px.tolist()}
+        out = {"points_px": self.points_px.tolist(), "gap_width_px": self.gap_width_px.tolist(),
+               "confidence": self.confidence,
+               "truncated": list(self.truncated) if self.truncated is not None else [False, False]}
         if camera is not None:
             from .planner import seam_to_plane_mm
 

@@ -53,7 +53,7 @@ from ..stages.profile import noise_level, normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import hysteresis, ridge_thin, valley_response
-from ..types import Detection, Seam, start_first
+from ..types import Detection, Seam, ends_at_border, start_first
 from . import MethodParams, register_method
 
 __all__ = ["RobustParams", "detect_robust"]
@@ -72,8 +72,20 @@ class RobustParams(MethodParams):
         R, G, B weights of the grey image (paper eq. 1).
     working_side_px : int
         Long side of the reduced image the candidates are searched on.
+    fine_side_px : int
+        Larger images are reduced (area averaging, by an integer factor) to
+        about this long side before the seam is located on them, and the
+        result scaled back: every length in px below is one of that image.
+        A 4000x3000 photograph holds no more of the seam's position than
+        this (its pixels are below the optics' blur), only more noise per
+        pixel and more time.
     sigmas : tuple of float
-        Valley filter scales on the reduced image (px).
+        Valley filter scales on the reduced image (px); empty (the default):
+        a geometric series from 1 px up to the scale of a band
+        ``max_band_fraction`` of the long side wide, so that a close-up's
+        wide gap is found as well as a distant view's narrow one.
+    max_band_fraction : float
+        Widest band looked for, as a fraction of the image's long side.
     side_factor : float
         The filter's sides are this many sigmas from the centre.
     high_k, low_k : float
@@ -105,14 +117,32 @@ class RobustParams(MethodParams):
         ... and at least this many grey levels.
     min_valid_fraction : float
         Fraction of a seam's points where the band must be found.
+    equal_level_asymmetry : float
+        Flanks whose levels differ by at most this (relative) are plates of one finish ...
+    unequal_min_contrast : float
+        ... and beyond it the band must be a slot into the dark: its floor at least this
+        fraction below the darker flank (a cast shadow on the table is not, filled by ambient
+        light).
+    full_contrast, shallowness_scale : float
+        Seam likeness: a band whose floor is less than ``full_contrast`` below its darker
+        flank is penalised by ``((full_contrast - contrast) / shallowness_scale)^2``.
+    edge_roughness_floor_px : float
+        Roughness (px) below which an edge counts as straight (pixel quantisation).
+    roughness_asymmetry_scale : float
+        Seam likeness: scale of ``log`` of the ratio of the two edges' roughness beyond the
+        noise's share (a shadow's stepped or ragged border against a cut edge).
+    sharpness_asymmetry_scale : float
+        Seam likeness: scale of ``log`` of the ratio of the two edges' step widths
+        (a penumbra against a cut edge).
     level_asymmetry_scale : float
-        Seam likeness: scale of the relative difference of the plate levels
-        either side, ``|left - right| / max(left, right)`` (each the 75th
-        percentile over a strip beside the gap). Both sides of a seam are
-        plate; a shadow along an outer edge has plate on one side and table
-        (brighter or darker by the plate-table contrast) on the other.
+        No longer part of the likeness (plates differ in finish): the
+        relative difference of the plate levels either side,
+        ``|left - right| / max(left, right)`` (each the 75th percentile over a
+        strip beside the gap), is reported as ``level_asymmetry`` and
+        judged by ``equal_level_asymmetry``. Kept so that experiment files
+        that set it still load.
     flank_span_px : float
-        Width of those strips.
+        Width of the strips the flank levels are taken over.
     centre_roughness_scale : float
         Seam likeness: scale (px) of the centre line's RMS about the spline.
     min_likeness : float
@@ -126,6 +156,18 @@ class RobustParams(MethodParams):
         centre is taken from the clean edge and the width nearby (0: off).
     extend_ends : bool
         Follow the band beyond the chain's ends.
+    extend_passes : int
+        Most follow-and-refit passes at each end.
+    truncation_margin_px : float
+        A seam's end within half its width plus this of the border is
+        reported as cut by the frame (``truncated``).
+    reach_plate_ends : bool
+        Carry each end on to where the plates end (:func:`_reach_plate_ends`):
+        the dark band stops short of it, lit through the gap's open end.
+    end_reach_widths : float
+        ... at most this many gap widths beyond the band's end.
+    end_step_k : float
+        ... to a step of both flanks at least this many (averaged) noise levels.
     bridge_fraction : float
         Runs without a band up to this long inside a seam are bridged (rust
         across the gap, a stretch where raking light reaches the gap floor).
@@ -155,7 +197,9 @@ class RobustParams(MethodParams):
 
     grey_weights: tuple[float, float, float] = (0.3, 0.6, 0.1)
     working_side_px: int = 640
-    sigmas: tuple[float, ...] = (1.0, 1.8)
+    fine_side_px: int = 1600
+    sigmas: tuple[float, ...] = ()
+    max_band_fraction: float = 0.025
     side_factor: float = 2.5
     high_k: float = 4.0
     low_k: float = 2.0
@@ -172,12 +216,24 @@ class RobustParams(MethodParams):
     min_depth: float = 4.0
     min_valid_fraction: float = 0.5
     level_asymmetry_scale: float = 0.06
+    edge_roughness_floor_px: float = 0.05
+    full_contrast: float = 0.5
+    equal_level_asymmetry: float = 0.1
+    unequal_min_contrast: float = 0.9
+    shallowness_scale: float = 0.2
+    roughness_asymmetry_scale: float = 0.65
+    sharpness_asymmetry_scale: float = 1.0
     flank_span_px: float = 12.0
     centre_roughness_scale: float = 0.18
     min_likeness: float = 0.3
     max_width_variation: float = 0.35
     ragged_edge_px: float = 0.2
     extend_ends: bool = True
+    extend_passes: int = 3
+    truncation_margin_px: float = 4.0
+    reach_plate_ends: bool = True
+    end_reach_widths: float = 4.0
+    end_step_k: float = 4.0
     bridge_fraction: float = 0.08
     end_trim_px: float = 1.0
     min_relative_score: float = 0.7
@@ -193,7 +249,10 @@ class RobustParams(MethodParams):
             (len(tuple(self.grey_weights)) == 3, "grey_weights must be 3 numbers (R, G, B)"),
             (int(self.working_side_px) == self.working_side_px and self.working_side_px >= 64,
              "working_side_px must be an integer >= 64"),
-            (len(tuple(self.sigmas)) >= 1 and min(self.sigmas) > 0, "sigmas must be one or more positive scales"),
+            (len(tuple(self.sigmas)) == 0 or min(self.sigmas) > 0, "sigmas must be positive scales (or empty: automatic)"),
+            (int(self.fine_side_px) == self.fine_side_px and self.fine_side_px >= self.working_side_px,
+             "fine_side_px must be an integer >= working_side_px"),
+            (0.0 < self.max_band_fraction <= 0.2, "max_band_fraction must be in (0, 0.2]"),
             (self.side_factor > 0, "side_factor must be > 0"),
             (0 < self.low_k <= self.high_k, "need 0 < low_k <= high_k"),
             (self.profile_step_px > 0, "profile_step_px must be > 0"),
@@ -413,14 +472,6 @@ def _refine_candidate(grey, chain_full, band: _Band, p: RobustParams, smoothing_
             return None, None, None, info
         stats = _stats(located, good)
         curve = fit_spline_curve(_moved(located, good), weights=located.depth[good], smoothing_px=smoothing_px)
-    # Before following it further: plate levels either side so different that the likeness
-    # check must fail (an outer edge's shadow, plate on one side only) end it here.
-    asymmetry, _ = _flank_asymmetry(grey, curve, curve.t_range, stats.width, p.flank_span_px)
-    if asymmetry > p.level_asymmetry_scale * np.sqrt(-2.0 * np.log(max(p.min_likeness, 1e-9))):
-        info.update(level_asymmetry=asymmetry,
-                    reason=f"plate levels either side differ by {asymmetry:.0%} (plate on one side only: "
-                           "an outer edge's shadow)")
-        return None, None, None, info
     if p.extend_ends:
         curve = _extend(grey, curve, fine, p, smoothing_px, threshold, stats)
     # Final pass with a short window along the seam, so that its ends are sharp.
@@ -443,7 +494,9 @@ def _extend(grey, curve: SplineCurve, band: _Band, p: RobustParams, smoothing_px
     h, w = grey.shape
     diagonal = float(np.hypot(h, w))
     bridge = int(round(p.bridge_fraction * diagonal / step))
-    for _ in range(2):
+    # Each pass reaches as far as the extrapolated curve stays on the band; a long seam found
+    # from a short chain takes a few passes.
+    for _ in range(p.extend_passes):
         lo, hi = curve.t_range
         ends = curve.evaluate([lo, hi])
         out = curve.tangent([lo, hi]) * np.array([[-1.0], [1.0]])
@@ -549,6 +602,20 @@ def _longest_without_cusp(points: np.ndarray, window: int = 10, max_turn_deg: fl
     return slice(cuts[best], cuts[best + 1])
 
 
+def _edge_roughness(edge: np.ndarray, window: int = 15, clip_px: float = 2.0) -> float:
+    """RMS (px) of an edge's offsets about their running median over ``window``, each residual clipped at ``clip_px``.
+
+    The RMS, not a median: a shadow map's border is straight between
+    one-pixel steps, so most residuals are zero and the steps are what
+    differ. Clipped: a stray profile is not a rough edge.
+    """
+    edge = np.asarray(edge, dtype=np.float64)
+    if len(edge) < 3:
+        return 0.0
+    residual = np.clip(edge - _running_median(edge, window), -clip_px, clip_px)
+    return float(np.sqrt(np.mean(residual ** 2)))
+
+
 def _running_median(values: np.ndarray, window: int) -> np.ndarray:
     """Running median over ``window`` (odd) neighbours, ends repeated."""
     window = max(1, int(window) | 1)
@@ -606,25 +673,62 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     left = (located.centre - 0.5 * located.width)[sel][valid]
     right = (located.centre + 0.5 * located.width)[sel][valid]
     jitter = [1.4826 * float(np.median(np.abs(e - _running_median(e, 15)))) for e in (left, right)]
-    # Not the edges' jitter: a shadow's ragged border bounds the dark band on a lit gap floor too.
-    penalty = (level_asymmetry / p.level_asymmetry_scale) ** 2 + (curve.residual_rms_px / p.centre_roughness_scale) ** 2
+    roughness = [_edge_roughness(e) for e in (left, right)]
+    spread = [float(np.median(located.spread[sel][valid, k])) for k in range(2)]
+    # Seam likeness from what a cut edge is and a shadow's border is not. Both walls of a gap
+    # (and the wall and plate of a tee's root) are cut steel: straight, equally sharp. A dark
+    # band beside a plate's outer edge is its shadow: one border is the cut edge, the other a
+    # shadow's (stepped in a shadow map, a soft penumbra under a real lamp). The plate levels
+    # either side are not evidence: plates differ in finish and light (3x and more).
+    # A gap is a hole (a tee's root a crevice): its floor gets light only through the opening,
+    # far darker than even the darker plate; texture and scratches dip by a fraction of it.
+    darker = np.minimum(located.left_level, located.right_level)[sel][valid]
+    contrast = float(np.median(depth / np.maximum(darker, 1.0)))
+    # Noise roughens each edge by its profile noise (averaged over the profiles and the pixels
+    # along the seam) over its slope (its own step height / spread): the darker plate's edge,
+    # a lower step, is the rougher. Only the roughness beyond that is the edge's own.
+    averaged = ctx.noise / np.sqrt(max(1.0, p.along_window * p.profile_step_px))
+    floor_sel = located.floor[sel][valid]
+    steps = [float(np.median(located.left_level[sel][valid] - floor_sel)),
+             float(np.median(located.right_level[sel][valid] - floor_sel))]
+    predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
+    excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
+    own = p.edge_roughness_floor_px
+    info["edge_roughness_predicted_px"] = predicted
+    features = {
+        "shallowness": max(0.0, p.full_contrast - contrast),
+        "roughness_asymmetry": float(np.log((max(excess) + own) / (min(excess) + own))),
+        "sharpness_asymmetry": abs(float(np.log(max(spread[0], 0.5) / max(spread[1], 0.5)))),
+        "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
+    }
+    scales = {"shallowness": p.shallowness_scale, "roughness_asymmetry": p.roughness_asymmetry_scale,
+              "sharpness_asymmetry": p.sharpness_asymmetry_scale, "centre_roughness_px": p.centre_roughness_scale}
+    penalty = sum((features[k] / scales[k]) ** 2 for k in features)
     likeness = float(np.exp(-0.5 * penalty))
     info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=float(np.median(depth)),
                 width_median_px=width_med,
                 width_variation=float(np.median(np.abs(vw - width_med)) / max(width_med, 1e-6)),
-                levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter,
-                fit_rms_px=curve.residual_rms_px, likeness=likeness,
-                floor=float(np.median(located.floor[sel][valid])),
-                edge_spread_px=[float(np.median(located.spread[sel][valid, k])) for k in range(2)])
+                levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
+                fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
+                floor=float(np.median(located.floor[sel][valid])), edge_spread_px=spread, relative_depth=contrast)
     checks = [
         (length >= min_len, f"length {length:.0f} px < {min_len:.0f} px"),
         (info["valid_fraction"] >= min_valid,
          f"band found on {info['valid_fraction']:.0%} of it < {min_valid:.0%}"),
         (info["width_variation"] <= p.max_width_variation,
          f"width varies by {info['width_variation']:.2f} > {p.max_width_variation}"),
+        # A dark band between surfaces of different brightness is either a gap between plates of
+        # different finish or light, or a plate's cast shadow on the table beside it: locally they
+        # differ only in the floor. A gap is a slot into the dark (light reaches its floor only
+        # through the opening); a shadow on the table is filled by the room's ambient light.
+        (level_asymmetry <= p.equal_level_asymmetry or contrast >= p.unequal_min_contrast,
+         f"plate levels either side differ by {level_asymmetry:.0%} and the band's floor is only "
+         f"{contrast:.0%} below the darker side (< {p.unequal_min_contrast:.0%}): a plate's shadow on the table, "
+         "not a gap between plates of different finish"),
         (likeness >= p.min_likeness,
-         f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: plate levels differ by "
-         f"{level_asymmetry:.0%}, centre RMS {curve.residual_rms_px:.2f} px; an outer edge's shadow?)"),
+         f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: edge roughness "
+         f"{roughness[0]:.2f} / {roughness[1]:.2f} px, sharpness {spread[0]:.1f} / {spread[1]:.1f} px, "
+         f"centre RMS {curve.residual_rms_px:.2f} px; a shadow's border, not a cut edge?)"),
     ]
     failed = [message for ok, message in checks if not ok]
     if failed:
@@ -643,12 +747,27 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # the longest stretch between cusps.
     unfolded = _longest_without_cusp(points)
     points, t_out = points[unfolded], t_out[unfolded]
+    # Never past the border: a seam that leaves the frame is cut there and said to be (truncated).
+    h, w = grey.shape
+    inside = (points[:, 0] >= 0) & (points[:, 0] <= w - 1) & (points[:, 1] >= 0) & (points[:, 1] <= h - 1)
+    runs = _runs(inside)
+    if not runs:
+        return None, {**info, "reason": "the fitted seam lies outside the image"}
+    a, b = max(runs, key=lambda r: r[1] - r[0])
+    points, t_out = points[a:b], t_out[a:b]
     out_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
     width = np.interp(t_out, final.params, _running_median(vw, 9))
+    if p.reach_plate_ends:
+        points, width = _reach_plate_ends(grey, points, width, ctx.noise, p)
     score = length * float(np.median(depth)) * info["valid_fraction"] * likeness
     info["score"] = score
+    # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
+    margin = 0.5 * width_med + p.truncation_margin_px
+    info["truncated"] = ends_at_border(points, (w, h), margin)
+    info["evidence"] = _evidence(info, threshold, min_len)
+    info["confidence"] = float(np.prod(list(info["evidence"].values())))
     return (score, points, width, info), info
 
 
@@ -665,6 +784,121 @@ class _Context:
     threshold: float
     diagonal: float
     min_len: float
+    noise: float
+
+
+def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams):
+    """Carry each end of a seam on along its tangent to where the plates end.
+
+    Near its open end a gap is lit through the opening (and its shape ends
+    with the plates' corners), so the dark band stops a few widths short of
+    the plates' ends, where the seam really ends. Beyond the band's end the
+    two flanks are still plate up to the plates' end face, and there both
+    change level at once (to the table, or the end faces' shadow). Along the
+    tangent, the flanks' mean level is followed for up to ``end_reach_widths``
+    gap widths; the seam is carried on, straight, to its steepest step if the
+    step is clearly above the noise (``end_step_k`` noise levels, each flank
+    both at one end face). An end at the image border is left alone.
+
+    Returns
+    -------
+    points, width : ndarray
+        With the extensions (1 px spacing), or unchanged.
+    """
+    h, w = grey.shape
+    if len(points) < 8:
+        return points, width
+    pieces_p, pieces_w = [points], [width]
+    for end in (0, 1):
+        idx = 0 if end == 0 else len(points) - 1
+        inner = 6 if end == 0 else len(points) - 7
+        tip, back = points[idx], points[inner]
+        tangent = tip - back
+        norm = np.linalg.norm(tangent)
+        if norm < 1e-9:
+            continue
+        tangent /= norm
+        half = 0.5 * float(width[idx])
+        reach = p.end_reach_widths * 2.0 * half + p.truncation_margin_px
+        s = np.arange(-2.0, reach + 1e-9, 1.0)
+        centres = tip[None, :] + s[:, None] * tangent[None, :]
+        margin = half + p.truncation_margin_px + p.flank_span_px
+        if (centres[:, 0].min() < margin or centres[:, 1].min() < margin or centres[:, 0].max() > w - 1 - margin
+                or centres[:, 1].max() > h - 1 - margin):
+            continue  # at the border: the seam goes on out of view, or its end is not seen whole
+        normal = np.array([-tangent[1], tangent[0]])
+        near = half + 2.0
+        offsets, profiles = normal_profiles(grey, centres, np.repeat(normal[None], len(s), 0), near + p.flank_span_px, 1.0)
+        left = profiles[:, (offsets <= -near)].mean(axis=1)
+        right = profiles[:, (offsets >= near)].mean(axis=1)
+        # The step of each flank along the tangent (central difference over 2 px: the end face is
+        # as sharp as the gap's edges).
+        d_left = np.zeros_like(left)
+        d_right = np.zeros_like(right)
+        d_left[1:-1] = left[2:] - left[:-2]
+        d_right[1:-1] = right[2:] - right[:-2]
+        # Flank means average about flank_span px across: their noise is that much lower.
+        floor = max(p.end_step_k * noise * np.sqrt(2.0 / max(p.flank_span_px, 1.0)), 1e-6)
+        # Each flank's first clear step out from the band's end is its plate's end (a stronger one
+        # beyond is the table's: a shadow, the next plate).
+        ends = []
+        for d in (d_left, d_right):
+            strength = np.abs(d)
+            strength[s < 1.0] = 0.0
+            above = np.flatnonzero(strength > floor)
+            if len(above) == 0:
+                break
+            k = int(above[0])
+            while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
+                k += 1
+            ends.append(float(s[k]))
+        # Either way (to a brighter or a darker table: plates differ), but at one end face.
+        if len(ends) < 2 or abs(ends[0] - ends[1]) > 2.0 * half + 2.0:
+            continue
+        # Never past either plate's end: a torch run off the plates is worse than a short weld.
+        reach_to = min(ends)
+        steps = np.arange(1.0, reach_to + 1e-9, 1.0)
+        extra = tip[None, :] + steps[:, None] * tangent[None, :]
+        if end == 0:
+            pieces_p.insert(0, extra[::-1])
+            pieces_w.insert(0, np.full(len(extra), width[idx]))
+        else:
+            pieces_p.append(extra)
+            pieces_w.append(np.full(len(extra), width[idx]))
+    return np.vstack(pieces_p), np.concatenate(pieces_w)
+
+
+def _evidence(info: dict, threshold: float, min_len: float) -> dict:
+    """The factors (each 0..1) whose product is a seam's confidence.
+
+    ``likeness``: cut edges on both sides and a floor far darker than the
+    plates (:func:`_evaluate_chain`); ``contrast``: the band's depth against
+    the depth threshold (noise), ``1 - exp(-(depth / threshold)^2 / 2)``, so
+    a band at the threshold counts 0.39 and one at three times it 0.99;
+    ``continuity``: the fraction of the seam where the band was found;
+    ``length``: up to twice the shortest seam reported, a shorter one is
+    more easily a stray line.
+    """
+    return {
+        "likeness": float(info["likeness"]),
+        "contrast": float(1.0 - np.exp(-0.5 * (info["depth_median"] / max(threshold, 1e-6)) ** 2)),
+        "continuity": float(np.sqrt(info["valid_fraction"])),
+        "length": float(min(1.0, info["length_px"] / max(2.0 * min_len, 1e-6))),
+    }
+
+
+def _auto_sigmas(long_side: int, max_band_fraction: float, side_factor: float) -> tuple[float, ...]:
+    """Valley scales from 1 px up to a band ``max_band_fraction`` of ``long_side`` wide (ratio 1.8 between scales).
+
+    A band of half-width ``a`` is matched at ``sigma ~ (a + 1) / side_factor``
+    (the sides just clear of it); a band between two scales is still found
+    by the nearer one, at most ~25 % shallower.
+    """
+    top = max(1.8, (0.5 * max_band_fraction * long_side + 1.0) / side_factor)
+    sigmas = [1.0]
+    while sigmas[-1] * 1.8 <= top * 1.05:
+        sigmas.append(round(sigmas[-1] * 1.8, 3))
+    return tuple(sigmas)
 
 
 def _hough_chains(ridges, valley, level, min_length, p: RobustParams) -> list[np.ndarray]:
@@ -705,22 +939,31 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     """
     p = params or RobustParams()
     timer = StageTimer()
-    h, w = rgb.shape[:2]
-    diagonal = float(np.hypot(h, w))
+    h0, w0 = rgb.shape[:2]
     stages: dict[str, np.ndarray] = {}
     diag: dict = {"params": p.to_dict()}
 
     def finish(found, seams, reason):
         timer.ms["total"] = sum(timer.ms.values())
-        return Detection(found=found, method="robust", image_size=(w, h), seams=seams, timings_ms=timer.ms,
+        return Detection(found=found, method="robust", image_size=(w0, h0), seams=seams, timings_ms=timer.ms,
                          stages=stages, diagnostics=diag, reason=reason)
 
-    grey = to_grey(rgb, p.grey_weights)
+    grey_full = to_grey(rgb, p.grey_weights)
     timer.lap("grey")
+    # Locate on an image of at most ~fine_side_px (integer factor, exact pixel mapping back).
+    fine = max(1, int(np.ceil(max(h0, w0) / p.fine_side_px)))
+    if fine > 1:
+        grey = cv2.resize(grey_full[: (h0 // fine) * fine, : (w0 // fine) * fine], (w0 // fine, h0 // fine),
+                          interpolation=cv2.INTER_AREA)
+    else:
+        grey = grey_full
+    h, w = grey.shape
+    diagonal = float(np.hypot(h, w))
     factor = max(1, int(round(max(h, w) / p.working_side_px)))
     small = cv2.resize(grey, (w // factor, h // factor), interpolation=cv2.INTER_AREA) if factor > 1 else grey
     timer.lap("reduce")
-    valley = valley_response(small, p.sigmas, p.side_factor)
+    sigmas = p.sigmas or _auto_sigmas(max(small.shape), p.max_band_fraction, p.side_factor)
+    valley = valley_response(small, sigmas, p.side_factor)
     timer.lap("valley")
     ridges = ridge_thin(valley)
     values = ridges[ridges > 0]
@@ -730,7 +973,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     low = min(max(p.low_k * level, 0.5 * p.min_ridge_depth), high)
     mask = hysteresis(ridges, low, high)
     timer.lap("hysteresis")
-    diag.update(factor=factor, ridge_level=level, hysteresis=[low, high])
+    diag.update(factor=factor, fine_factor=fine, sigmas=list(sigmas), ridge_level=level, hysteresis=[low, high])
     min_len_small = p.min_seam_fraction * diagonal / factor
     _, chains = skeleton_chains(mask, 0.5 * min_len_small, 0.25 * min_len_small, max_paths=4 * p.max_candidates)
     chains = join_chains(chains, p.join_gap_fraction * diagonal / factor)
@@ -743,11 +986,11 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     strengths = [strength[i] for i in order]
     timer.lap("chains")
     if keep_stages:
-        stages["01_grey"] = grey
+        stages["01_grey"] = grey_full
         scale = 255.0 / max(float(np.percentile(valley.response, 99.9)), 1.0)
-        stages["02_valley"] = cv2.resize(np.clip(valley.response * scale, 0, 255).astype(np.uint8), (w, h),
+        stages["02_valley"] = cv2.resize(np.clip(valley.response * scale, 0, 255).astype(np.uint8), (w0, h0),
                                          interpolation=cv2.INTER_NEAREST)
-        stages["03_hysteresis"] = cv2.resize(mask, (w, h), interpolation=cv2.INTER_NEAREST)
+        stages["03_hysteresis"] = cv2.resize(mask, (w0, h0), interpolation=cv2.INTER_NEAREST)
     if not chains and not p.hough_fallback:
         return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
 
@@ -759,7 +1002,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     candidates = []
     rejected = []
     min_len = p.min_seam_fraction * diagonal
-    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len)
+    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len, noise)
     accepted_strength = 0.0
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
@@ -784,15 +1027,22 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     candidates.sort(key=lambda c: -c[0])
     for score, points, width, info in candidates:
         if len(seams) >= p.max_seams:
-            break
+            rejected.append({**info, "reason": f"score {score:.0f}: weaker than the {len(seams)} seam(s) reported"})
+            continue
         if seams and score < p.min_relative_score * candidates[0][0]:
             rejected.append({**info, "reason": f"score {score:.0f} < {p.min_relative_score:.0%} of the best seam's"})
             continue
         if any(_overlap(points, s.points_px, max(3.0, 0.5 * info["width_median_px"] + 2.0)) > 0.3 for s in seams):
             rejected.append({**info, "reason": "duplicate of a stronger seam"})
             continue
+        # Back to the input image's pixels.
+        truncated = info["truncated"]
+        if (points[-1, 0], points[-1, 1]) < (points[0, 0], points[0, 1]):
+            truncated = truncated[::-1]  # start_first reverses the seam
+        points, width = (points + 0.5) * fine - 0.5, width * fine
         points, width = start_first(points, width)
-        seams.append(Seam(points, width, info))
+        info["truncated"] = tuple(truncated)
+        seams.append(Seam(points, width, info, confidence=info["confidence"], truncated=truncated))
     seams.sort(key=lambda s: -s.length_px)
     timer.lap("select")
     diag["rejected"] = rejected
