@@ -73,10 +73,12 @@ def compare_to_reference(measured: dict, reference: dict | None) -> dict:
 
 def write_reference(results: list[dict], path: Path = REFERENCE) -> Path:
     """Store the ratios of a sweep's trials (``metrics`` with ``contrast_*`` keys), one list per ratio."""
+    import json
+
     data = {name: [] for name in RATIOS}
     seen = set()
     for record in results:
-        key = record.get("point", record.get("trial"))
+        key = json.dumps([record.get("point"), record.get("seed")], sort_keys=True, default=str)
         if key in seen:  # one entry per scene, whatever the number of methods
             continue
         seen.add(key)
@@ -102,3 +104,27 @@ def run(image: Path, seam: Path, out: Path | None = None, reference: Path | None
     if out is not None:
         write_json_atomic(out, result)
     return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bogie_sim.contrast_command SWEEP_DIR [OUT.json]``: the reference from a finished sweep."""
+    import sys
+
+    from bogie_sim.store import ResultStore
+
+    args = sys.argv[1:] if argv is None else argv
+    if not args:
+        print("usage: python -m bogie_sim.contrast_command SWEEP_DIR [OUT.json]", file=sys.stderr)
+        return 2
+    store_path = Path(args[0]) / "results.sqlite"
+    if not store_path.is_file():
+        print(f"{store_path}: no sweep results here (run `bogie-sim sweep` or `compare` first)", file=sys.stderr)
+        return 2
+    with ResultStore(store_path) as store:
+        rows = store.rows()
+    print(write_reference(rows, Path(args[1]) if len(args) > 1 else REFERENCE))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

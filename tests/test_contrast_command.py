@@ -89,3 +89,12 @@ def test_cli_places_a_photograph_among_the_reference(tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{}")
     assert main(["contrast", str(tmp_path / "photo.jpg"), "--seam", str(tmp_path / "bad.json")]) == 2
     assert "field 'points_px'" in capsys.readouterr().err
+
+
+def test_reference_has_one_entry_per_scene(tmp_path):
+    rows = [{"point": {"a": k}, "seed": 1, "method": m,
+             "metrics": {"contrast_seam_plate_ratio": 0.1 * k, "contrast_plate_plate_ratio": 1.0}}
+            for k in range(3) for m in ("robust", "paper")]
+    path = contrast_command.write_reference(rows, tmp_path / "ref.json")
+    data = json.loads(path.read_text())
+    assert data["scenes"] == 3 and data["seam_plate_ratio"] == pytest.approx([0.0, 0.1, 0.2])
