@@ -53,10 +53,15 @@ def normal_profiles(image: np.ndarray, points: np.ndarray, normals: np.ndarray, 
     offsets = np.arange(-half_width_px, half_width_px + 1e-9, step_px)
     if len(points) == 0:
         return offsets, np.zeros((0, len(offsets)), np.float32)
-    map_u = (points[:, 0:1] + offsets[None, :] * normals[:, 0:1]).astype(np.float32)
-    map_v = (points[:, 1:2] + offsets[None, :] * normals[:, 1:2]).astype(np.float32)
     src = np.asarray(image, dtype=np.float32)
-    profiles = cv2.remap(src, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    # cv2.remap takes maps of fewer than 32767 rows: sample long curves in blocks.
+    block = 30000
+    profiles = np.empty((len(points), len(offsets)), np.float32)
+    for a in range(0, len(points), block):
+        b = min(a + block, len(points))
+        map_u = (points[a:b, 0:1] + offsets[None, :] * normals[a:b, 0:1]).astype(np.float32)
+        map_v = (points[a:b, 1:2] + offsets[None, :] * normals[a:b, 1:2]).astype(np.float32)
+        profiles[a:b] = cv2.remap(src, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     return offsets, profiles
 
 
