@@ -225,6 +225,10 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
             pixels = np.rint(((chosen - (xmin, ymin)) / cell) * (1 << shift)).astype(np.int32)
             layer = np.zeros_like(heights)
             cv2.fillPoly(layer, list(pixels), float(level), lineType=cv2.LINE_8, shift=shift)
+            # Cell centres that fall exactly on a shared edge of two of the
+            # top's triangles belong to neither: close those one-cell cracks
+            # (a 3-cell closing; every gap is at least CELLS_ACROSS_GAP wide).
+            layer = cv2.morphologyEx(layer, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
             np.maximum(heights, layer, out=heights)
     return HeightField(heights, (xmin, ymin), cell)
 
