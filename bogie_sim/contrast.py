@@ -209,7 +209,14 @@ def measure_seam_contrast(rgb: np.ndarray, seam_px: np.ndarray, half_width_px: f
     middle = np.abs(offsets) <= half
     left = (offsets <= -FLANK_START * half)
     right = (offsets >= FLANK_START * half)
-    seam = profiles[:, middle].min(axis=1)
+    # The seam's grey: the mean of the samples darker than half-way from the
+    # profile's darkest point to its plates (the gap's full-width-at-half-depth),
+    # as the labelled measure averages the pixels mostly inside the gap.
+    centre_part = profiles[:, middle]
+    darkest = centre_part.min(axis=1, keepdims=True)
+    plates_level = np.median(np.concatenate([profiles[:, left], profiles[:, right]], axis=1), axis=1, keepdims=True)
+    inside_gap = centre_part <= darkest + 0.5 * (plates_level - darkest)
+    seam = (centre_part * inside_gap).sum(axis=1) / np.maximum(inside_gap.sum(axis=1), 1)
     result = {
         "grey": "0.3 R + 0.6 G + 0.1 B",
         "half_width_px": float(half),

@@ -23,9 +23,12 @@ def test_ratios_of_a_known_seam():
     image = _photo()
     seam = np.array([[160.0, 5.0], [160.0, 235.0]])
     result = measure_seam_contrast(image, seam)
-    assert result["seam_plate_mean_grey"][0] == pytest.approx(20.0)
+    # The 4 px seam at grey 20, sampled every 0.5 px: bilinear sampling gives
+    # its two edges part-seam values, and those darker than half depth count
+    # too, so the seam's mean lies a few grey levels above 20 (25 here).
+    assert result["seam_plate_mean_grey"][0] == pytest.approx(25.0, abs=1.0)
     assert result["plate_plate_ratio"] == pytest.approx(3.0)
-    assert result["seam_plate_ratio"] == pytest.approx(20.0 / 100.0)
+    assert result["seam_plate_ratio"] == pytest.approx(25.0 / 100.0, abs=0.01)
     # Walking the seam the other way swaps the flanks, not the ratios.
     flipped = measure_seam_contrast(image, seam[::-1])
     assert flipped["plate_plate_mean_grey"] == result["plate_plate_mean_grey"][::-1]
