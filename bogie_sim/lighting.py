@@ -37,9 +37,12 @@ are placed relative to the point the fixed camera looks at, so a moved
 workpiece (and camera target) stays lit the same way; explicit lights are in
 world millimetres.
 
-The renderer is MuJoCo's classic OpenGL Phong model: ``ambient`` is applied
-once through the headlight's ambient term (its diffuse and specular are off),
-each lamp adds its diffuse and specular colour.
+``ambient`` goes into the model as the headlight's ambient term (its
+diffuse and specular are off) and stands for the sky: the renderers scale it
+by each point's sky view factor (:mod:`bogie_sim.occlusion`). Each lamp adds
+its diffuse and specular colour, per vertex in MuJoCo's classic renderer,
+per pixel with exact shadows in the default ``deferred`` backend
+(:mod:`bogie_sim.shading`).
 """
 
 from __future__ import annotations
