@@ -1,10 +1,16 @@
 """Offscreen rendering of a scene's camera: RGB, metric depth, per-pixel labels, CameraModel.
 
-:func:`capture` renders one camera three times from the same scene update
-(colour, depth, segmentation) on a pinhole canvas, distorts all three through
-the lens (:func:`bogie_sim.camera.lens_remap`: bilinear for colour, nearest
-for depth and labels), labels the gap analytically, and finally applies the
-sensor effects (:func:`bogie_sim.camera.apply_sensor`).
+:func:`capture` renders one camera from the same scene update on a pinhole
+canvas: depth and segmentation first, then colour as ``render.backend``
+says. ``deferred`` (default): MuJoCo's albedo pass (lamps off, unit
+ambient), lit per pixel by :mod:`bogie_sim.shading` with the sky view
+factor of :mod:`bogie_sim.occlusion`; MuJoCo's own lit pass only where the
+robot or background shows. ``classic``: MuJoCo's lit pass, with an
+ambient-only pass whose light the occlusion takes away. All images are
+then distorted through the lens (:func:`bogie_sim.camera.lens_remap`:
+bilinear for colour, nearest for depth and labels), the gap is labelled
+analytically, and the sensor effects are applied
+(:func:`bogie_sim.camera.apply_sensor`).
 
 Labels (:data:`bogie_sim.scene.LABELS`) come from MuJoCo's segmentation
 render (geom id -> label through ``Scene.geom_labels``), except ``gap``:
