@@ -1,7 +1,7 @@
 """MuJoCo camera -> pipeline CameraModel, lens distortion, and sensor effects.
 
-The one place where MuJoCo's camera convention meets OpenCV's (design.md
-section 5):
+The one place where MuJoCo's camera convention meets OpenCV's (docs/conventions.md,
+'Units and frames'):
 
 - MuJoCo: the camera looks along its frame's -z, +x right, +y up; a fixed
   camera's pinhole image is rendered with the viewpoint centred on the

@@ -1,4 +1,4 @@
-"""The ``bogie-sim`` command (design.md section 6 holds the contracts).
+"""The ``bogie-sim`` command (docs/contracts.md and the README hold the contracts).
 
 A user's mistake (a bad experiment file, an unreadable image, a bad camera
 file) ends with one line on stderr and exit code 2, never a traceback.
@@ -226,7 +226,7 @@ def cmd_reproduce(args) -> int:
         out = Path(args.out) if len(methods) == 1 else Path(args.out) / method
         all_results += run_suite(suite, out, method=method)
     if len(methods) > 1:
-        # One summary.json for all methods, side by side, as design.md section 6 names it.
+        # One summary.json for all methods, side by side, as the README names it.
         write_summary(args.out, [summary_record(r) for r in all_results])
     report = write_report(all_results, Path(args.out), title="The paper's 8 tests, reproduced", paper_bounds=True)
     print(f"report: {report}")

@@ -3,7 +3,7 @@
 Experiment files are TOML. Every model forbids unknown keys so that a typo is
 an error, not a silently ignored setting; :func:`load_experiment` turns any
 problem into one :class:`ConfigError` line that names the file, the field and
-what was expected (design.md section 6, README "Experiment files").
+what was expected (README "Experiment files").
 
 Lengths in the files are millimetres (``_mm``), angles degrees (``_deg``):
 that is what a welding engineer measures. Code converts to SI once, where it

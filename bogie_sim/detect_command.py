@@ -116,7 +116,7 @@ def plane_warning(camera, plane_z_mm: float, camera_path: Path) -> str:
 def detect_image(image_path: Path, out_path: Path, camera_path: Path | None = None, method: str = "robust",
                  debug_dir: Path | None = None, truth_path: Path | None = None,
                  plane_z_mm: float | None = None, warn=None) -> str:
-    """Detect seams in ``image_path``, write ``out_path`` (design.md section 6); return a one-paragraph summary.
+    """Detect seams in ``image_path``, write ``out_path`` (docs/conventions.md, 'File contracts'); return a one-paragraph summary.
 
     Every input is checked before the detector runs, and ``--out`` before
     anything is written: a wrong one is one line (``UserError`` and the file

@@ -1,6 +1,6 @@
 """One trial end to end, and suites of trials with their ``summary.json``.
 
-A trial is design.md section 4 in order: build the scene, capture the fixed
+A trial is docs/conventions.md, 'Data flow' in order: build the scene, capture the fixed
 camera's image, detect the seam, plan the weld path, execute it with the
 robot in physics, and measure the torch path against the analytic seam.
 Every arrow is a plain function call on plain data; this module only wires
@@ -220,7 +220,7 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages) -> Tria
 
 
 def summary_record(result: TrialResult) -> dict:
-    """One entry of ``summary.json``'s ``trials`` (design.md section 6)."""
+    """One entry of ``summary.json``'s ``trials`` (docs/conventions.md, 'File contracts')."""
     return {
         "trial": result.trial,
         "joint": result.config.workpiece.profile,
@@ -244,7 +244,7 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
     write_png_atomic(trial_dir / "image.png", result.frame.rgb)
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
-    # The same truth.json as `bogie-sim render` writes (design.md section 6).
+    # The same truth.json as `bogie-sim render` writes (docs/conventions.md, 'File contracts').
     write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast,
                                                              result.frame.seam_in_view))
     if result.detection is not None and result.detection.stages:

@@ -1,7 +1,7 @@
 """Lighting presets: ambient level plus lamps, resolved from a :class:`LightingConfig`.
 
 A welding shop is lit badly and unevenly, which is half of the paper's
-low-contrast problem (design.md section 1). The presets span the cases a user
+low-contrast problem (docs/conventions.md, 'The method'). The presets span the cases a user
 wants to compare:
 
 ``workshop``

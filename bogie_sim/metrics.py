@@ -1,4 +1,4 @@
-"""Torch traces and detected seams versus the ground-truth seam (design.md section 7).
+"""Torch traces and detected seams versus the ground-truth seam (docs/conventions.md, 'Metrics').
 
 Every distance is measured to the *polyline* through the ground-truth
 centreline samples, exactly (point to segment), not to its nearest vertex: a
@@ -292,7 +292,7 @@ def coverage(trace_or_points, truth, tolerance_mm: float = COVERAGE_TOLERANCE_MM
     projections, and the covered length is the *union* of those intervals.
     A stretch welded twice (back and forth) therefore counts once: for a weld
     that starts at the seam start this is the farthest arc length reached in
-    the forward direction (design.md section 7), and it stays right for a
+    the forward direction (docs/conventions.md, 'Metrics'), and it stays right for a
     weld that starts late (the missed start is not covered) or that runs
     from the seam's end to its start.
 

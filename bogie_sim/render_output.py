@@ -1,4 +1,4 @@
-"""`bogie-sim render`: the files of design.md section 6 for each camera of a scene."""
+"""`bogie-sim render`: the files of docs/conventions.md, 'File contracts' for each camera of a scene."""
 
 from __future__ import annotations
 

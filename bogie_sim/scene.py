@@ -2,7 +2,7 @@
 
 ``models/scene.xml`` (or ``scene_arm.xml``) holds the static parts as pure
 data: the worktable, the robot and a default lamp and camera. :func:`build`
-loads it and adds what an experiment configures (design.md section 4):
+loads it and adds what an experiment configures (docs/conventions.md, 'Data flow'):
 
 - the workpiece: core and platband meshes from :mod:`bogie_sim.workpiece`,
   visual only (``contype = conaffinity = 0``: MuJoCo would collide a

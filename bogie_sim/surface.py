@@ -1,6 +1,6 @@
 """Procedural steel textures: base finish, grain, mill scale, grime, rust, scratches, markers.
 
-Steel on a steel table is the low-contrast problem of the paper (design.md
+Steel on a steel table is the low-contrast problem of the paper (docs/conventions.md
 section 1): the plates and the table share colour and finish, and the
 texture is what hides the joint. Each surface is built as layers on a grey
 value in ``[0, 1]`` and an RGB tint, composed in this order (later layers lie

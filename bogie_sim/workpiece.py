@@ -5,7 +5,7 @@ a *platband* strip laid beside that edge. The two come from different
 processes (cutting versus bending), so the gap between them varies along the
 seam; this module builds that geometry from a :class:`WorkpieceConfig` and
 returns closed meshes for the scene plus the analytic ground truth that the
-detector and the robot are scored against (design.md sections 4 and 5).
+detector and the robot are scored against (docs/conventions.md, 'Data flow' and 'Units and frames').
 
 Frames
 ------

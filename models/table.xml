@@ -1,5 +1,5 @@
 <!-- Steel welding worktable. The top is 1.2 m x 0.9 m and its upper face is the
-     world plane z = 0 (design.md section 5); legs stand on a floor at z = -0.85.
+     world plane z = 0 (docs/conventions.md, 'Units and frames'); legs stand on a floor at z = -0.85.
 
      The top is split in two so that scene.py can dress it with a procedural
      texture without coplanar faces fighting in the depth buffer: "table_top"

@@ -1,6 +1,6 @@
 """Pinhole camera with OpenCV lens distortion, and the pixel <-> table-plane maps.
 
-The model follows OpenCV exactly (design.md section 6): the camera looks along
+The model follows OpenCV exactly (docs/conventions.md, 'File contracts'): the camera looks along
 +z with y down, ``x_cam = R @ X_world + t`` and ``cv2.projectPoints`` gives the
 pixel, with pixel centres at integer coordinates. It knows nothing about the
 simulator: a calibrated real camera is loaded from the same ``camera.json``.
@@ -74,7 +74,7 @@ class CameraModel:
 
     # ------------------------------------------------------------------ I/O
     def to_dict(self) -> dict:
-        """The ``camera.json`` contents of design.md section 6."""
+        """The ``camera.json`` contents of docs/conventions.md, 'File contracts'."""
         return {
             "width": self.width,
             "height": self.height,

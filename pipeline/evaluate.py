@@ -1,6 +1,6 @@
 """Vision-only evaluation of a detected seam against a ground-truth centreline (pure numpy).
 
-design.md section 7: cross-track error (distance from each detected point to
+docs/conventions.md, 'Metrics': cross-track error (distance from each detected point to
 the truth polyline) as RMSE / p95 / max, x and y error, and coverage (the
 farthest arc length reached along the truth, forward, as a fraction of its
 length). Works in any unit: pass pixels and truth in pixels, or mm and mm.

@@ -161,7 +161,7 @@ class Detection:
     reason: str = ""
 
     def to_dict(self, camera=None, plane_z_m: float = 0.0) -> dict:
-        """``OUT.json`` of ``bogie-sim detect`` (design.md section 6)."""
+        """``OUT.json`` of ``bogie-sim detect`` (docs/conventions.md, 'File contracts')."""
         return {
             "found": bool(self.found),
             "image_size": [int(self.image_size[0]), int(self.image_size[1])],

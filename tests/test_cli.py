@@ -1,4 +1,4 @@
-"""The bogie-sim command's file contracts (design.md section 6), end to end on small renders."""
+"""The bogie-sim command's file contracts (docs/conventions.md, 'File contracts'), end to end on small renders."""
 
 import json
 import subprocess

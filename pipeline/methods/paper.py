@@ -1,4 +1,4 @@
-"""The paper's seam detector (design.md section 1), stage by stage.
+"""The paper's seam detector (docs/conventions.md, 'The method'), stage by stage.
 
 1. grey ``I = 0.3 R + 0.6 G + 0.1 B`` (eq. 1);
 2. a true 10x10 median, twice;

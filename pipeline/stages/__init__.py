@@ -1,4 +1,4 @@
-"""The stages of the paper's seam detector (design.md section 1), one module each.
+"""The stages of the paper's seam detector (docs/conventions.md, 'The method'), one module each.
 
 Each stage is a plain function on arrays; :mod:`pipeline.methods.paper` chains
 them. Equation numbers refer to Rezaee, Safdari, Fazli, *Automatic Path
