@@ -264,6 +264,10 @@ class LightConfig(Strict):
     # "hand_eye": carried with the hand-eye camera (a ring light); pos_mm and
     # dir are then in that camera's frame (it looks along its -z).
     mount: Literal["world", "hand_eye"] = "world"
+    # Radius of the lamp's emitting disc (reflector, diffuser, window), mm: the
+    # deferred renderer's shadows have its penumbra. 0: a point (hard shadows).
+    # A directional lamp's disc is seen from its pos_mm's distance.
+    radius_mm: float = Field(0.0, ge=0.0, le=5000.0)
 
     @model_validator(mode="after")
     def _direction(self):

@@ -61,6 +61,15 @@ __all__ = ["ResolvedLighting", "resolve_lighting", "PRESETS", "CUSTOM_AMBIENT", 
 MAX_LIGHTS = 7
 CUSTOM_AMBIENT: Colour = (0.2, 0.2, 0.2)
 RAKING_ELEVATION_DEG = 15.0
+# Radius of each preset lamp's emitting disc, mm. Real lamps are not points:
+# a shadow's border is a penumbra as wide as the lamp seen from the edge that
+# casts it times the distance to that edge (a 10 mm plate under a hand lamp
+# 300 mm away: ~3 mm), while a cut edge is as sharp as the optics. Sizes of
+# the fittings: a high-bay reflector (300 mm across), a flood (200 mm), a
+# halogen hand lamp's reflector (100 mm), an LED ring round a lens (80 mm), a
+# strip fitting's diffuser (300 mm wide), the bright part of a door (800 mm).
+LAMP_RADIUS_MM = {"workshop": 150.0, "low_angle": 100.0, "hand_lamp": 50.0, "ring_light": 40.0,
+                  "overhead_strips": 150.0, "daylight_side": 400.0}
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,7 @@ def _workshop(target: np.ndarray, lighting: LightingConfig, mounts: dict) -> Res
             LightConfig(
                 pos_mm=tuple(lamp), dir=_towards(target, lamp), directional=False,
                 diffuse=(0.7, 0.69, 0.65), specular=(0.3, 0.3, 0.3), castshadow=True, cutoff_deg=40.0,
+                radius_mm=LAMP_RADIUS_MM["workshop"],
             )
         ],
     )
@@ -113,6 +123,7 @@ def _low_angle(target: np.ndarray, lighting: LightingConfig, mounts: dict) -> Re
             LightConfig(
                 pos_mm=tuple(pos), dir=_towards(target, pos), directional=True,
                 diffuse=(1.0, 0.98, 0.94), specular=(0.5, 0.5, 0.5), castshadow=True, cutoff_deg=90.0,
+                radius_mm=LAMP_RADIUS_MM["low_angle"],
             )
         ],
     )
@@ -135,6 +146,7 @@ def _hand_lamp(target: np.ndarray, lighting: LightingConfig, mounts: dict) -> Re
             pos_mm=tuple(lamp), dir=_towards(target, lamp), directional=False, diffuse=(0.95, 0.95, 0.95),
             specular=(0.4, 0.4, 0.4), castshadow=True, cutoff_deg=70.0, spot_exponent=2.0, inverse_square=True,
             reference_distance_mm=lighting.lamp_distance_mm, colour_temperature_k=3200.0,
+            radius_mm=LAMP_RADIUS_MM["hand_lamp"],
         )],
     )
 
@@ -146,14 +158,15 @@ def _ring_light(target: np.ndarray, lighting: LightingConfig, mounts: dict) -> R
     if mounts.get("hand_eye"):
         light = LightConfig(pos_mm=(0.0, 0.0, 0.0), dir=(0.0, 0.0, -1.0), mount="hand_eye", diffuse=(0.9, 0.9, 0.9),
                             specular=(0.3, 0.3, 0.3), castshadow=True, cutoff_deg=60.0, spot_exponent=1.0, inverse_square=True,
-                            reference_distance_mm=mounts["hand_eye_height_mm"], colour_temperature_k=6000.0)
+                            reference_distance_mm=mounts["hand_eye_height_mm"], colour_temperature_k=6000.0,
+                            radius_mm=LAMP_RADIUS_MM["ring_light"])
     else:
         camera = np.asarray(mounts["fixed_mm"], dtype=float)
         light = LightConfig(pos_mm=tuple(camera), dir=_towards(target, camera), diffuse=(0.9, 0.9, 0.9),
                             specular=(0.3, 0.3, 0.3), castshadow=True, cutoff_deg=30.0, spot_exponent=1.0,
                             inverse_square=True,
                             reference_distance_mm=float(np.linalg.norm(camera - target)),
-                            colour_temperature_k=6000.0)
+                            colour_temperature_k=6000.0, radius_mm=LAMP_RADIUS_MM["ring_light"])
     return ResolvedLighting(ambient=(0.04, 0.04, 0.04), lights=[light])
 
 
@@ -169,7 +182,8 @@ def _overhead_strips(target: np.ndarray, lighting: LightingConfig, mounts: dict)
             lights.append(LightConfig(
                 pos_mm=tuple(pos), dir=(0.0, 0.0, -1.0), diffuse=(0.2, 0.2, 0.2), specular=(0.1, 0.1, 0.1),
                 castshadow=(row == 0 and x == 0.0), cutoff_deg=75.0, spot_exponent=1.0, inverse_square=True,
-                reference_distance_mm=3000.0, colour_temperature_k=4500.0))
+                reference_distance_mm=3000.0, colour_temperature_k=4500.0,
+                radius_mm=LAMP_RADIUS_MM["overhead_strips"]))
     return ResolvedLighting(ambient=(0.22, 0.22, 0.22), lights=lights)
 
 
@@ -181,7 +195,7 @@ def _daylight_side(target: np.ndarray, lighting: LightingConfig, mounts: dict) -
         ambient=_tinted((0.3, 0.3, 0.3), 8000.0),
         lights=[LightConfig(pos_mm=tuple(sun), dir=_towards(target, sun), directional=True,
                             diffuse=(0.75, 0.75, 0.75), specular=(0.4, 0.4, 0.4), castshadow=True, cutoff_deg=90.0,
-                            colour_temperature_k=5600.0)],
+                            colour_temperature_k=5600.0, radius_mm=LAMP_RADIUS_MM["daylight_side"])],
     )
 
 

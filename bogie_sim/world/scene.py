@@ -271,6 +271,7 @@ def _set_lights(spec: mujoco.MjSpec, config: ExperimentConfig) -> None:
             castshadow=bool(light.castshadow),
             cutoff=float(light.cutoff_deg),
             exponent=float(light.spot_exponent),
+            bulbradius=float(light.radius_mm) * MM,
         )
         if light.inverse_square and not light.directional:
             # OpenGL's attenuation 1 / (c0 + c1 d + c2 d^2), d in metres:

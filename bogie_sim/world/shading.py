@@ -18,8 +18,9 @@ pixel, where the testbed knows the geometry exactly (the height field of
 - ``E_i``: lamp ``i``'s diffuse colour times its attenuation
   ``1 / (c0 + c1 d + c2 d^2)`` (inverse square for near lamps) and its spot
   cone ``cos(g)^exponent`` inside ``cutoff`` (OpenGL's, which MuJoCo uses);
-- ``V_i``: 1 where the lamp is seen from the point, 0 in shadow, found by
-  marching the height field towards the lamp (exact, to a field cell);
+- ``V_i``: the fraction of lamp ``i``'s disc seen from the point (1 lit, 0
+  in umbra, between in the penumbra of a lamp of finite size), found by
+  marching the height field towards the lamp (to a field cell);
 - ``S_i``: Phong highlight ``specular_light * specular_material *
   max(0, r . v)^(128 shininess)``, MuJoCo's material convention.
 
@@ -42,7 +43,7 @@ class Lamp:
     """One MuJoCo light in world coordinates (metres), as the shader needs it."""
 
     def __init__(self, pos, direction, directional, diffuse, specular, attenuation, cutoff_deg, exponent,
-                 castshadow):
+                 castshadow, radius_m=0.0):
         self.pos = np.asarray(pos, dtype=float)
         self.direction = np.asarray(direction, dtype=float) / max(np.linalg.norm(direction), 1e-12)
         self.directional = bool(directional)
@@ -52,6 +53,7 @@ class Lamp:
         self.cutoff_deg = float(cutoff_deg)
         self.exponent = float(exponent)
         self.castshadow = bool(castshadow)
+        self.radius_m = float(radius_m)
 
 
 def scene_lamps(model: mujoco.MjModel, data: mujoco.MjData) -> list[Lamp]:
@@ -65,19 +67,42 @@ def scene_lamps(model: mujoco.MjModel, data: mujoco.MjData) -> list[Lamp]:
             int(model.light_type[i]) == int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL),
             model.light_diffuse[i], model.light_specular[i], model.light_attenuation[i],
             model.light_cutoff[i], model.light_exponent[i], model.light_castshadow[i],
+            # The lamp's size: MuJoCo's bulb radius (the scene builder sets it from the lamp's radius_mm).
+            model.light_bulbradius[i],
         ))
     return lamps
 
 
-@njit(cache=True, parallel=True)
-def _visibility(points, to_lamp, lamp_distance, heights, levels, distances, origin_x, origin_y,
-                cell):  # pragma: no cover - numba
-    """1 where the segment from each point towards the lamp clears the height field, else 0.
+@njit(cache=True)
+def _disc_above(elevation, horizon, radius):  # pragma: no cover - numba
+    """Fraction of a lamp's disc (angular radius ``radius``, centre at ``elevation``) above a straight horizon.
 
-    The ray rises as it goes; only a cell taller than the ray's current
-    height can block it, and none lies nearer (horizontally) than the
-    distance to the next height level above the ray: the march skips that
-    far (the same empty-space skipping as the sky-view horizon search).
+    The area of the circular segment above the line at ``horizon`` (radians), as a fraction of the disc:
+    ``1/2 + (u sqrt(1 - u^2) + asin(u)) / pi`` with ``u = (elevation - horizon) / radius``.
+    """
+    if radius <= 0.0:
+        return 1.0 if horizon < elevation else 0.0
+    u = (elevation - horizon) / radius
+    if u >= 1.0:
+        return 1.0
+    if u <= -1.0:
+        return 0.0
+    return 0.5 + (u * np.sqrt(1.0 - u * u) + np.arcsin(u)) / np.pi
+
+
+@njit(cache=True, parallel=True)
+def _visibility(points, to_lamp, lamp_distance, angular_radius, heights, levels, distances, origin_x, origin_y,
+                cell):  # pragma: no cover - numba
+    """The fraction of each point's lamp disc that clears the height field (0 in umbra, 1 fully lit).
+
+    The march goes along the lamp's azimuth and keeps the highest occluder
+    elevation seen from the point; the lamp's disc (seen ``angular_radius``
+    wide) is lit above that horizon (:func:`_disc_above`): exact for an edge
+    across the lamp's azimuth, which is what casts a plate's shadow. Only a
+    cell above the disc's lowest ray can rise into it, and none lies nearer
+    (horizontally) than the distance to the next height level above that ray:
+    the march skips that far (the same empty-space skipping as the sky-view
+    horizon search). A point lamp (radius 0) has the hard shadow of its centre.
     """
     count = points.shape[0]
     rows, cols = heights.shape
@@ -87,41 +112,61 @@ def _visibility(points, to_lamp, lamp_distance, heights, levels, distances, orig
         horizontal = np.sqrt(lx * lx + ly * ly)
         if horizontal < 1e-9:
             continue  # the lamp straight above: nothing overhangs
+        ux, uy = lx / horizontal, ly / horizontal
+        elevation = np.arctan2(lz, horizontal)
+        radius = angular_radius[i]
+        lowest = np.tan(max(elevation - radius, -1.5))
+        highest = np.inf if elevation + radius >= 0.5 * np.pi - 1e-9 else np.tan(elevation + radius)
+        reach = lamp_distance[i] * horizontal  # no occluder beyond the lamp
         # Start one cell out, a little above the surface (no self-shadowing).
-        t = 1.0 * cell / horizontal
+        s = 1.0 * cell
         z0 = points[i, 2] + 0.5 * cell
-        while t < lamp_distance[i]:
-            x = points[i, 0] + t * lx
-            y = points[i, 1] + t * ly
-            z = z0 + t * lz
+        best = -np.inf
+        while s < reach:
+            x = points[i, 0] + s * ux
+            y = points[i, 1] + s * uy
             col = int(np.floor((x - origin_x) / cell + 0.5))
             row = int(np.floor((y - origin_y) / cell + 0.5))
             if row < 0 or col < 0 or row >= rows or col >= cols:
                 break
-            if heights[row, col] > z:
-                out[i] = 0.0
-                break
-            index = next_level(levels, z)
+            rise = (heights[row, col] - z0) / s
+            if rise > best:
+                best = rise
+                if best >= highest:
+                    break  # the whole disc is hidden
+            index = next_level(levels, z0 + s * lowest)
             if index < 0:
-                break  # above everything: nothing can block any more
+                break  # above everything: nothing can rise into the disc any more
             skip = max(distances[index, row, col] - 0.75 * cell, 0.5 * cell)
-            t += skip / horizontal
+            s += skip
+        if best > lowest:
+            out[i] = _disc_above(elevation, np.arctan(best), radius)
     return out
 
 
 def shadow_visibility(points: np.ndarray, lamp: Lamp, field) -> np.ndarray:
-    """Whether each point (N, 3, metres) sees the lamp over the height field: float32 0 or 1."""
+    """How much of the lamp each point (N, 3, metres) sees over the height field: float32 in [0, 1].
+
+    A lamp of ``radius_m`` 0 is a point (0 or 1); a real lamp's disc leaves a
+    penumbra, as wide as the disc seen from the shadow's edge times the
+    distance to what casts it.
+    """
     points = np.ascontiguousarray(points, dtype=np.float64)
     if lamp.directional:
         to_lamp = np.tile(-lamp.direction, (len(points), 1))
+        # A directional lamp stands for a far one (the sun through a door, a raking flood): its disc is seen as
+        # wide as its radius at the distance of its position from what it lights.
+        reach = np.linalg.norm(lamp.pos - points, axis=1)
         distance = np.full(len(points), np.inf)
     else:
         offset = lamp.pos - points
         distance = np.linalg.norm(offset, axis=1)
+        reach = distance
         to_lamp = offset / np.maximum(distance, 1e-12)[:, None]
+    angular = np.arctan2(lamp.radius_m, np.maximum(reach, 1e-9)) if lamp.radius_m > 0 else np.zeros(len(points))
     levels, distances = field.level_distances()
-    return _visibility(points, np.ascontiguousarray(to_lamp), distance, field.heights, levels, distances,
-                       field.origin[0], field.origin[1], field.cell)
+    return _visibility(points, np.ascontiguousarray(to_lamp), distance, np.ascontiguousarray(angular, dtype=np.float64),
+                       field.heights, levels, distances, field.origin[0], field.origin[1], field.cell)
 
 
 def shade(
