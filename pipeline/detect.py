@@ -38,7 +38,8 @@ def as_rgb(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-def detect(rgb: np.ndarray, method: str | None = None, params=None, keep_stages: bool = False) -> Detection:
+def detect(rgb: np.ndarray, method: str | None = None, params=None, keep_stages: bool = False,
+           plane=None) -> Detection:
     """Find weld seams on one camera image.
 
     Parameters
@@ -54,6 +55,10 @@ def detect(rgb: np.ndarray, method: str | None = None, params=None, keep_stages:
         Overrides of the method's defaults (e.g. ``{"hough_beta": 0.5}``).
     keep_stages : bool
         Keep the stage images (for :func:`pipeline.save_debug`).
+    plane : pipeline.plane.SeamPlane, optional
+        The image's camera and the plane the seam lies in: a method that uses
+        it judges candidates in millimetres (``robust``: a band wider than a
+        weldable gap is a face or a shadow). Without it, pixels only.
 
     Returns
     -------
@@ -66,7 +71,7 @@ def detect(rgb: np.ndarray, method: str | None = None, params=None, keep_stages:
     info = get_method(method)
     image = as_rgb(rgb)
     parameters = make_params(info, params)
-    result = info.run(image, parameters, keep_stages)
+    result = info.run(image, parameters, keep_stages, plane=plane) if info.uses_plane else info.run(image, parameters, keep_stages)
     result.method = method
     for seam in result.seams:
         if seam.truncated is None:

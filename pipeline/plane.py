@@ -12,7 +12,40 @@ from .camera import CameraModel
 from .types import Detection, Seam
 from .units import MM
 
-__all__ = ["seam_to_plane_mm", "seam_record", "detection_record"]
+__all__ = ["SeamPlane", "seam_to_plane_mm", "seam_record", "detection_record"]
+
+
+class SeamPlane:
+    """The camera and the plane the seam lies in (the plates' top, ``Z = z_m``): pixels to millimetres.
+
+    Handed to :func:`pipeline.detect`, it lets a method judge a candidate in
+    the workpiece's own units, the same in a close-up as in an overview and
+    across an oblique view: a dark band 15 mm wide is a plate's face or a
+    shadow, never a gap a weld bridges.
+
+    Parameters
+    ----------
+    camera : CameraModel
+        Calibrated camera of the image.
+    z_m : float
+        Height of the seam plane, metres (world frame).
+    """
+
+    def __init__(self, camera: CameraModel, z_m: float):
+        self.camera = camera
+        self.z_m = float(z_m)
+
+    def distance_mm(self, a_px: np.ndarray, b_px: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """Distance on the plane between pixel pairs ``a_px`` and ``b_px`` (N, 2), mm (NaN where a ray misses).
+
+        ``scale``: the pixels are of an image reduced by this factor (pixel
+        centres map as ``(p + 0.5) * scale - 0.5``).
+        """
+        a = (np.asarray(a_px, dtype=float) + 0.5) * scale - 0.5
+        b = (np.asarray(b_px, dtype=float) + 0.5) * scale - 0.5
+        pa = self.camera.pixel_to_plane(a, self.z_m)
+        pb = self.camera.pixel_to_plane(b, self.z_m)
+        return np.linalg.norm(pb[:, :2] - pa[:, :2], axis=1) / MM
 
 
 def seam_to_plane_mm(seam: Seam, camera: CameraModel, plane_z_m: float) -> tuple[np.ndarray, np.ndarray]:

@@ -118,3 +118,69 @@ def test_ends_at_border():
     assert ends_at_border(points[::-1], (200, 50), 2.0) == (False, True)
     with pytest.raises(ValueError, match="confidence"):
         Seam(points, np.ones(3), confidence=1.5)
+
+
+@pytest.mark.parametrize("core_grey, platband_grey", [(0.2, 0.6), (0.6, 0.2)])
+def test_a_gap_lit_to_a_third_of_the_darker_plate_between_plates_three_times_apart(core_grey, platband_grey):
+    # Diffuse light reaches the floor of a wide gap: its floor is only ~65 % below the darker plate,
+    # as deep as a plate's cast shadow on the table. Both its edges are cut steel, which is what
+    # tells it from a shadow (RobustParams.max_sharpness_ratio), not how dark it is.
+    darker = min(core_grey, platband_grey)
+    scene = make_scene(**RESOLVED, plate_grey=core_grey, plate_grey_delta=platband_grey - core_grey,
+                       gap_grey=0.35 * darker, yaw_deg=7.0)
+    errors = _errors(scene, pipeline.detect(scene.rgb, method="robust"))
+    assert errors["cte_max_px"] < 0.5 / scene.footprint_mm, errors
+    assert errors["coverage"] > 0.9, errors
+
+
+def _shadow_band(outer_sigma_px, size=(480, 640), seed=3):
+    """A plate (grey 150) on a table (140) and the plate's shadow on the table: a band 8 px wide, 40 grey.
+
+    Its inner border is the plate's cut edge (blur 0.8 px); its outer border is the penumbra of the lamp,
+    a step blurred by ``outer_sigma_px``.
+    """
+    from scipy.special import erf
+
+    h, w = size
+    x = np.arange(w, dtype=float)[None, :] * np.ones((h, 1))
+    edge, width = 300.0, 8.0
+    plate = 0.5 * (1 - erf((x - edge) / (np.sqrt(2) * 0.8)))
+    lit = 0.5 * (1 + erf((x - edge - width) / (np.sqrt(2) * outer_sigma_px)))
+    image = 150.0 * plate + (1 - plate) * (40.0 + 100.0 * lit)
+    rng = np.random.default_rng(seed)
+    image += rng.normal(0.0, 2.0, image.shape)
+    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+def test_a_shadow_with_a_penumbra_beside_a_cut_edge_is_not_a_seam():
+    # A hand lamp 300 mm away with a 50 mm reflector: a 10 mm plate's shadow border is ~3 mm of
+    # penumbra, 5 px at 0.56 mm a pixel, against the cut edge's optical blur (< 1 px).
+    soft = pipeline.detect(_shadow_band(outer_sigma_px=3.0), method="robust")
+    assert not soft.found, [s.info.get("edge_spread_px") for s in soft.seams]
+    assert any("as soft as the other" in r["reason"] for r in soft.diagnostics["rejected"]), soft.reason
+    # The same band with two cut edges is a gap between plates of different finish: the border's
+    # softness, not the band's depth, is what rejects the shadow.
+    sharp = pipeline.detect(_shadow_band(outer_sigma_px=0.8), method="robust")
+    assert sharp.found, sharp.reason
+    assert abs(np.median(sharp.seams[0].points_px[:, 0]) - 304.0) < 1.0
+
+
+def test_with_the_camera_a_band_wider_than_a_gap_is_a_face_not_a_seam():
+    from pipeline.plane import SeamPlane
+
+    # 9 mm wide (16 px at 0.56 mm/px): as wide as a plate's face seen obliquely or its shadow.
+    wide = make_scene(view_mm=360.0, gap_min_mm=9.0, gap_max_mm=9.0, gap_grey=0.004)
+    plane = SeamPlane(wide.camera, wide.plane_z_m)
+    without = pipeline.detect(wide.rgb, method="robust")
+    assert without.found, without.reason  # in pixels alone it is a dark band like any gap
+    with_plane = pipeline.detect(wide.rgb, method="robust", plane=plane)
+    assert not with_plane.found
+    widths = [r.get("width_median_mm") for r in with_plane.diagnostics["rejected"] if "mm wide" in r["reason"]]
+    # Measured on the plane to within a pixel's footprint of the drawn 9 mm.
+    assert widths and abs(widths[0] - 9.0) < 2 * wide.footprint_mm, with_plane.reason
+    # A gap of 1.5-3 mm is found the same with the camera as without it.
+    gap = make_scene(**RESOLVED)
+    found = pipeline.detect(gap.rgb, method="robust", plane=SeamPlane(gap.camera, gap.plane_z_m))
+    errors = _errors(gap, found)
+    assert errors["cte_max_px"] < 0.5 / gap.footprint_mm and errors["coverage"] > 0.9, errors
+    assert 1.5 - 2 * gap.footprint_mm < found.seams[0].info["width_median_mm"] < 3.0 + 2 * gap.footprint_mm

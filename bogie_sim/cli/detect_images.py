@@ -100,7 +100,7 @@ def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None =
     import pipeline
     from pipeline.camera import CameraModel
     from pipeline.detect import MIN_IMAGE_SIDE
-    from pipeline.plane import detection_record, seam_record
+    from pipeline.plane import SeamPlane, detection_record, seam_record
 
     from pipeline.methods import DEFAULT_METHOD, get_method, make_params
 
@@ -139,7 +139,10 @@ def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None =
     if camera is not None and np.linalg.norm(camera.centre_world) > FAR_CAMERA_M:
         warn(f"warning: {camera_path}: the camera is {np.linalg.norm(camera.centre_world):.0f} m from the table's "
              f"origin; camera.json is in metres (OpenCV's form): if 't' is in millimetres, add \"units\": \"mm\"")
-    detection = pipeline.detect(rgb, method=method, params=parameters, keep_stages=debug_dir is not None)
+    # With a camera the detector judges candidates in mm on the seam plane (a band wider than a gap is a face).
+    plane = SeamPlane(camera, plane_z_mm * MM) if camera is not None else None
+    detection = pipeline.detect(rgb, method=method, params=parameters, keep_stages=debug_dir is not None,
+                                plane=plane)
     trimmed = detection.diagnostics.get("trimmed_outside_image", 0)  # pipeline.detect keeps seams inside the image
     if trimmed:
         warn(f"warning: {method}: {trimmed} seam point(s) outside the {rgb.shape[1]}x{rgb.shape[0]} image removed")

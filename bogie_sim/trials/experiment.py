@@ -168,6 +168,7 @@ def run_trial(
 
 def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
     import pipeline
+    from pipeline.plane import SeamPlane
     from bogie_sim.trials import metrics as metrics_mod
     from bogie_sim.world import render
     from bogie_sim.robot import servo as robot
@@ -185,7 +186,11 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
 
     tic = time.perf_counter()
     detector = config.pipeline.detector
-    detection = pipeline.detect(frame.rgb, method=detector.method, params=detector.params(), keep_stages=keep_stages)
+    # The camera and the plates' plane, as a shop knows them from calibration and the fixture: the detector
+    # judges candidates in mm (the planner maps the seam onto the same plane).
+    plane = SeamPlane(frame.camera, scene.truth.surface_z_m)
+    detection = pipeline.detect(frame.rgb, method=detector.method, params=detector.params(), keep_stages=keep_stages,
+                                plane=plane)
     timings["detect_s"] = time.perf_counter() - tic
 
     truth = scene.truth

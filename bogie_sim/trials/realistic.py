@@ -102,6 +102,8 @@ def perturb_camera(camera, rng: np.random.Generator, sigma: dict | None = None):
 def _trial(config, method: str, perturbed: bool) -> dict:
     """One trial with the camera model perturbed (or not) for the planner; the error split."""
     import pipeline
+    from pipeline.plane import SeamPlane
+
     from bogie_sim.robot import servo as robot
     from bogie_sim.trials import metrics as metrics_mod
     from bogie_sim.trials.ablation import longest_seam, plan_path
@@ -113,13 +115,15 @@ def _trial(config, method: str, perturbed: bool) -> dict:
     with scene_mod.build(config, config.seed) as scene:
         frame = render.capture(scene, "fixed")
         seen = metrics_mod.in_view(scene.truth, frame.seam_in_view) or scene.truth
-        detection = pipeline.detect(frame.rgb, method, config.pipeline.detector.params())
+        camera = perturb_camera(frame.camera, np.random.default_rng(seeds[0])) if perturbed else frame.camera
+        # The detector sees the plane through the camera the shop has (the perturbed one), as the planner does.
+        detection = pipeline.detect(frame.rgb, method, config.pipeline.detector.params(),
+                                    plane=SeamPlane(camera, scene.truth.surface_z_m))
         row = {"found": bool(detection.found), "reason": detection.reason}
         if not detection.found:
             return row
         seam = longest_seam(detection)
         true_path = plan_path(seam, frame.camera, scene.truth, config)
-        camera = perturb_camera(frame.camera, np.random.default_rng(seeds[0])) if perturbed else frame.camera
         path = plan_path(seam, camera, scene.truth, config)
         trace = robot.execute(scene.model, path, config.robot, np.random.default_rng(seeds[1]))
         m = metrics_mod.score_trial(trace, seen, path, detected_mm=true_path.points_mm[true_path.welding],

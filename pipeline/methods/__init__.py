@@ -41,12 +41,14 @@ class MethodInfo:
     run: Callable
     params_type: type
     description: str = ""
+    # The method takes ``plane=`` (a :class:`pipeline.plane.SeamPlane` or None) to judge candidates in mm.
+    uses_plane: bool = False
 
 
 _REGISTRY: dict[str, MethodInfo] = {}
 
 
-def register_method(name: str, params_type: type, description: str = "") -> Callable:
+def register_method(name: str, params_type: type, description: str = "", uses_plane: bool = False) -> Callable:
     """Decorator: register ``run(rgb, params, keep_stages) -> Detection`` under ``name``.
 
     Parameters
@@ -57,12 +59,15 @@ def register_method(name: str, params_type: type, description: str = "") -> Call
         Its parameters; ``detect`` builds it from a dict of overrides.
     description : str
         One line for ``available_methods`` listings.
+    uses_plane : bool
+        ``run`` also takes ``plane=`` (camera and seam plane, or None), given
+        when the caller knows them.
     """
     if not dataclasses.is_dataclass(params_type):
         raise TypeError(f"params_type of method {name!r} must be a dataclass, got {params_type!r}")
 
     def decorator(run: Callable) -> Callable:
-        _REGISTRY[name] = MethodInfo(name, run, params_type, description)
+        _REGISTRY[name] = MethodInfo(name, run, params_type, description, uses_plane)
         return run
 
     return decorator

@@ -121,9 +121,22 @@ class RobustParams(MethodParams):
     equal_level_asymmetry : float
         Flanks whose levels differ by at most this (relative) are plates of one finish ...
     unequal_min_contrast : float
-        ... and beyond it the band must be a slot into the dark: its floor at least this
-        fraction below the darker flank (a cast shadow on the table is not, filled by ambient
-        light).
+        ... and beyond it the band's floor must be at least this fraction below the darker
+        flank. Off (0) by default: a gap between plates of different finish under diffuse light
+        is only 60-70 % below the darker plate, as deep as a cast shadow; what tells a shadow
+        is its soft border (``max_sharpness_ratio``) and, with a camera, its width
+        (``max_gap_width_mm``).
+    max_sharpness_ratio : float
+        Most ratio of the two edges' step widths. Both walls of a gap (a tee's wall and plate)
+        are cut steel, as sharp as the optics; a shadow cast by a plate's edge has that cut
+        edge on one side and on the other the penumbra of a lamp of finite size, as wide as
+        the lamp seen from the edge times the distance to it (several times the blur).
+    max_gap_width_mm : float
+        With a camera and the seam plane (``plane`` of :func:`pipeline.detect`): widest band
+        taken for a gap, measured on the plane. A root pass bridges an opening of up to
+        3-4 mm (wider needs a backing bar); a plate's side face seen obliquely, or its cast
+        shadow, is as wide as the plate is thick times the tangent of the view or light angle
+        (6-16 mm plates: 3-15 mm).
     full_contrast, shallowness_scale : float
         Seam likeness: a band whose floor is less than ``full_contrast`` below its darker
         flank is penalised by ``((full_contrast - contrast) / shallowness_scale)^2``.
@@ -225,7 +238,9 @@ class RobustParams(MethodParams):
     edge_roughness_floor_px: float = 0.05
     full_contrast: float = 0.5
     equal_level_asymmetry: float = 0.1
-    unequal_min_contrast: float = 0.9
+    unequal_min_contrast: float = 0.0
+    max_sharpness_ratio: float = 2.2
+    max_gap_width_mm: float = 4.5
     shallowness_scale: float = 0.2
     roughness_asymmetry_scale: float = 0.65
     sharpness_asymmetry_scale: float = 1.0
@@ -271,6 +286,8 @@ class RobustParams(MethodParams):
             (0.0 <= self.min_valid_fraction <= 1.0, "min_valid_fraction must be in [0, 1]"),
             (0.0 <= self.hough_min_valid_fraction <= 1.0, "hough_min_valid_fraction must be in [0, 1]"),
             (0.0 <= self.min_likeness <= 1.0, "min_likeness must be in [0, 1]"),
+            (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
+            (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
@@ -676,6 +693,13 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     length = float(np.linalg.norm(np.diff(located.points[sel], axis=0), axis=1).sum())
     vw = located.width[sel][valid]
     depth = located.depth[sel][valid]
+    width_mm = float("nan")
+    if ctx.plane is not None:
+        pts, nrm = located.points[sel][valid], located.normals[sel][valid]
+        centre = located.centre[sel][valid][:, None]
+        half = 0.5 * located.width[sel][valid][:, None]
+        across = ctx.plane.distance_mm(pts + (centre - half) * nrm, pts + (centre + half) * nrm, ctx.fine)
+        width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
                                                float(np.median(vw)), p.flank_span_px)
     width_med = float(np.median(vw))
@@ -719,7 +743,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                 width_variation=float(np.median(np.abs(vw - width_med)) / max(width_med, 1e-6)),
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
-                floor=float(np.median(located.floor[sel][valid])), edge_spread_px=spread, relative_depth=contrast)
+                floor=float(np.median(located.floor[sel][valid])), edge_spread_px=spread, relative_depth=contrast,
+                width_median_mm=width_mm)
+    sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
         (length >= min_len, f"length {length:.0f} px < {min_len:.0f} px"),
         (info["valid_fraction"] >= min_valid,
@@ -734,6 +760,12 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
          f"plate levels either side differ by {level_asymmetry:.0%} and the band's floor is only "
          f"{contrast:.0%} below the darker side (< {p.unequal_min_contrast:.0%}): a plate's shadow on the table, "
          "not a gap between plates of different finish"),
+        (sharpness_ratio <= p.max_sharpness_ratio,
+         f"one edge {sharpness_ratio:.1f}x as soft as the other (> {p.max_sharpness_ratio}): a shadow's penumbra "
+         "beside a cut edge, not a gap between two"),
+        (not np.isfinite(width_mm) or width_mm <= p.max_gap_width_mm,
+         f"{width_mm:.1f} mm wide on the seam plane (> {p.max_gap_width_mm} mm): a plate's face or its shadow, "
+         "not a gap"),
         (likeness >= p.min_likeness,
          f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: edge roughness "
          f"{roughness[0]:.2f} / {roughness[1]:.2f} px, sharpness {spread[0]:.1f} / {spread[1]:.1f} px, "
@@ -794,6 +826,9 @@ class _Context:
     diagonal: float
     min_len: float
     noise: float
+    # Camera and seam plane (or None), and the factor from ``grey``'s pixels to the input image's.
+    plane: object = None
+    fine: int = 1
 
 
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams):
@@ -953,8 +988,10 @@ def _chains_of(mask: np.ndarray, strength_map: np.ndarray, p: "RobustParams", mi
     return chains, strength
 
 
-@register_method("robust", RobustParams, "valley filter, sub-pixel edge pair along normals, robust spline")
-def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stages: bool = False) -> Detection:
+@register_method("robust", RobustParams, "valley filter, sub-pixel edge pair along normals, robust spline",
+                 uses_plane=True)
+def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stages: bool = False,
+                  plane=None) -> Detection:
     """Detect weld seams with the robust method.
 
     Parameters
@@ -963,6 +1000,8 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     params : RobustParams, optional
     keep_stages : bool
         Keep the stage images (``01_grey`` ... ``06_fit``).
+    plane : pipeline.plane.SeamPlane, optional
+        Camera and seam plane: candidates' widths judged in mm (``max_gap_width_mm``).
 
     Returns
     -------
@@ -1054,7 +1093,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     candidates = []
     rejected = []
     min_len = p.min_seam_fraction * diagonal
-    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len, noise)
+    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len, noise, plane, fine)
     accepted_strength = 0.0
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
