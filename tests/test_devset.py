@@ -6,7 +6,10 @@ from bogie_sim.trials.devset import DEV_DIR, dev_seeds, dev_suite, judging_seeds
 def test_the_development_set_is_four_straight_and_four_parabolic_on_their_own_seeds():
     suite = dev_suite()
     assert [c.workpiece.profile for _, c in suite] == ["straight"] * 4 + ["parabolic"] * 4
-    assert len(dev_seeds()) == len(suite) == len(list(DEV_DIR.glob("*.toml")))
+    scene_seeds = {c.seed for _, c in suite}
+    assert len(scene_seeds) == len(suite) == len(list(DEV_DIR.glob("*.toml")))
+    # The development sweeps' seeds (the shop scenes robust's shadow and width rules were chosen on) count too.
+    assert scene_seeds < dev_seeds() and 70500 in dev_seeds()
 
 
 def test_no_development_seed_judges_a_detector():

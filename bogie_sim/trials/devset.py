@@ -2,7 +2,10 @@
 
 Every detector parameter chosen from measurements is chosen on the scenes
 of ``experiments/dev/`` (4 straight and 4 parabolic butt joints like the
-paper's tests, other placements, gap profiles and seeds):
+paper's tests, other placements, gap profiles and seeds) or of the
+development sweeps in ``experiments/dev_sweeps/`` (the shop sweep's
+distribution on other seeds, where ``robust``'s shadow and width rules
+were chosen):
 ``bogie-sim reproduce --ablation --dev`` runs the ablation and the
 sensitivity of the published method on them. The paper's tests
 (``experiments/paper/``), the regress scenes (``experiments/regress/``) and
@@ -32,8 +35,11 @@ def dev_suite(width: int | None = None, height: int | None = None, tests: int | 
 
 
 def dev_seeds() -> set[int]:
-    """Seeds of the development scenes."""
-    return {load_experiment(path).seed for path in sorted(DEV_DIR.glob("*.toml"))}
+    """Seeds of the development scenes, and of the development sweeps (``experiments/dev_sweeps/``)."""
+    seeds = {load_experiment(path).seed for path in sorted(DEV_DIR.glob("*.toml"))}
+    for path in sorted(experiment_path("dev_sweeps").glob("*.toml")):
+        seeds |= _sweep_seeds(path)
+    return seeds
 
 
 def _sweep_seeds(path: Path) -> set[int]:
