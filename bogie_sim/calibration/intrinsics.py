@@ -21,13 +21,17 @@ from pipeline.camera import CameraModel
 from pipeline.units import MM
 
 __all__ = ["Calibration", "calibrate_views", "intrinsic_errors", "register_to_table", "registration_errors",
-           "calibrate_camera", "GOALS"]
+           "calibrate_camera", "board_pose", "GOALS"]
 
 CALIBRATION_FLAGS = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
 CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
 # Corners a view needs to constrain its own pose and more (OpenCV's ChArUco sample asks for 6).
 MIN_CORNERS = 6
 MIN_VIEWS = 3
+# A corner farther than this from its reprojection, or OUTLIER_FACTOR times the median, is a false corner
+# (a corner half hidden by the torch, or under a hard shadow edge): dropped, and the fit redone.
+OUTLIER_PX = 0.3
+OUTLIER_FACTOR = 4.0
 # Pixels over the image on which two camera models are compared.
 ERROR_GRID = (33, 25)
 #: The goals of issue 11 for 20 views at 1280x960, checked in every record.
@@ -60,12 +64,21 @@ def calibrate_views(views, width: int, height: int) -> tuple[np.ndarray, np.ndar
         Fewer than :data:`MIN_VIEWS` usable views.
     """
     usable = [v for v in views if len(v) >= MIN_CORNERS]
-    if len(usable) < MIN_VIEWS:
-        raise ValueError(f"the board was found in {len(usable)} of {len(views)} views (with at least {MIN_CORNERS} "
-                         f"corners); a calibration needs {MIN_VIEWS}: give more --views, or check the light")
-    rms, K, dist, _, _ = cv2.calibrateCamera([v.object_points for v in usable],
-                                             [v.image_points.reshape(-1, 1, 2) for v in usable], (width, height),
-                                             None, None, flags=CALIBRATION_FLAGS, criteria=CRITERIA)
+    for _ in range(2):  # fit, drop the false corners, fit again
+        if len(usable) < MIN_VIEWS:
+            raise ValueError(f"the board was found in {len(usable)} of {len(views)} views (with at least "
+                             f"{MIN_CORNERS} corners); a calibration needs {MIN_VIEWS}: give more --views, or "
+                             f"check the light")
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+            [v.object_points for v in usable], [v.image_points.reshape(-1, 1, 2) for v in usable],
+            (width, height), None, None, flags=CALIBRATION_FLAGS, criteria=CRITERIA)
+        residuals = [np.linalg.norm(cv2.projectPoints(v.object_points, r, t, K, dist)[0].reshape(-1, 2)
+                                    - v.image_points, axis=1) for v, r, t in zip(usable, rvecs, tvecs)]
+        limit = max(OUTLIER_PX, OUTLIER_FACTOR * float(np.median(np.concatenate(residuals))))
+        if all(r.max() <= limit for r in residuals):
+            break
+        usable = [v.subset(r <= limit) for v, r in zip(usable, residuals)]
+        usable = [v for v in usable if len(v) >= MIN_CORNERS]
     coefficients = np.zeros(5)
     coefficients[:dist.size] = dist.ravel()[:5]
     return K, coefficients, float(rms), len(usable)
@@ -126,13 +139,33 @@ def register_to_table(view, pose, board, K, dist, width: int, height: int) -> Ca
         raise ValueError(f"the board lying on the table was found with {len(view)} corners; registering the camera "
                          f"needs {MIN_CORNERS}: check that the camera sees the table's centre")
     world = (view.object_points.astype(np.float64) @ pose.rotation.T + pose.origin_m)
-    image = view.image_points.astype(np.float64).reshape(-1, 1, 2)
-    ok, rvec, tvec = cv2.solvePnP(world, image, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
-    if not ok:
-        raise ValueError("cv2.solvePnP found no pose of the camera from the board on the table")
-    rvec, tvec = cv2.solvePnPRefineLM(world, image, K, dist, rvec, tvec,
-                                      criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12))
-    return CameraModel(width=width, height=height, K=K, dist=dist, R=cv2.Rodrigues(rvec)[0], t=tvec.ravel())
+    R, t, _ = board_pose(view, K, dist, world)
+    return CameraModel(width=width, height=height, K=K, dist=dist, R=R, t=t)
+
+
+def board_pose(view, K, dist, points=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``cv2.solvePnP`` of one view, its false corners (see :data:`OUTLIER_PX`) dropped.
+
+    Returns the rotation, the translation and which corners were kept.
+
+    ``points`` (N, 3) replaces the view's board-frame corners (table
+    coordinates of a board at a known place); the result maps them to the camera.
+    """
+    points = (view.object_points if points is None else points).astype(np.float64)
+    image = view.image_points.astype(np.float64)
+    keep = np.ones(len(view), bool)
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    for _ in range(2):
+        ok, rvec, tvec = cv2.solvePnP(points[keep], image[keep], K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok:
+            raise ValueError("cv2.solvePnP found no pose of the board")
+        rvec, tvec = cv2.solvePnPRefineLM(points[keep], image[keep], K, dist, rvec, tvec, criteria=criteria)
+        residual = np.linalg.norm(cv2.projectPoints(points, rvec, tvec, K, dist)[0].reshape(-1, 2) - image, axis=1)
+        limit = max(OUTLIER_PX, OUTLIER_FACTOR * float(np.median(residual)))
+        if (residual[keep] <= limit).all() or (residual <= limit).sum() < MIN_CORNERS:
+            break
+        keep = residual <= limit
+    return cv2.Rodrigues(rvec)[0], tvec.ravel(), keep
 
 
 def registration_errors(camera: CameraModel, truth: CameraModel, plane_z_m: float) -> dict:

@@ -59,6 +59,10 @@ class BoardView:
     def __len__(self) -> int:
         return len(self.ids)
 
+    def subset(self, keep: np.ndarray) -> "BoardView":
+        """The corners where ``keep`` is true."""
+        return BoardView(self.ids[keep], self.image_points[keep], self.object_points[keep])
+
 
 @dataclass(frozen=True)
 class Board:

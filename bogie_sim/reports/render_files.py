@@ -10,7 +10,7 @@ from bogie_sim.config import ExperimentConfig, resolved_toml
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from pipeline.units import MM
 
-__all__ = ["write_render", "truth_record", "label_preview"]
+__all__ = ["write_render", "truth_record", "label_preview", "hand_eye_data", "place_tip"]
 
 # A colour per label for the human-readable preview (labels.png holds the integers).
 _PREVIEW_COLOURS = np.array(
@@ -100,19 +100,28 @@ def hand_eye_data(scene, look_at_mm=None):
     z = scene.truth.surface_z_m
     tip = target.copy()
     for _ in range(3):
-        q = kin.ik(tip[None], elbow=robot.elbow)[0] if robot.model == "arm" else kin.ik(tip[None])[0]
-        for name, value in zip(kin.joints, q):
-            for joint in (name, f"{name}_motor"):
-                jid = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-                if jid >= 0:
-                    data.qpos[scene.model.jnt_qposadr[jid]] = value
-        mujoco.mj_forward(scene.model, data)
+        place_tip(scene, data, kin, tip)
         position, axis = data.cam_xpos[camera_id], -data.cam_xmat[camera_id].reshape(3, 3)[:, 2]
         if abs(axis[2]) < 1e-9:
             break  # a camera looking sideways never meets the plane
         seen = position[:2] + axis[:2] * (z - position[2]) / axis[2]
         tip = tip + (target - seen)
     return data
+
+
+def place_tip(scene, data, kin, tip_m) -> None:
+    """Set the robot's joints (and their motor sides) so that the torch tip is over ``tip_m`` (x, y, metres)."""
+    import mujoco
+
+    robot = scene.config.robot
+    tip = np.asarray(tip_m, dtype=float)[None, :2]
+    q = kin.ik(tip, elbow=robot.elbow)[0] if robot.model == "arm" else kin.ik(tip)[0]
+    for name, value in zip(kin.joints, q):
+        for joint in (name, f"{name}_motor"):
+            jid = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            if jid >= 0:
+                data.qpos[scene.model.jnt_qposadr[jid]] = value
+    mujoco.mj_forward(scene.model, data)
 
 
 def write_render(config: ExperimentConfig, out_dir: Path) -> list[Path]:
