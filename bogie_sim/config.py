@@ -478,6 +478,12 @@ class PipelineConfig(Strict):
     # hand-eye camera on the torch carriage posed over hand_eye.look_at_mm
     # (a close-up; needs hand_eye.enabled).
     camera: Literal["fixed", "hand_eye"] = "fixed"
+    camera_model: Literal["true", "calibrated"] = Field(
+        "true", description="The camera model the planner maps the seam with: the scene's own (true), or the one "
+                            "calibrated from rendered board views and registered to the table, as a shop would "
+                            "(calibrated; made once per camera configuration and cached, README 'Calibration').")
+    calibration_views: int = Field(20, ge=3, le=500, description="Board views the calibrated camera model is made "
+                                                                  "from (camera_model = calibrated).")
     step_mm: float = Field(1.0, gt=0.05, le=20.0)
     lead_in_mm: float = Field(5.0, ge=0.0, le=100.0)
     lead_out_mm: float = Field(5.0, ge=0.0, le=100.0)

@@ -215,8 +215,11 @@ def _tip_targets(count: int, centre_xy, offset, rng) -> np.ndarray:
 
 
 def calibrate_hand_eye(config, poses: int = 12, views: int = 12, target: str = "charuco",
-                       progress: bool = False) -> dict:
+                       progress: bool = False, intrinsics: dict | None = None) -> dict:
     """Calibrate the hand-eye camera's intrinsics, then camera -> torch from ``poses`` robot poses.
+
+    ``intrinsics``, a record of :func:`bogie_sim.calibration.intrinsics.calibrate_camera`
+    of the hand-eye camera, is used instead of calibrating them again.
 
     Returns
     -------
@@ -240,7 +243,9 @@ def calibrate_hand_eye(config, poses: int = 12, views: int = 12, target: str = "
         raise ValueError(f"--poses {poses}: a hand-eye calibration needs at least {MIN_POSES} poses")
     if not config.hand_eye.enabled:
         raise ValueError("hand-eye calibration needs hand_eye.enabled = true in the experiment")
-    record = calibrate_camera(config, "hand_eye", views=views, target=target, progress=progress).record
+    if intrinsics is None:
+        intrinsics = calibrate_camera(config, "hand_eye", views=views, target=target, progress=progress).record
+    record = dict(intrinsics)
     K, dist = np.array(record["K"]), np.array(record["dist"])
     rng = np.random.default_rng(np.random.SeedSequence([CALIBRATION_SEED, 0x4E1]))
     with open_bench(config, "hand_eye", target) as bench:

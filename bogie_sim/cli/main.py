@@ -622,6 +622,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="with --testbed: write the figures to this JSON file")
     p.set_defaults(func=cmd_bench)
 
+    from bogie_sim.cli.calibrate import add_calibrate_parser
+
+    add_calibrate_parser(sub)
     add_fields_parser(sub)
     add_view_parser(sub)
     add_completion_parser(sub)

@@ -175,10 +175,12 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
     from bogie_sim.world.scene import rng_streams
 
     tic = time.perf_counter()
+    data = None
     if config.pipeline.camera == "hand_eye":
         from bogie_sim.reports.render_files import hand_eye_data
 
-        frame = render.capture(scene, "hand_eye", hand_eye_data(scene))
+        data = hand_eye_data(scene)
+        frame = render.capture(scene, "hand_eye", data)
     else:
         frame = render.capture(scene, "fixed")
     timings["render_s"] = time.perf_counter() - tic
@@ -200,13 +202,16 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
         if seam is not None and seam.confidence is not None:
             # What the detector predicted, beside what the trial measured (the sweep's reliability table).
             result.metrics["confidence"] = float(seam.confidence)
-        path = program.to_weld_path() if program is not None else pipeline.plan(
-            seam, frame.camera, plane_z_m=truth.surface_z_m,
-            step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
-            lead_out_mm=config.pipeline.lead_out_mm,
-            travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
-        )
-        timings["plan_s"] = time.perf_counter() - tic
+        planned = {}  # camera model -> the path planned with it
+        for model_name, camera in _planner_cameras(config, scene, frame, data, timings, program).items():
+            planned[model_name] = pipeline.plan(
+                seam, camera, plane_z_m=truth.surface_z_m,
+                step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
+                lead_out_mm=config.pipeline.lead_out_mm,
+                travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
+            )
+        path = program.to_weld_path() if program is not None else planned.get("calibrated", planned.get("true"))
+        timings["plan_s"] = time.perf_counter() - tic - timings.get("calibrate_s", 0.0)
 
         tic = time.perf_counter()
         # The robot's own named stream (backlash play, encoder phase): the same for a seed whatever the scene draws.
@@ -218,9 +223,14 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
         detected_mm = path.points_mm[path.welding]
         # Scored on what the camera shows (a close-up or oblique view holds part of the seam).
         seen = metrics_mod.in_view(truth, frame.seam_in_view)
-        result.metrics = metrics_mod.score_trial(trace, seen if seen is not None else truth, path,
-                                              detected_mm=detected_mm,
-                                              detected_gap_mm=path.gap_width_mm[path.welding])
+        if "calibrated" in planned:
+            # Calibration error apart from vision and tracking error, as `reproduce --realistic` splits them.
+            result.metrics = metrics_mod.score_split(trace, seen if seen is not None else truth, path,
+                                                     planned["true"])
+        else:
+            result.metrics = metrics_mod.score_trial(trace, seen if seen is not None else truth, path,
+                                                  detected_mm=detected_mm,
+                                                  detected_gap_mm=path.gap_width_mm[path.welding])
         result.path, result.trace, result.program = path, trace, program
         # Heat input along the seam as welded (README "Weld programs out").
         from bogie_sim.trials.weld_process import process_metrics
@@ -238,6 +248,23 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
             result.metrics[f"contrast_{key}"] = value
     result.metrics.update({f"time_{k}": v for k, v in timings.items()})
     return result
+
+
+def _planner_cameras(config, scene, frame, data, timings, program) -> dict:
+    """The camera models the seam is planned with: the true one, and the calibrated one when configured.
+
+    ``pipeline.camera_model = "calibrated"``: the model a calibration of this
+    camera configuration gives (:mod:`bogie_sim.calibration.cache`, made once);
+    the path planned with the true camera is kept to split the errors.
+    """
+    cameras = {} if program is not None else {"true": frame.camera}
+    if program is None and config.pipeline.camera_model == "calibrated":
+        from bogie_sim.calibration.cache import calibrated_camera
+
+        tic = time.perf_counter()
+        cameras["calibrated"], _ = calibrated_camera(config, config.pipeline.camera, data=data, model=scene.model)
+        timings["calibrate_s"] = time.perf_counter() - tic
+    return cameras
 
 
 def summary_record(result: TrialResult) -> dict:

@@ -47,6 +47,7 @@ __all__ = [
     "coverage",
     "mean_speed",
     "score_trial",
+    "score_split",
     "COVERAGE_TOLERANCE_MM",
     "SUBDIVIDE_MM",
 ]
@@ -479,4 +480,22 @@ def score_trial(trace, truth, path=None, detected_mm=None, detected_gap_mm=None,
         out["vision_overrun_mm"] = float("nan")
         out["vision_coverage"] = float("nan")
         out.update(_gap_stats("vision_gap_err", np.empty((0, 2)), None, polyline, line, truth_gap))
+    return out
+
+
+def score_split(trace, truth, path, true_path) -> dict[str, float]:
+    """:func:`score_trial` of a torch that followed ``path``, planned with a camera model that is not the scene's.
+
+    The error split of ``reproduce --realistic`` and ``pipeline.camera_model = "calibrated"``:
+    ``vision_*`` is ``true_path`` (the same seam planned with the *true*
+    camera) against the seam, what the detector got wrong;
+    ``calibration_{rmse,p95,max,mean}_mm`` is ``path`` against ``true_path``,
+    what the camera model got wrong; ``tracking_*`` is the torch against
+    ``path``; the totals are the torch against the seam.
+    """
+    on, true_on = np.asarray(path.welding, bool), np.asarray(true_path.welding, bool)
+    out = score_trial(trace, truth, path, detected_mm=np.asarray(true_path.points_mm)[true_on],
+                      detected_gap_mm=np.asarray(true_path.gap_width_mm)[true_on])
+    out.update(_stats("calibration", cross_track_error(np.asarray(path.points_mm)[on],
+                                                       np.asarray(true_path.points_mm)[true_on])))
     return out

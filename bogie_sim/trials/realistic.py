@@ -122,12 +122,9 @@ def _trial(config, method: str, perturbed: bool) -> dict:
         camera = perturb_camera(frame.camera, np.random.default_rng(seeds[0])) if perturbed else frame.camera
         path = plan_path(seam, camera, scene.truth, config)
         trace = robot.execute(scene.model, path, config.robot, np.random.default_rng(seeds[1]))
-        m = metrics_mod.score_trial(trace, seen, path, detected_mm=true_path.points_mm[true_path.welding],
-                                    detected_gap_mm=true_path.gap_width_mm[true_path.welding])
-        calibration = metrics_mod.cross_track_error(path.points_mm[path.welding], true_path.points_mm[true_path.welding])
+        m = metrics_mod.score_split(trace, seen, path, true_path)
         row.update(cte_max_mm=m["cte_max_mm"], coverage=m["coverage"], vision_cte_max_mm=m["vision_cte_max_mm"],
-                   calibration_max_mm=float(np.max(calibration)) if len(calibration) else float("nan"),
-                   tracking_cte_max_mm=m["tracking_cte_max_mm"])
+                   calibration_max_mm=m["calibration_max_mm"], tracking_cte_max_mm=m["tracking_cte_max_mm"])
         return row
 
 
