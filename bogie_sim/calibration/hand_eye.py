@@ -199,7 +199,7 @@ def solve_planar(torch_poses, views, K, dist, board_z: float, touched_xy, initia
     for value, direction in zip(singular, vt):
         if value < NULL_FRACTION * singular[0]:
             parts = np.argsort(-np.abs(direction))[:2]
-            free.append(" with ".join(PARAMETER_NAMES[p] for p in parts if abs(direction[p]) > 0.2))
+            free.append(" with ".join(sorted(PARAMETER_NAMES[p] for p in parts if abs(direction[p]) > 0.2)))
     image_residuals = residuals(fit.x, with_touch=False) * CORNER_SIGMA_PX
     return {"camera_to_torch": _camera_pose(fit.x), "board_in_world": _board_pose(fit.x, board_z, flip),
             "rms_px": float(np.sqrt(np.mean(image_residuals.reshape(-1, 2) ** 2) * 2)), "poses_used": len(used),

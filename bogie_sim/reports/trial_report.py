@@ -52,8 +52,8 @@ def trial_rows(results, paper_bounds: bool) -> list[dict]:
             "trial": r.trial, "joint": f"{r.config.workpiece.profile} {r.config.workpiece.joint}",
             "profile": r.config.workpiece.profile, "method": r.method, "found": bool(r.found),
             **{key: m.get(key) for key in ("cte_rmse_mm", "cte_p95_mm", "cte_max_mm", "x_err_max_mm",
-                                           "y_err_max_mm", "vision_cte_max_mm", "tracking_cte_max_mm",
-                                           "coverage", "gap_err_rmse_mm", "heat_input_kj_mm_mean")},
+                                           "y_err_max_mm", "vision_cte_max_mm", "calibration_max_mm",
+                                           "tracking_cte_max_mm", "coverage", "gap_err_rmse_mm", "heat_input_kj_mm_mean")},
             "footprint_mm": pixel_footprint_mm(r),
             "bound_mm": bound, "pass": _meets(r, bound), "reason": r.reason,
         })
@@ -69,10 +69,12 @@ COLUMNS = [
     Column("coverage", "coverage", 1, percent=True), Column("gap_err_rmse_mm", "gap error RMSE", 2, "mm"),
     Column("heat_input_kj_mm_mean", "heat input", 2, "kJ/mm"), Column("footprint_mm", "1 px on table", 2, "mm"),
 ]
+# Shown when a trial planned with a calibrated camera model (pipeline.camera_model = "calibrated").
+CALIBRATION_COLUMN = Column("calibration_max_mm", "calibration max", 3, "mm")
 BOUND_COLUMNS = [Column("bound_mm", "paper bound", 0, "mm"), Column("pass", "meets bound")]
 
 
-def _definitions(paper_bounds: bool) -> Definitions:
+def _definitions(paper_bounds: bool, calibrated: bool = False) -> Definitions:
     items = []
     if paper_bounds:
         items += [
@@ -90,6 +92,12 @@ def _definitions(paper_bounds: bool) -> Definitions:
                         "dimensions of the paper's Figs. 12 and 13); their maxima are of the absolute value."),
         ("vision", "the seam found in the image, mapped to the table, against the true seam."),
         ("tracking", "the torch against the planned path (the robot's own error)."),
+    ]
+    if calibrated:
+        items += [("calibration", "the path planned with the calibrated camera model (pipeline.camera_model = "
+                                  "calibrated) against the path planned from the same detection with the true "
+                                  "camera; vision is then that true-camera path against the seam.")]
+    items += [
         ("1 px on table", "the size of one image pixel on the seam's plane: the scale the vision error "
                           "should be read against."),
     ]
@@ -148,7 +156,10 @@ def _trial_section(out_dir: Path, result, row: dict, paper_bounds: bool) -> list
         blocks.append(Paragraph(f"No seam found: {result.reason}"))
     else:
         text = (f"{row['joint']} joint, seed {result.seed}: max CTE {format_value(row['cte_max_mm'], 2)} mm "
-                f"(vision {format_value(row['vision_cte_max_mm'], 2)} mm, tracking "
+                f"(vision {format_value(row['vision_cte_max_mm'], 2)} mm, "
+                + (f"calibration {format_value(row['calibration_max_mm'], 3)} mm, "
+                   if row.get("calibration_max_mm") is not None else "")
+                + f"tracking "
                 f"{format_value(row['tracking_cte_max_mm'], 2)} mm), coverage "
                 f"{format_value(row['coverage'], percent=True)}")
         if paper_bounds and row["bound_mm"] is not None:
@@ -187,7 +198,8 @@ def report_document(results, out_dir: Path, title: str, paper_bounds: bool = Fal
     sizes = sorted({f"{r.config.camera.width}x{r.config.camera.height}" for r in results})
     doc.add(Paragraph(f"{len(results)} trial(s), method(s) {', '.join(f'`{m}`' for m in methods)}, images of "
                       f"{', '.join(sizes)} px. Lengths in mm; every figure and file is linked below its trial."))
-    doc.add(_definitions(paper_bounds))
+    calibrated = any(row.get("calibration_max_mm") is not None for row in rows)
+    doc.add(_definitions(paper_bounds, calibrated))
     if paper_bounds:
         summary = _method_summary(rows)
         summary.caption = (f"The bound is {PAPER_BOUND_MM['straight']:g} mm on straight and "
@@ -196,7 +208,8 @@ def report_document(results, out_dir: Path, title: str, paper_bounds: bool = Fal
         misses = _misses(rows)
         doc.add(Heading("Where each method fails"))
         doc.add(Bullets(misses) if misses else Paragraph("Every trial meets the paper's bound."))
-    doc.add(Heading("Results"), Table(COLUMNS + (BOUND_COLUMNS if paper_bounds else []), rows,
+    columns = COLUMNS[:10] + [CALIBRATION_COLUMN] + COLUMNS[10:] if calibrated else COLUMNS
+    doc.add(Heading("Results"), Table(columns + (BOUND_COLUMNS if paper_bounds else []), rows,
                                       status_key="pass" if paper_bounds else None))
     for result, row in zip(results, rows):
         doc.add(*_trial_section(out_dir, result, row, paper_bounds))
