@@ -169,3 +169,24 @@ def test_a_board_too_large_for_the_view_is_a_clear_error():
     board = Board("charuco", 9, 7, 0.1)  # 900 mm wide in a 340 mm view
     with pytest.raises(ValueError, match="keeps it in view"):
         held_poses(board, camera, 1, 0.7, np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("kind", ["charuco", "chessboard"])
+def test_both_boards_are_found_where_their_print_puts_the_corners(kind):
+    import cv2
+
+    from bogie_sim.calibration.targets import TEXELS_PER_SQUARE, Board
+
+    board = Board(kind, 9, 7, 0.02)
+    border = 40
+    # The print on white paper, a quarter of its texels per pixel (a corner spreads over a few pixels).
+    image = cv2.copyMakeBorder(board.image(), border, border, border, border, cv2.BORDER_CONSTANT, value=255)
+    scale = 0.25
+    small = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    view = board.detect(np.repeat(small[..., None], 3, axis=2))
+    assert len(view) == board.corner_count
+    # A corner at board (X, Y) is the texel boundary b = border + X / square * TEXELS_PER_SQUARE, at
+    # coordinate b - 0.5 (pixel centres at integers); resizing maps x to (x + 0.5) * scale - 0.5.
+    expected = (border + view.object_points[:, :2] / board.square_m * TEXELS_PER_SQUARE) * scale - 0.5
+    nearest = np.linalg.norm(view.image_points[:, None] - expected[None], axis=2).min(axis=1)
+    assert nearest.max() < 0.1  # px: the detectors' sub-pixel accuracy on a clean image

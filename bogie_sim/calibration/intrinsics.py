@@ -219,7 +219,8 @@ def calibrate_camera(config, camera: str = "fixed", views: int = 20, target: str
     with open_bench(config, camera, target) as bench:
         truth = bench.true_camera()
         board = bench.board
-        poses = held_poses(board, truth, views, bench.distance_m, rng)
+        # Held above the workpiece, not through it.
+        poses = held_poses(board, truth, views, bench.distance_m, rng, floor_z=table_top_z(bench.scene))
         found = []
         for pose in tqdm(poses, desc=f"calibrate {camera}", unit="view", disable=not progress, dynamic_ncols=True):
             found.append(render_view(bench.scene, camera, bench.data, bench.mocap, pose, board)[1])
