@@ -116,13 +116,19 @@ def _classic(torch_poses, board_in_camera) -> dict:
     R_c = [T[:3, :3] for T in board_in_camera]
     t_c = [T[:3, 3].reshape(3, 1) for T in board_in_camera]
     out = {}
-    for name, flag in CLASSIC_METHODS.items():
-        try:
-            R, t = cv2.calibrateHandEye(R_g, t_g, R_c, t_c, method=flag)
-            T = _homogeneous(R, t)
-            out[name] = T if np.all(np.isfinite(T)) and abs(np.linalg.det(R) - 1.0) < 1e-3 else None
-        except cv2.error:
-            out[name] = None
+    # OpenCV logs its own refusal of degenerate motions; the record says why instead (motion_diagnosis).
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        for name, flag in CLASSIC_METHODS.items():
+            try:
+                R, t = cv2.calibrateHandEye(R_g, t_g, R_c, t_c, method=flag)
+                T = _homogeneous(R, t)
+                out[name] = T if np.all(np.isfinite(T)) and abs(np.linalg.det(R) - 1.0) < 1e-3 else None
+            except cv2.error:
+                out[name] = None
+    finally:
+        cv2.utils.logging.setLogLevel(level)
     return out
 
 
