@@ -42,12 +42,12 @@ def test_intrinsics_recover_the_scene_camera(calibrated):
     _, camera, record, _ = calibrated
     assert record["views_used"] == VIEWS
     # The goals (stated for 20 views at 1280x960); measured here with 8 views at 640x480:
-    # RMS 0.06 px, fx/fy 0.03 %, cx/cy 0.3 px.
+    # RMS 0.06 px, fx/fy 0.06 %, cx/cy 0.32 px.
     assert record["rms_px"] <= 0.1
     e = record["errors"]
     assert max(abs(e["fx_pct"]), abs(e["fy_pct"])) <= 0.2
     assert max(abs(e["cx_px"]), abs(e["cy_px"])) <= 1.0
-    # The true lens is a pinhole: the fitted distortion moves no pixel by more than a quarter pixel.
+    # The true lens is a pinhole: the fitted distortion moves no pixel by more than a quarter pixel (measured 0.11).
     assert np.allclose(record["dist_true"], 0.0) and e["distortion_max_px"] <= 0.25
     assert np.allclose(camera.K, record["K"]) and camera.width == 640
 
@@ -57,7 +57,7 @@ def test_the_registered_camera_maps_the_table_to_a_fraction_of_a_pixel(calibrate
     registration = record["registration"]
     truth_K = np.array(record["K_true"])
     # One pixel on the seam plane (~0.53 mm at 640x480 from 790 mm): the calibrated camera must map every pixel
-    # to within a quarter of that (measured: 0.035 mm max), else the planner's path moves with it.
+    # to within a quarter of that (measured: 0.055 mm max), else the planner's path moves with it.
     footprint_mm = (800.0 - registration["plane_z_mm"]) / truth_K[0, 0]
     assert registration["table_max_mm"] <= 0.25 * footprint_mm
     assert registration["corners"] >= 40
@@ -129,7 +129,7 @@ def test_hand_eye_recovers_the_camera_on_the_torch():
     intrinsics = {"camera": "hand_eye", "K": truth.K.tolist(), "dist": truth.dist.tolist()}
     record = calibrate_hand_eye(config, poses=4, intrinsics=intrinsics)["hand_eye"]
     planar = record["errors"]["planar"]
-    # The goals (measured: about 0.05 mm and 0.001 deg).
+    # The goals (measured: 0.07 mm and 0.021 deg from 4 poses; 0.09 mm, 0.008 deg from 12 at the default).
     assert planar["translation_mm"] <= HAND_EYE_GOALS["translation_mm"]
     assert planar["rotation_deg"] <= HAND_EYE_GOALS["rotation_deg"]
     true_offset = np.array(record["camera_to_torch_true"])[:3, 3]

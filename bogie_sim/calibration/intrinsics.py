@@ -116,10 +116,10 @@ def intrinsic_errors(K, dist, K_true, dist_true, width: int, height: int) -> dic
     distortion_rms, distortion_max = _stats(lens_only - uv)
     model_rms, model_max = _stats(whole - uv)
     return {
-        "fx_pct": 100.0 * (K[0, 0] - K_true[0, 0]) / K_true[0, 0],
-        "fy_pct": 100.0 * (K[1, 1] - K_true[1, 1]) / K_true[1, 1],
-        "cx_pct": 100.0 * (K[0, 2] - K_true[0, 2]) / K_true[0, 2],
-        "cy_pct": 100.0 * (K[1, 2] - K_true[1, 2]) / K_true[1, 2],
+        "fx_pct": float(100.0 * (K[0, 0] - K_true[0, 0]) / K_true[0, 0]),
+        "fy_pct": float(100.0 * (K[1, 1] - K_true[1, 1]) / K_true[1, 1]),
+        "cx_pct": float(100.0 * (K[0, 2] - K_true[0, 2]) / K_true[0, 2]),
+        "cy_pct": float(100.0 * (K[1, 2] - K_true[1, 2]) / K_true[1, 2]),
         "cx_px": float(K[0, 2] - K_true[0, 2]),
         "cy_px": float(K[1, 2] - K_true[1, 2]),
         "distortion_rms_px": distortion_rms,

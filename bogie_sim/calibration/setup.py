@@ -92,17 +92,13 @@ def open_bench(config: ExperimentConfig, camera: str = "fixed", target: str = "c
     """
     from bogie_sim.reports.render_files import hand_eye_data
     from bogie_sim.world import scene as scene_mod
+    from bogie_sim.world.cameras import pose_from_data
 
     if camera == "hand_eye" and not config.hand_eye.enabled:
         raise ValueError("calibrating the hand-eye camera needs hand_eye.enabled = true in the experiment")
-    cal = calibration_config(config)
-    scene = scene_mod.build(cal)
+    scene = scene_mod.build(calibration_config(config))
+    # The hand-eye camera over the table's centre (hand_eye_data runs the kinematics), the robot parked otherwise.
     data = hand_eye_data(scene, look_at_mm=(0.0, 0.0)) if camera == "hand_eye" else scene.new_data()
-    import mujoco
-
-    from bogie_sim.world.cameras import pose_from_data
-
-    mujoco.mj_forward(scene.model, data)
     model = scene.scene_cameras[camera].at(*pose_from_data(scene.model, data, camera))
     axis = model.R[2]  # optical axis in world coordinates
     if axis[2] > -1e-3:
@@ -112,6 +108,7 @@ def open_bench(config: ExperimentConfig, camera: str = "fixed", target: str = "c
     view_width = distance * model.width / model.K[0, 0]
     board = board_for_view(target, view_width, BOARD_FILL)
     mocap = add_board(scene, board)
+    # The board recompiled the model: a state of the new one, in the same pose.
     data = hand_eye_data(scene, look_at_mm=(0.0, 0.0)) if camera == "hand_eye" else scene.new_data()
     return CalibrationBench(scene=scene, camera=camera, board=board, mocap=mocap, data=data,
                             distance_m=float(distance))
