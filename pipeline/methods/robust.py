@@ -171,7 +171,9 @@ class RobustParams(MethodParams):
     extend_ends : bool
         Follow the band beyond the chain's ends.
     extend_passes : int
-        Most follow-and-refit passes at each end.
+        Most follow-and-refit passes at each end; the following stops as soon as a pass
+        adds nothing. Each pass follows the extrapolated tangent only as far as it stays on
+        the band, so a curved seam found from a short chain gains a stretch per pass.
     truncation_margin_px : float
         A seam's end within half its width plus this of the border is
         reported as cut by the frame (``truncated``).
@@ -250,7 +252,7 @@ class RobustParams(MethodParams):
     max_width_variation: float = 0.35
     ragged_edge_px: float = 0.2
     extend_ends: bool = True
-    extend_passes: int = 3
+    extend_passes: int = 8
     truncation_margin_px: float = 4.0
     reach_plate_ends: bool = True
     end_reach_widths: float = 4.0
