@@ -98,7 +98,9 @@ class MisalignmentConfig(Strict):
 class WorkpieceConfig(Strict):
     profile: Literal["straight", "parabolic", "spline"] = "straight"
     joint: Literal["butt", "tee"] = "butt"
-    length_mm: float = Field(200.0, gt=20.0, le=1500.0)
+    # Up to 2 m: seams longer than the default table and gantry travel scale both
+    # (bogie_sim.world.workspace) and are welded from a scan ([scan]).
+    length_mm: float = Field(200.0, gt=20.0, le=2000.0)
     # Parabolic profile y = curvature * x^2 / 2 about the seam's midpoint
     # (curvature at the vertex, 1/m); sign picks the side it bends to.
     curvature_per_m: float = Field(4.0, ge=-20.0, le=20.0)
@@ -412,6 +414,39 @@ class HandEyeConfig(Strict):
     look_at_mm: tuple[Position, Position] | None = None
 
 
+class ScanConfig(Strict):
+    """``[scan]``: weld a seam longer than one view by scanning it with the hand-eye camera.
+
+    The robot carries the hand-eye camera along a coarse path (the fixed
+    camera's detection, or ``nominal_path_mm``), stopping every
+    ``view_spacing_mm`` (default: the view's footprint along the path times
+    ``1 - overlap``) to take a view; the seams found in the views are fused
+    in table millimetres into one path (:mod:`pipeline.fusion`), which is
+    planned and welded (README "Scanning long seams").
+    """
+
+    enabled: bool = Field(False, description="Scan the seam with the hand-eye camera and weld the fused path "
+                          "(needs hand_eye.enabled = true).")
+    nominal_path_mm: list[tuple[Position, Position]] | None = Field(
+        None, description="The seam's nominal path, table (x, y) mm, at least 2 points: scanned instead of the "
+        "fixed camera's coarse detection (None: the fixed camera's detection).")
+    overlap: float = Field(0.5, ge=0.0, le=0.9, description="Fraction of a view's footprint along the path that "
+                           "the next view shares with it (0: views touch).")
+    view_spacing_mm: float | None = Field(None, gt=1.0, le=5000.0, description="Distance along the coarse path "
+                                          "between views, mm (None: footprint along the path x (1 - overlap)).")
+    end_margin_mm: float | None = Field(None, ge=0.0, le=1000.0, description="How far beyond each end of the "
+                                        "coarse path the scan reaches, mm (None: a quarter of the footprint), so "
+                                        "that a coarse path that stops short still sees the real ends.")
+    search_mm: float = Field(10.0, gt=0.0, le=1000.0, description="A view's seam counts only when it lies within "
+                             "this of the coarse path (median across the view), mm: another edge in the view is "
+                             "not taken for the seam.")
+    outlier_mm: float = Field(1.5, gt=0.0, le=100.0, description="A view whose seam lies farther than this, "
+                              "median across the path, from the other views where they overlap is rejected, mm.")
+    end_trim_mm: float | None = Field(None, ge=0.0, le=100.0, description="Length cut from each view's ends "
+                                      "that are not the seam's real ends (cut by the frame or hidden), mm "
+                                      "(None: 5 % of the footprint).")
+
+
 # ------------------------------------------------------------------- robot
 class RobotConfig(Strict):
     model: Literal["gantry", "arm"] = "gantry"
@@ -505,11 +540,27 @@ class ExperimentConfig(Strict):
     hand_eye: HandEyeConfig = HandEyeConfig()
     robot: RobotConfig = RobotConfig()
     pipeline: PipelineConfig = PipelineConfig()
+    scan: ScanConfig = ScanConfig()
 
     @model_validator(mode="after")
     def _image_source_exists(self):
         if self.pipeline.camera == "hand_eye" and not self.hand_eye.enabled:
             raise ValueError("pipeline.camera = 'hand_eye' needs hand_eye.enabled = true")
+        return self
+
+    @model_validator(mode="after")
+    def _scan_needs_the_hand_eye_camera(self):
+        if self.scan.enabled:
+            if not self.hand_eye.enabled:
+                raise ValueError("scan.enabled = true needs hand_eye.enabled = true (the scan's camera)")
+            if self.pipeline.camera != "fixed":
+                raise ValueError("scan.enabled = true plans from the scan: set pipeline.camera = 'fixed' (the "
+                                 "coarse view)")
+        path = self.scan.nominal_path_mm
+        if path is not None:
+            steps = [((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2) ** 0.5 for a, b in zip(path, path[1:])]
+            if len(path) < 2 or min(steps) <= 0.0:
+                raise ValueError("scan.nominal_path_mm: at least 2 points, consecutive points distinct")
         return self
 
 

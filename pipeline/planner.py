@@ -21,7 +21,7 @@ from .plane import seam_to_plane_mm
 from .types import Seam
 from .units import MM
 
-__all__ = ["WeldPath", "plan", "resample_polyline"]
+__all__ = ["WeldPath", "plan", "plan_polyline", "resample_polyline"]
 
 
 @dataclass
@@ -191,19 +191,44 @@ def plan(seam: Seam, camera: CameraModel, plane_z_m: float, step_mm: float = 1.0
         raise TypeError(f"plan expects a pipeline.Seam, got {type(seam).__name__}")
     if not isinstance(camera, CameraModel):
         raise TypeError(f"plan expects a pipeline.CameraModel, got {type(camera).__name__}")
-    if not step_mm > 0:
-        raise ValueError(f"step_mm must be > 0, got {step_mm!r}")
-    if lead_in_mm < 0 or lead_out_mm < 0:
-        raise ValueError(f"lead_in_mm and lead_out_mm must be >= 0, got {lead_in_mm!r}, {lead_out_mm!r}")
-    if not travel_speed_mm_s > 0:
-        raise ValueError(f"travel_speed_mm_s must be > 0, got {travel_speed_mm_s!r}")
     if len(seam.points_px) < 2:
         raise ValueError(f"plan needs a seam of at least 2 points, got {len(seam.points_px)}")
     xy, gap = seam_to_plane_mm(seam, camera, plane_z_m)
     good = np.all(np.isfinite(xy), axis=1)
     if good.sum() < 2:
         raise ValueError("plan: the seam's viewing rays miss the plane Z = plane_z_m (check the camera pose and plane_z_m)")
-    xy, gap = xy[good], gap[good]
+    return plan_polyline(xy[good], gap[good], plane_z_m, step_mm=step_mm, lead_in_mm=lead_in_mm,
+                         lead_out_mm=lead_out_mm, travel_speed_mm_s=travel_speed_mm_s, start_near_mm=start_near_mm)
+
+
+def plan_polyline(xy_mm: np.ndarray, gap_mm: np.ndarray, plane_z_m: float, step_mm: float = 1.0,
+                  lead_in_mm: float = 5.0, lead_out_mm: float = 5.0, travel_speed_mm_s: float = 8.0,
+                  start_near_mm: tuple[float, float] | None = None) -> WeldPath:
+    """Plan a weld path along a seam already on the table plane (:func:`plan` from a seam's pixels).
+
+    Parameters
+    ----------
+    xy_mm : ndarray, shape (N, 2)
+        The seam, table mm, in order (a fused scan: :func:`pipeline.fusion.fuse_views`).
+    gap_mm : ndarray, shape (N,)
+        Gap width at each point, mm (NaN: the median of the others).
+    plane_z_m, step_mm, lead_in_mm, lead_out_mm, travel_speed_mm_s, start_near_mm
+        As for :func:`plan`.
+
+    Returns
+    -------
+    WeldPath
+    """
+    if not step_mm > 0:
+        raise ValueError(f"step_mm must be > 0, got {step_mm!r}")
+    if lead_in_mm < 0 or lead_out_mm < 0:
+        raise ValueError(f"lead_in_mm and lead_out_mm must be >= 0, got {lead_in_mm!r}, {lead_out_mm!r}")
+    if not travel_speed_mm_s > 0:
+        raise ValueError(f"travel_speed_mm_s must be > 0, got {travel_speed_mm_s!r}")
+    xy = np.asarray(xy_mm, dtype=np.float64).reshape(-1, 2)
+    gap = np.asarray(gap_mm, dtype=np.float64).reshape(-1)
+    if len(xy) < 2 or len(gap) != len(xy):
+        raise ValueError(f"plan_polyline needs at least 2 points and one gap width each, got {len(xy)} and {len(gap)}")
     gap = np.where(np.isfinite(gap), gap, np.nanmedian(gap) if np.isfinite(gap).any() else 0.0)
     if start_near_mm is not None:
         start = np.asarray(start_near_mm, dtype=np.float64).reshape(2)

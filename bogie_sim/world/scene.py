@@ -40,6 +40,7 @@ from bogie_sim.resources import models_dir
 from bogie_sim.world.lighting import light_colours, resolve_lighting
 from bogie_sim.world.surface import make_texture, material_params, part_finish
 from bogie_sim.world.workpiece import GroundTruth, PlateMesh, Workpiece, build_workpiece
+from bogie_sim.world.workspace import fit_workspace
 from pipeline.units import MM
 
 __all__ = [
@@ -612,6 +613,8 @@ def build(config: ExperimentConfig, seed: int | None = None) -> Scene:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no scene file for robot.model = {config.robot.model!r}")
     spec = mujoco.MjSpec.from_file(str(path))
+    # A seam longer than the table (up to 2 m): a larger table and gantry travel.
+    fit_workspace(spec, workpiece.extent_m)
     cameras = scene_cameras(config)
     _set_cameras(spec, config, cameras)
     _set_lights(spec, config)

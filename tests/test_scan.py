@@ -1,0 +1,96 @@
+"""Scanning a seam longer than one view with the hand-eye camera (bogie_sim.trials.scan), and [scan]'s checks."""
+
+import numpy as np
+import pytest
+
+from bogie_sim.config import ConfigError, load_experiment, validate_dict
+from bogie_sim.trials import metrics
+from bogie_sim.trials.scan import scan_seam
+from bogie_sim.world import scene as scene_mod
+from pipeline.fusion import PolylineFrame
+from pipeline.units import MM
+
+# 320x240 close-ups at 0.19 m: 0.74 mm per pixel on the seam plane.
+HAND_EYE = {"enabled": True, "width": 320, "height": 240}
+PIXEL_MM = 0.74
+
+
+@pytest.fixture(scope="module")
+def scanned():
+    # A 300 mm parabolic seam: about three footprints of the 320x240 view
+    # (177 mm along the seam, the torch hiding a sixth of it). The nominal path
+    # is a chord-wise drawing of the seam 2 mm off it, so the scan must find
+    # the seam itself; the fixed camera is not needed.
+    config = validate_dict({"name": "scan3", "workpiece": {"profile": "parabolic", "length_mm": 300,
+                                                           "curvature_per_m": 2.0},
+                            "hand_eye": HAND_EYE, "scan": {"enabled": True}})
+    with scene_mod.build(config) as scene:
+        truth = scene.truth.centreline_m[:, :2] / MM
+        nominal = truth[::40] + [0.0, 2.0]
+        config = config.model_copy(update={"scan": config.scan.model_copy(
+            update={"nominal_path_mm": [tuple(p) for p in nominal]})})
+        result = scan_seam(scene, config, frame=None, detection=None, start_near_mm=(-1000.0, 0.0))
+        return result, truth
+
+
+def test_a_seam_three_views_long_is_one_continuous_path_without_doubled_or_missing_stretch(scanned):
+    result, truth = scanned
+    assert result.path is not None, result.reason
+    fused = result.fused
+    assert len(result.views) >= 3 and len(fused.kept) >= 3
+    assert all(v["found"] and v["points"] > 0 for v in result.views if v["view"] in fused.kept)
+    # One station per step: monotonic along the path, none doubled, none skipped.
+    assert np.all(np.diff(fused.arc_mm) > 0) and fused.holes_mm == []
+    along_truth = metrics.project_to_polyline(fused.points_mm, truth, extend_ends=True)
+    assert np.all(np.diff(along_truth.arc) > 0)
+    # The fused length is the seam's: a doubled stretch would make it longer, a missing one shorter.
+    seam_length = float(np.sum(np.linalg.norm(np.diff(truth, axis=0), axis=1)))
+    fused_length = float(np.sum(np.linalg.norm(np.diff(fused.points_mm, axis=0), axis=1)))
+    assert abs(fused_length - seam_length) < 0.03 * seam_length
+    assert metrics.coverage(fused.points_mm, _truth(truth)) >= 0.97
+    # On the seam to the detector's accuracy in one close-up: within a pixel (measured 0.3 mm).
+    assert along_truth.distance.max() < PIXEL_MM
+    # The planned weld follows it, in travel order from the robot's home side.
+    welding = result.path.points_mm[result.path.welding]
+    assert welding[0, 0] < welding[-1, 0]
+
+
+def test_every_view_is_recorded_with_its_time_and_points(scanned):
+    result, _ = scanned
+    record = result.record()
+    assert record["source"] == "nominal" and len(record["views"]) == len(result.views)
+    for view in record["views"]:
+        assert {"look_at_mm", "found", "points", "truncated", "render_s", "detect_s", "status"} <= set(view)
+        assert view["render_s"] > 0 and view["detect_s"] > 0
+    assert record["fusion"]["missing_mm"] == 0.0
+    # Stops one half footprint apart along the path (overlap 0.5), from before its start to past its end.
+    s, _ = PolylineFrame(np.asarray(result.coarse_mm), 1e4).to_arc(result.stops_mm)
+    assert s[0] < 0 < PolylineFrame(np.asarray(result.coarse_mm), 1e4).length_mm < s[-1]
+    # (177 mm along x, up to 185 mm along the seam where it turns 17 deg from x.)
+    assert np.all(np.diff(s) > 0) and np.diff(s)[:-1].max() < 0.5 * 185.0 + 1.0
+
+
+def _truth(points_mm):
+    class Truth:
+        centreline_m = np.column_stack([points_mm * MM, np.zeros(len(points_mm))])
+        gap_width_m = np.zeros(len(points_mm))
+    return Truth()
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("[scan]\nenabled = true\n", "scan.enabled = true needs hand_eye.enabled = true"),
+    ("[hand_eye]\nenabled = true\n[pipeline]\ncamera = 'hand_eye'\n[scan]\nenabled = true\n",
+     "set pipeline.camera = 'fixed'"),
+    ("[scan]\nnominal_path_mm = [[0.0, 0.0]]\n", "at least 2 points"),
+    ("[scan]\nnominal_path_mm = [[0.0, 0.0], [0.0, 0.0]]\n", "consecutive points distinct"),
+    ("[scan]\noverlap = 0.95\n", "scan.overlap"),
+    ("[scan]\nview_spacing_mm = 0\n", "scan.view_spacing_mm"),
+    ("[scan]\nenabeld = true\n", "unknown key"),
+    ("[workpiece]\nlength_mm = 2500\n", "workpiece.length_mm"),
+])
+def test_scan_settings_that_cannot_work_are_one_line_errors(tmp_path, text, expected):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=expected) as info:
+        load_experiment(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
