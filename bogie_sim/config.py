@@ -434,9 +434,9 @@ class ScanConfig(Strict):
                            "the next view shares with it (0: views touch).")
     view_spacing_mm: float | None = Field(None, gt=1.0, le=5000.0, description="Distance along the coarse path "
                                           "between views, mm (None: footprint along the path x (1 - overlap)).")
-    end_margin_mm: float | None = Field(None, ge=0.0, le=1000.0, description="How far beyond each end of the "
-                                        "coarse path the scan reaches, mm (None: a quarter of the footprint), so "
-                                        "that a coarse path that stops short still sees the real ends.")
+    end_margin_mm: float = Field(0.0, ge=0.0, le=1000.0, description="How far beyond each end of the coarse "
+                                 "path the first and last views look, mm (0: each end at the centre of a view, "
+                                 "where a coarse path that stops short still shows the real end).")
     search_mm: float = Field(10.0, gt=0.0, le=1000.0, description="A view's seam counts only when it lies within "
                              "this of the coarse path (median across the view), mm: another edge in the view is "
                              "not taken for the seam.")

@@ -143,7 +143,8 @@ _UNITS = (("_mm_s2", "mm/s²"), ("_mm_s", "mm/s"), ("_e_per_dn", "e⁻/DN"), ("_
           ("_deg", "deg"), ("_px", "px"), ("_hz", "Hz"), ("temperature_k", "K"), ("_e", "e⁻"))
 
 #: The top-level sections, in the order of the file.
-SECTIONS = ("general", "workpiece", "surface", "lighting", "render", "camera", "hand_eye", "robot", "pipeline")
+SECTIONS = ("general", "workpiece", "surface", "lighting", "render", "camera", "hand_eye", "robot", "pipeline",
+            "scan")
 
 
 @dataclass

@@ -13,17 +13,19 @@ from pipeline.units import MM
 # 320x240 close-ups at 0.19 m: 0.74 mm per pixel on the seam plane.
 HAND_EYE = {"enabled": True, "width": 320, "height": 240}
 PIXEL_MM = 0.74
+OVERLAP = 0.35
 
 
 @pytest.fixture(scope="module")
 def scanned():
-    # A 300 mm parabolic seam: about three footprints of the 320x240 view
-    # (177 mm along the seam, the torch hiding a sixth of it). The nominal path
-    # is a chord-wise drawing of the seam 2 mm off it, so the scan must find
-    # the seam itself; the fixed camera is not needed.
-    config = validate_dict({"name": "scan3", "workpiece": {"profile": "parabolic", "length_mm": 300,
+    # A 250 mm parabolic seam, about three views long: the 320x240 view shows
+    # 177 mm along it, of which the torch hides 30 mm, and the views overlap by
+    # 0.35 (4 stops, the seam's ends at the first and last view's centre). The
+    # nominal path is a chord-wise drawing of the seam 2 mm off it, so the scan
+    # must find the seam itself; the fixed camera is not needed.
+    config = validate_dict({"name": "scan3", "workpiece": {"profile": "parabolic", "length_mm": 250,
                                                            "curvature_per_m": 2.0},
-                            "hand_eye": HAND_EYE, "scan": {"enabled": True}})
+                            "hand_eye": HAND_EYE, "scan": {"enabled": True, "overlap": OVERLAP}})
     with scene_mod.build(config) as scene:
         truth = scene.truth.centreline_m[:, :2] / MM
         nominal = truth[::40] + [0.0, 2.0]
@@ -63,11 +65,14 @@ def test_every_view_is_recorded_with_its_time_and_points(scanned):
         assert {"look_at_mm", "found", "points", "truncated", "render_s", "detect_s", "status"} <= set(view)
         assert view["render_s"] > 0 and view["detect_s"] > 0
     assert record["fusion"]["missing_mm"] == 0.0
-    # Stops one half footprint apart along the path (overlap 0.5), from before its start to past its end.
-    s, _ = PolylineFrame(np.asarray(result.coarse_mm), 1e4).to_arc(result.stops_mm)
-    assert s[0] < 0 < PolylineFrame(np.asarray(result.coarse_mm), 1e4).length_mm < s[-1]
-    # (177 mm along x, up to 185 mm along the seam where it turns 17 deg from x.)
-    assert np.all(np.diff(s) > 0) and np.diff(s)[:-1].max() < 0.5 * 185.0 + 1.0
+    # Stops (1 - overlap) footprints apart along the path, from its start to its end: the
+    # footprint is 177 mm along x less the 2 px kept from each border (174 mm), up to
+    # 180 mm along the seam where it turns 14 deg from x.
+    frame = PolylineFrame(np.asarray(result.coarse_mm), 1e4)
+    s, _ = frame.to_arc(result.stops_mm)
+    assert s[0] == pytest.approx(0.0, abs=1e-6) and s[-1] == pytest.approx(frame.length_mm, abs=1e-6)
+    assert np.all(np.diff(s) > 0) and np.diff(s)[:-1].max() < (1 - OVERLAP) * 180.0 + 1.0
+    assert np.diff(s)[:-1].min() > (1 - OVERLAP) * 174.0 - 1.0
 
 
 def _truth(points_mm):

@@ -36,7 +36,6 @@ def write_scan_figure(result, path: Path) -> Path:
         colour = "tab:red" if record["view"] in rejected or record["points"] == 0 else "tab:blue"
         top.plot(*record["look_at_mm"], marker="+", color=colour, ms=8)
     if scan.fused is not None and len(scan.coarse_mm):
-        frame = PolylineFrame(scan.coarse_mm, extend_mm=1e4)
         colours = ("tab:blue", "tab:green")
         for k, (view, (lo, hi)) in enumerate(sorted(scan.fused.spans_mm.items())):
             inside = (scan.fused.arc_mm >= lo) & (scan.fused.arc_mm <= hi)

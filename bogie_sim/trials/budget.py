@@ -54,6 +54,12 @@ HAND_EYE_REACH_MM = 200.0
 # Approach from the parking pose and back, and the dwells: a table's diagonal each way.
 TRAVEL_OUTSIDE_WELD_MM = 2 * math.hypot(*TABLE_MM)
 DWELL_S = 2.0
+# A scan's view ([scan]): shading, shadows and occlusion of a long scene cost more than its
+# pixels: 6 to 20 s (mean 12 s) per 640x480 view of the 1.5 m example on a shared 2-core machine.
+SECONDS_PER_SCAN_VIEW = 8.0
+# The hand-eye view's footprint along the seam: 50 deg vertical field of view from 190 mm
+# above the plates (models/gantry.xml), per image row of the default 480.
+HAND_EYE_HEIGHT_MM = 190.0
 # Points of a sweep whose cost is estimated one by one; more are scaled from them.
 SWEEP_SAMPLE_POINTS = 200
 
@@ -131,14 +137,26 @@ def _texture_area_mm2(config) -> float:
     # A tilted view stretches its far side: 1 / cos^2 is generous up to the 60 deg allowed.
     view_v = 2.0 * cam.height_mm * math.tan(math.radians(cam.fovy_deg) / 2.0) / max(math.cos(tilt) ** 2, 0.05)
     view_u = view_v * cam.width / cam.height
-    view = min(view_u, TABLE_MM[0]) * min(view_v, TABLE_MM[1])
+    # A long seam grows the table with it (bogie_sim.world.workspace).
+    table = (max(TABLE_MM[0], wp.length_mm + 600.0), TABLE_MM[1])
+    view = min(view_u, table[0]) * min(view_v, table[1])
     reach = TEXTURE_MARGIN_MM + (HAND_EYE_REACH_MM if config.hand_eye.enabled else 0.0)
     sag_mm = abs(wp.curvature_per_m) * (wp.length_mm * MM) ** 2 / 8.0 / MM
     across = wp.core_width_mm + wp.platband_width_mm + sag_mm
-    piece = min(wp.length_mm + 2 * reach, TABLE_MM[0]) * min(across + 2 * reach, TABLE_MM[1])
+    piece = min(wp.length_mm + 2 * reach, table[0]) * min(across + 2 * reach, table[1])
     # Plates have their own textures on top of the table's.
     plates = wp.length_mm * (wp.core_width_mm + wp.platband_width_mm) * 1.3
-    return min(view + piece, TABLE_MM[0] * TABLE_MM[1]) + plates
+    return min(view + piece, table[0] * table[1]) + plates
+
+
+def scan_views(config) -> int:
+    """About how many views a scan of the experiment's seam takes (0 without ``[scan]``)."""
+    scan, eye = config.scan, config.hand_eye
+    if not scan.enabled:
+        return 0
+    footprint = 2.0 * HAND_EYE_HEIGHT_MM * math.tan(math.radians(eye.fovy_deg) / 2.0)
+    spacing = scan.view_spacing_mm or footprint * (1.0 - scan.overlap)
+    return int(math.ceil((config.workpiece.length_mm * 1.05 + 2 * scan.end_margin_mm) / max(spacing, 1.0))) + 1
 
 
 def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
@@ -146,6 +164,7 @@ def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
     cam = config.camera
     pixels = cam.width * cam.height
     other_pixels = config.hand_eye.width * config.hand_eye.height if config.hand_eye.enabled else 0
+    views = scan_views(config)
     texels = _texture_area_mm2(config) / config.surface.texel_mm**2
     robot = config.robot
     seam_mm = config.workpiece.length_mm * 1.2
@@ -158,6 +177,7 @@ def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
         "pixels": ((pixels + other_pixels) * SECONDS_PER_PIXEL, (pixels + other_pixels) * BYTES_PER_PIXEL),
         "texels": (texels * SECONDS_PER_TEXEL, texels * BYTES_PER_TEXEL),
         "physics": (steps * SECONDS_PER_PHYSICS_STEP, samples * BYTES_PER_TRACE_SAMPLE),
+        "scan": (views * (other_pixels * SECONDS_PER_PIXEL + SECONDS_PER_SCAN_VIEW), other_pixels * BYTES_PER_PIXEL),
     }
     seconds = BASE_SECONDS + sum(t for t, _ in costs.values())
     peak = BASE_BYTES + max(b for _, b in costs.values())
@@ -167,6 +187,7 @@ def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
         "texels": ("surface.texel_mm to a larger size", f"{texels / 1e6:.0f} M texels at {config.surface.texel_mm} mm"),
         "physics": ("robot.travel_speed_mm_s to a higher or robot.record_hz to a lower value",
                     f"{simulated_s / 60:.0f} min of simulated welding, {samples / 1e6:.1f} M trace samples"),
+        "scan": ("scan.overlap to a lower value (or hand_eye.width and hand_eye.height)", f"{views} hand-eye views"),
     }
     def share(k):  # of the budget this part alone takes
         return max(costs[k][0] / TRIAL_SECONDS, costs[k][1] / TRIAL_MEMORY_BYTES)

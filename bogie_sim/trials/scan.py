@@ -6,7 +6,7 @@ plans from a scan instead of one image:
 1. the coarse path: the seam the fixed camera found (mapped to the table
    plane), or ``scan.nominal_path_mm``;
 2. the stops: along the coarse path, from ``end_margin_mm`` before its start
-   to as far beyond its end, spaced by the hand-eye view's footprint along
+   (default 0: the start at the first view's centre) to as far beyond its end, spaced by the hand-eye view's footprint along
    the path (measured through the camera model at each stop) times
    ``1 - overlap``;
 3. at each stop the robot points the hand-eye camera at the stop
@@ -32,12 +32,16 @@ import numpy as np
 
 from pipeline.fusion import FusedSeam, PolylineFrame, ViewSeam, fuse_views
 from pipeline.plane import seam_to_plane_mm
+from pipeline.planner import resample_polyline
 from pipeline.units import MM
 
 __all__ = ["ScanResult", "scan_seam", "coarse_path", "plan_stops", "footprint_along_mm", "scan_metrics"]
 
 # Share of the footprint along the path cut from each end of a view that is not a real seam end.
 END_TRIM_FRACTION = 0.05
+# Spacing of the coarse path's vertices: it is only the frame the views are ordered and compared
+# in (their offsets from it are kept), so a few mm is plenty, and it keeps projecting cheap.
+COARSE_STEP_MM = 5.0
 # A view's footprint is measured to this share of the image's border (not to its last pixel).
 FOOTPRINT_INSET_PX = 2.0
 
@@ -122,6 +126,8 @@ def coarse_path(config, frame, detection, plane_z_m: float, start_near_mm) -> tu
     start = np.asarray(start_near_mm, dtype=float)
     if np.linalg.norm(path[-1] - start) < np.linalg.norm(path[0] - start):
         path = path[::-1]
+    if source == "fixed":
+        path, _ = resample_polyline(path, COARSE_STEP_MM)
     return path, source
 
 
@@ -185,8 +191,7 @@ def plan_stops(scene, coarse_mm: np.ndarray, scan) -> tuple[np.ndarray, float]:
         return footprint_along_mm(_hand_eye_at(scene, centre)[1], centre, tangent(s), plane_z)
 
     first = footprint(0.0)
-    margin = scan.end_margin_mm if scan.end_margin_mm is not None else 0.25 * first
-    s, end = -margin, length + margin
+    s, end = -scan.end_margin_mm, length + scan.end_margin_mm
     stations = [s]
     while s < end:
         spacing = scan.view_spacing_mm if scan.view_spacing_mm is not None else footprint(s) * (1.0 - scan.overlap)
