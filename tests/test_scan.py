@@ -99,3 +99,39 @@ def test_scan_settings_that_cannot_work_are_one_line_errors(tmp_path, text, expe
     with pytest.raises(ConfigError, match=expected) as info:
         load_experiment(path)
     assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def _spec(robot: str = "scene.xml"):
+    import mujoco
+
+    return mujoco.MjSpec.from_file(str(scene_mod.MODELS_DIR / robot))
+
+
+def test_the_table_and_gantry_grow_with_a_2_m_seam_and_the_torch_reaches_past_its_ends():
+    from bogie_sim.robot.kinematics import kinematics_from_model
+    from bogie_sim.world.workspace import WORKSPACE_MARGIN_M, fit_workspace
+
+    spec = _spec()
+    extent = (-1.0, -0.05, 1.0, 0.2)  # a 2 m seam, its plates and a bow
+    assert fit_workspace(spec, extent)
+    model = spec.compile()
+    top = model.geom("table_top")
+    assert top.size[0] == pytest.approx(1.0 + WORKSPACE_MARGIN_M) and top.size[1] >= 0.45
+    # The rails stand outside the grown table; the torch reaches the table's edges.
+    assert abs(model.geom("rail_px").pos[0]) > top.size[0]
+    kin = kinematics_from_model(model, "gantry")
+    edge = top.size[0] - 1e-3
+    q = kin.ik(np.array([[-edge, 0.1], [edge, -0.1]]))
+    np.testing.assert_allclose(kin.fk(q), [[-edge, 0.1], [edge, -0.1]], atol=1e-9)
+
+
+def test_a_workpiece_that_fits_leaves_the_models_as_they_are():
+    from bogie_sim.world.workspace import fit_workspace
+
+    spec = _spec()
+    before = spec.to_xml()
+    assert not fit_workspace(spec, (-0.1, -0.05, 0.1, 0.05))
+    assert spec.to_xml() == before
+    # The arm's reach is its links': a seam beyond the table is refused, naming the fix.
+    with pytest.raises(ValueError, match="robot.model = \"gantry\""):
+        fit_workspace(_spec("scene_arm.xml"), (-1.0, -0.05, 1.0, 0.05))

@@ -163,6 +163,9 @@ def _trial_section(out_dir: Path, result, row: dict, paper_bounds: bool) -> list
                           "and 13" + (f", the dashed lines at the paper's bound of \u00b1{bound:g} mm" if bound
                                       else "") + "; below, the cross-track error zoomed.",
         "fig_heat.png": "Heat input per length of seam, as welded and as programmed (5 mm bins).",
+        "scan.png": "The hand-eye scan: each view's stop (+, red: no seam kept) and the stretch it gave the fused "
+                    "path; below, the error across the seam of the fused path and of the torch, each view's "
+                    "stretch as a bar (per-view figures in record.json).",
     }
     for name, caption in captions.items():
         if (out_dir / rel / name).exists():
