@@ -1,11 +1,15 @@
 """Scanning a seam longer than one view with the hand-eye camera (bogie_sim.trials.scan), and [scan]'s checks."""
 
+import json
+
 import numpy as np
 import pytest
 
 from bogie_sim.config import ConfigError, load_experiment, validate_dict
 from bogie_sim.trials import metrics
-from bogie_sim.trials.scan import scan_seam
+from bogie_sim.reports.scan_figure import write_scan_figure
+from bogie_sim.trials.experiment import run_trial, write_trial
+from bogie_sim.trials.scan import coarse_path
 from bogie_sim.world import scene as scene_mod
 from pipeline.fusion import PolylineFrame
 from pipeline.units import MM
@@ -17,22 +21,26 @@ OVERLAP = 0.35
 
 
 @pytest.fixture(scope="module")
-def scanned():
+def trial(tmp_path_factory):
     # A 250 mm parabolic seam, about three views long: the 320x240 view shows
     # 177 mm along it, of which the torch hides 30 mm, and the views overlap by
     # 0.35 (4 stops, the seam's ends at the first and last view's centre). The
-    # nominal path is a chord-wise drawing of the seam 2 mm off it, so the scan
-    # must find the seam itself; the fixed camera is not needed.
+    # coarse path is the fixed camera's detection (640x480: 0.5 mm per pixel).
     config = validate_dict({"name": "scan3", "workpiece": {"profile": "parabolic", "length_mm": 250,
                                                            "curvature_per_m": 2.0},
+                            "camera": {"width": 640, "height": 480},
                             "hand_eye": HAND_EYE, "scan": {"enabled": True, "overlap": OVERLAP}})
-    with scene_mod.build(config) as scene:
-        truth = scene.truth.centreline_m[:, :2] / MM
-        nominal = truth[::40] + [0.0, 2.0]
-        config = config.model_copy(update={"scan": config.scan.model_copy(
-            update={"nominal_path_mm": [tuple(p) for p in nominal]})})
-        result = scan_seam(scene, config, frame=None, detection=None, start_near_mm=(-1000.0, 0.0))
-        return result, truth
+    out = tmp_path_factory.mktemp("scan") / "scan3"
+    result = run_trial(config)  # no stage images: the files are written below
+    write_trial(result, out, figures=False)
+    write_scan_figure(result, out / "scan.png")
+    return result, out
+
+
+@pytest.fixture(scope="module")
+def scanned(trial):
+    result, _ = trial
+    return result.scan, result.truth.centreline_m[:, :2] / MM
 
 
 def test_a_seam_three_views_long_is_one_continuous_path_without_doubled_or_missing_stretch(scanned):
@@ -57,10 +65,17 @@ def test_a_seam_three_views_long_is_one_continuous_path_without_doubled_or_missi
     assert welding[0, 0] < welding[-1, 0]
 
 
-def test_every_view_is_recorded_with_its_time_and_points(scanned):
+def test_the_trial_welds_the_scan_and_records_every_view_with_its_time_and_points(trial, scanned):
+    welded, folder = trial
     result, _ = scanned
-    record = result.record()
-    assert record["source"] == "nominal" and len(record["views"]) == len(result.views)
+    # Welded in physics and scored on the whole seam: the fused path's error (under a pixel, 0.43 mm
+    # measured) plus the servo's following error on this curve (0.07 mm measured), with margin.
+    assert welded.found and welded.metrics["coverage"] >= 0.97
+    assert welded.metrics["cte_max_mm"] < PIXEL_MM + 0.3
+    assert welded.metrics["scan_views"] == len(result.views) and welded.metrics["scan_time_s"] > 0
+    record = json.loads((folder / "record.json").read_text())["scan"]
+    assert (folder / "scan.png").stat().st_size > 0
+    assert record["source"] == "fixed" and len(record["views"]) == len(result.views)
     for view in record["views"]:
         assert {"look_at_mm", "found", "points", "truncated", "render_s", "detect_s", "status"} <= set(view)
         assert view["render_s"] > 0 and view["detect_s"] > 0
@@ -73,6 +88,14 @@ def test_every_view_is_recorded_with_its_time_and_points(scanned):
     assert s[0] == pytest.approx(0.0, abs=1e-6) and s[-1] == pytest.approx(frame.length_mm, abs=1e-6)
     assert np.all(np.diff(s) > 0) and np.diff(s)[:-1].max() < (1 - OVERLAP) * 180.0 + 1.0
     assert np.diff(s)[:-1].min() > (1 - OVERLAP) * 174.0 - 1.0
+
+
+def test_a_nominal_path_is_scanned_as_drawn_from_the_end_nearest_the_robot():
+    config = validate_dict({"hand_eye": HAND_EYE, "scan": {"enabled": True,
+                                                           "nominal_path_mm": [[100.0, 5.0], [0.0, 0.0], [-100.0, 5.0]]}})
+    path, source = coarse_path(config, frame=None, detection=None, plane_z_m=0.01, start_near_mm=(-1000.0, 0.0))
+    assert source == "nominal"
+    np.testing.assert_array_equal(path, [[-100.0, 5.0], [0.0, 0.0], [100.0, 5.0]])
 
 
 def _truth(points_mm):
