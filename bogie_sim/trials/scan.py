@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.fusion import FusedSeam, PolylineFrame, ViewSeam, fuse_views
-from pipeline.plane import seam_to_plane_mm
+from pipeline.plane import SeamPlane, seam_to_plane_mm
 from pipeline.planner import resample_polyline
 from pipeline.units import MM
 
@@ -259,7 +259,9 @@ def scan_seam(scene, config, frame, detection, start_near_mm, keep_frames: bool 
         view = render.capture(scene, "hand_eye", data)
         render_s = time.perf_counter() - tic
         tic = time.perf_counter()
-        found = pipeline.detect(view.rgb, method=detector.method, params=detector.params())
+        # The view's camera and the plates' plane, as for the trial's own image: candidates judged in mm.
+        found = pipeline.detect(view.rgb, method=detector.method, params=detector.params(),
+                                plane=SeamPlane(view.camera, plane_z))
         detect_s = time.perf_counter() - tic
         record = {"view": index, "look_at_mm": np.round(stop, 3).tolist(), "found": bool(found.found), "points": 0,
                   "truncated": [False, False], "render_s": round(render_s, 4), "detect_s": round(detect_s, 4),
