@@ -186,15 +186,22 @@ def plan_stops(scene, coarse_mm: np.ndarray, scan) -> tuple[np.ndarray, float]:
         a, b = frame.from_arc([s - 1.0, s + 1.0], [0.0, 0.0])
         return b - a
 
-    def footprint(s: float) -> float:
+    def footprint(s: float, fallback: float | None = None) -> float:
         centre = frame.from_arc([s], [0.0])[0]
-        return footprint_along_mm(_hand_eye_at(scene, centre)[1], centre, tangent(s), plane_z)
+        try:
+            camera = _hand_eye_at(scene, centre)[1]
+        except ValueError:  # beyond the robot's travel: the view is refused when it is taken
+            if fallback is None:
+                raise
+            return fallback
+        return footprint_along_mm(camera, centre, tangent(s), plane_z)
 
     first = footprint(0.0)
     s, end = -scan.end_margin_mm, length + scan.end_margin_mm
     stations = [s]
     while s < end:
-        spacing = scan.view_spacing_mm if scan.view_spacing_mm is not None else footprint(s) * (1.0 - scan.overlap)
+        spacing = (scan.view_spacing_mm if scan.view_spacing_mm is not None
+                   else footprint(s, fallback=first) * (1.0 - scan.overlap))
         s = min(s + max(spacing, 1.0), end)
         stations.append(s)
     return frame.from_arc(stations, np.zeros(len(stations))), first
@@ -248,14 +255,24 @@ def scan_seam(scene, config, frame, detection, start_near_mm, keep_frames: bool 
         return ScanResult(coarse_mm=np.zeros((0, 2)), source="none", reason=str(err))
     result = ScanResult(coarse_mm=coarse, source=source)
     tic_scan = time.perf_counter()
-    stops, footprint = plan_stops(scene, coarse, scan)
+    try:
+        stops, footprint = plan_stops(scene, coarse, scan)
+    except ValueError as err:  # the robot cannot point the camera at the path's start
+        result.reason = f"scan: {err}"
+        return result
     result.stops_mm = stops
     along = PolylineFrame(coarse, extend_mm=1e4)
     detector = config.pipeline.detector
     pieces = []
     for index, stop in enumerate(stops):
         tic = time.perf_counter()
-        data, _ = _hand_eye_at(scene, stop)
+        try:
+            data, _ = _hand_eye_at(scene, stop)
+        except ValueError as err:  # a stop beyond the robot's travel (a long end_margin_mm)
+            result.views.append({"view": index, "look_at_mm": np.round(stop, 3).tolist(), "found": False,
+                                 "points": 0, "truncated": [False, False], "render_s": 0.0, "detect_s": 0.0,
+                                 "status": f"unreachable: {err}"})
+            continue
         view = render.capture(scene, "hand_eye", data)
         render_s = time.perf_counter() - tic
         tic = time.perf_counter()
@@ -302,7 +319,7 @@ def scan_seam(scene, config, frame, detection, start_near_mm, keep_frames: bool 
 def scan_metrics(result: ScanResult) -> dict[str, float]:
     """The scan's figures as flat floats for ``summary.json``'s metrics."""
     views = result.views
-    per_view = [v["render_s"] + v["detect_s"] for v in views]
+    per_view = [v["render_s"] + v["detect_s"] for v in views if v["render_s"] > 0]  # taken, not refused
     out = {
         "scan_views": float(len(views)),
         "scan_views_found": float(sum(v["points"] > 0 for v in views)),
