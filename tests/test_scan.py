@@ -158,3 +158,15 @@ def test_a_workpiece_that_fits_leaves_the_models_as_they_are():
     # The arm's reach is its links': a seam beyond the table is refused, naming the fix.
     with pytest.raises(ValueError, match="robot.model = \"gantry\""):
         fit_workspace(_spec("scene_arm.xml"), (-1.0, -0.05, 1.0, 0.05))
+
+
+def test_the_cost_estimate_counts_the_scans_views():
+    from bogie_sim.trials.budget import SECONDS_PER_SCAN_VIEW, estimate_experiment, scan_views
+
+    config = load_experiment(scene_mod.MODELS_DIR.parent / "experiments" / "examples" / "scan_parabolic_1500.toml")
+    plain = config.model_copy(update={"scan": config.scan.model_copy(update={"enabled": False})})
+    views = scan_views(config)
+    # 1500 mm at half a footprint (2 x 190 mm x tan 25 deg = 177 mm) apart: 18 stops, as the example takes.
+    assert 17 <= views <= 20 and scan_views(plain) == 0
+    extra = estimate_experiment(config).trial_seconds - estimate_experiment(plain).trial_seconds
+    assert extra >= views * SECONDS_PER_SCAN_VIEW

@@ -177,7 +177,8 @@ def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
         "pixels": ((pixels + other_pixels) * SECONDS_PER_PIXEL, (pixels + other_pixels) * BYTES_PER_PIXEL),
         "texels": (texels * SECONDS_PER_TEXEL, texels * BYTES_PER_TEXEL),
         "physics": (steps * SECONDS_PER_PHYSICS_STEP, samples * BYTES_PER_TRACE_SAMPLE),
-        "scan": (views * (other_pixels * SECONDS_PER_PIXEL + SECONDS_PER_SCAN_VIEW), other_pixels * BYTES_PER_PIXEL),
+        "scan": (views * (other_pixels * SECONDS_PER_PIXEL + SECONDS_PER_SCAN_VIEW),
+                 other_pixels * BYTES_PER_PIXEL if views else 0.0),
     }
     seconds = BASE_SECONDS + sum(t for t, _ in costs.values())
     peak = BASE_BYTES + max(b for _, b in costs.values())
