@@ -109,6 +109,8 @@ def _truth(points_mm):
     ("[scan]\nenabled = true\n", "scan.enabled = true needs hand_eye.enabled = true"),
     ("[hand_eye]\nenabled = true\n[pipeline]\ncamera = 'hand_eye'\n[scan]\nenabled = true\n",
      "set pipeline.camera = 'fixed'"),
+    ("[hand_eye]\nenabled = true\n[pipeline]\ncamera_model = 'calibrated'\n[scan]\nenabled = true\n",
+     "set pipeline.camera_model = 'true'"),
     ("[scan]\nnominal_path_mm = [[0.0, 0.0]]\n", "at least 2 points"),
     ("[scan]\nnominal_path_mm = [[0.0, 0.0], [0.0, 0.0]]\n", "consecutive points distinct"),
     ("[scan]\noverlap = 0.95\n", "scan.overlap"),
