@@ -28,7 +28,9 @@ def trial(tmp_path_factory):
     # coarse path is the fixed camera's detection (640x480: 0.5 mm per pixel).
     config = validate_dict({"name": "scan3", "workpiece": {"profile": "parabolic", "length_mm": 250,
                                                            "curvature_per_m": 2.0},
-                            "camera": {"width": 640, "height": 480},
+                            "camera": {"width": 640, "height": 480}, "robot": {"travel_speed_mm_s": 20.0},
+                            # Fewer occlusion directions than the default 16: the views' shading, faster.
+                            "render": {"occlusion_azimuths": 4},
                             "hand_eye": HAND_EYE, "scan": {"enabled": True, "overlap": OVERLAP}})
     out = tmp_path_factory.mktemp("scan") / "scan3"
     result = run_trial(config)  # no stage images: the files are written below
@@ -68,8 +70,8 @@ def test_a_seam_three_views_long_is_one_continuous_path_without_doubled_or_missi
 def test_the_trial_welds_the_scan_and_records_every_view_with_its_time_and_points(trial, scanned):
     welded, folder = trial
     result, _ = scanned
-    # Welded in physics and scored on the whole seam: the fused path's error (under a pixel, 0.43 mm
-    # measured) plus the servo's following error on this curve (0.07 mm measured), with margin.
+    # Welded in physics and scored on the whole seam: the fused path's error (under a pixel, 0.4 mm
+    # measured) plus 0.3 mm for the servo's following error at 20 mm/s (0.07 mm measured at 8 mm/s).
     assert welded.found and welded.metrics["coverage"] >= 0.97
     assert welded.metrics["cte_max_mm"] < PIXEL_MM + 0.3
     assert welded.metrics["scan_views"] == len(result.views) and welded.metrics["scan_time_s"] > 0
