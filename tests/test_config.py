@@ -22,10 +22,22 @@ BAD_FILES = {
 }
 
 
-@pytest.mark.parametrize("path", [p for p in EXAMPLES if "sweeps" not in p.parts], ids=lambda p: p.name)
+def _is_sweep(path):
+    return any(part.endswith("sweeps") for part in path.parts)  # sweeps/ and dev_sweeps/
+
+
+@pytest.mark.parametrize("path", [p for p in EXAMPLES if not _is_sweep(p)], ids=lambda p: p.name)
 def test_shipped_experiments_validate(path):
     config = load_experiment(path)
     assert isinstance(config, ExperimentConfig)
+
+
+@pytest.mark.parametrize("path", [p for p in EXAMPLES if _is_sweep(p)], ids=lambda p: p.name)
+def test_shipped_sweeps_validate(path):
+    from bogie_sim.trials.sweep import expand, load_sweep
+
+    sweep, base = load_sweep(path)
+    assert isinstance(base, ExperimentConfig) and expand(sweep, base)
 
 
 @pytest.mark.parametrize("case", sorted(BAD_FILES))
