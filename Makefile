@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test bench install clean
+.PHONY: demo test regress mutation bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,16 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# The regression guard: every method against experiments/baseline.json, every degradation of
+# bogie_sim/trials/regress.py's catalogue caught (CI's second step; minutes: full-size renders).
+regress: $(STAMP)
+	$(BIN)/python -m pytest -q -m regress
+
+# Mutation score of the code that decides a result (tools/mutation.py; TARGETS= one of its targets).
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,mutation]'
+	$(BIN)/python tools/mutation.py $(TARGETS)
 
 bench: $(STAMP)
 	$(BIN)/bogie-sim bench

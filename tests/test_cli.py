@@ -90,11 +90,25 @@ def test_detect_on_steel_without_a_seam_says_so(tmp_path):
     bogie_sim("render", experiment, "--out", tmp_path / "blank")
     labels = cv2.imread(str(tmp_path / "blank" / "labels.png"), cv2.IMREAD_UNCHANGED)
     assert set(np.unique(labels)) == {1}, "the view must hold only table"
-    out = tmp_path / "out.json"
-    proc = bogie_sim("detect", tmp_path / "blank" / "image.png", "--out", out)
-    assert proc.returncode == 0
-    result = json.loads(out.read_text())
-    assert result["found"] is False and result["seams"] == []
+    # The default detector, and the published method as `--method` names it.
+    for method in (None, "paper"):
+        out = tmp_path / f"{method}.json"
+        proc = bogie_sim("detect", tmp_path / "blank" / "image.png", "--out", out, *["--method", method] * bool(method))
+        assert proc.returncode == 0
+        result = json.loads(out.read_text())
+        assert result["method"] == (method or "robust")
+        assert result["found"] is False and result["seams"] == [], result.get("reason")
+
+
+def test_two_processes_render_the_same_bytes(rendered, tmp_path):
+    # Same config and seed, same bytes: a second process (its own hash seed, thread pool and GL
+    # context) writes every file of the module's render again, byte for byte.
+    bogie_sim("render", rendered.parent / "parabolic.toml", "--out", tmp_path / "again")
+    files = sorted(p.relative_to(rendered) for p in rendered.rglob("*") if p.is_file())
+    assert len(files) >= 8 and sorted(p.relative_to(tmp_path / "again") for p in (tmp_path / "again").rglob("*")
+                                       if p.is_file()) == files
+    differ = [str(f) for f in files if (rendered / f).read_bytes() != (tmp_path / "again" / f).read_bytes()]
+    assert not differ, differ
 
 
 @pytest.mark.parametrize("content", [b"", b"not an image at all"])

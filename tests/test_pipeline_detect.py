@@ -73,7 +73,10 @@ def test_blank_steel_is_not_found(width, seed):
 def test_degraded_photos_still_found(effects):
     scene = make_scene(width=640, height=480, profile="parabolic", yaw_deg=15.0, seed=7, **effects)
     detection = pipeline.detect(scene.rgb, method="paper_plus")
-    _check_seam(scene, detection, rmse_px=1.0, max_px=8.0, coverage=0.9)
+    # Measured over these six effects on seeds 7, 8 and 9 (issue 18): RMS at most 0.22 px, max at most
+    # 1.08 px (noise, seed 9), coverage at least 0.96 on this seed (0.88 on seed 9, vignetting). Bounds:
+    # 3x the worst RMS and max; coverage the 0.9 the seam must reach to be followed end to end.
+    _check_seam(scene, detection, rmse_px=0.65, max_px=3.25, coverage=0.9)
 
 
 def test_other_sizes_and_aspects():

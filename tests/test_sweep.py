@@ -38,6 +38,12 @@ def _stored(db: Path) -> int:
         return 0
 
 
+def _finished(db: Path) -> dict:
+    """``{trial_id: finished_at}``: when each stored trial was written."""
+    with sqlite3.connect(db, timeout=5) as conn:
+        return dict(conn.execute("SELECT trial_id, finished_at FROM trials"))
+
+
 def test_sweep_killed_part_way_resumes_with_every_trial_once(tmp_path):
     sweep_file = _write_sweep(tmp_path, [0.02, 0.05, 0.08, 0.11], seeds=1)
     out = tmp_path / "out"
@@ -54,6 +60,7 @@ def test_sweep_killed_part_way_resumes_with_every_trial_once(tmp_path):
     proc.wait()
     partial = _stored(db)
     assert 1 <= partial < 4, f"expected an interrupted sweep, {partial} of 4 trials stored"
+    before = _finished(db)
 
     done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -61,6 +68,10 @@ def test_sweep_killed_part_way_resumes_with_every_trial_once(tmp_path):
         ids = [r["trial_id"] for r in store.rows()]
     sweep, base = load_sweep(sweep_file)
     assert sorted(ids) == sorted(t.trial_id for t in expand(sweep, base))
+    # The trials finished before the kill were not run again: their rows are the ones written then.
+    after = _finished(db)
+    assert {trial: after[trial] for trial in before} == before
+    assert all(after[trial] > max(before.values()) for trial in set(after) - set(before))
 
 
 def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
@@ -178,3 +189,28 @@ def test_a_sweep_named_to_escape_writes_only_inside_out(tmp_path):
     new = set(tmp_path.rglob("*")) - before
     assert new and all(p == work / "out" or work / "out" in p.parents for p in new), sorted(new)
     assert "Traceback" not in proc.stderr
+
+
+def test_compare_runs_each_method_on_the_same_scenes_and_reports_them_side_by_side(tmp_path, capsys):
+    import csv
+
+    from bogie_sim.cli.main import main
+
+    base = tmp_path / "base.toml"
+    base.write_text('name = "tiny"\n[workpiece]\nprofile = "parabolic"\n[camera]\nwidth = 320\nheight = 240\n')
+    sweep_file = tmp_path / "sweep.toml"
+    sweep_file.write_text('name = "tiny"\nbase = "base.toml"\nseeds = 1\nmethods = ["paper"]\n'
+                          '[[axes]]\nfield = "surface.contrast"\nvalues = [0.08]\n')
+    out = tmp_path / "out"
+    # The sweep's own methods are replaced by --methods.
+    assert main(["-q", "compare", str(sweep_file), "--out", str(out), "--methods", "robust,otsu", "--workers", "1",
+                 "--worst", "1"]) == 0
+    with open(out / "results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert sorted(r["method"] for r in rows) == ["otsu", "robust"]
+    # One scene: both rows hold the same configuration apart from the detector, and the same seed.
+    assert len({r["seed"] for r in rows}) == 1 and rows[0]["surface.contrast"] == rows[1]["surface.contrast"]
+    report = (out / "report.md").read_text()
+    assert "robust" in report and "otsu" in report and "Where each method fails" in report
+    assert (out / "report.html").is_file() and any((out / "worst").iterdir())
+    assert "report: " in capsys.readouterr().out

@@ -397,7 +397,7 @@ def _with_detector(config, method, params, source):
 
 def cmd_regress(args) -> int:
     from bogie_sim.files import output_file
-    from bogie_sim.trials.regress import BASELINE, main_regress
+    from bogie_sim.trials.regress import BASELINE, REGRESS_DIR, main_regress
     from pipeline.methods import DEFAULT_METHOD
 
     _check_methods([args.method])
@@ -407,6 +407,7 @@ def cmd_regress(args) -> int:
                         "change the default in pipeline/methods, then --update without --param")
     if args.update and args.baseline:
         output_file(args.baseline, "--baseline")
+    scenes = Path(args.scenes) if args.scenes else REGRESS_DIR
     if args.dry_run:
         from bogie_sim.trials.budget import estimate_suite
         from bogie_sim.trials.regress import read_baseline, regress_configs
@@ -416,10 +417,10 @@ def cmd_regress(args) -> int:
         if not args.update and method not in read_baseline(baseline)["methods"]:
             raise UserError(f"{baseline}: no baseline for method {method!r}; create it with "
                             f"`bogie-sim regress --method {method} --update`")
-        configs = regress_configs(args.method or DEFAULT_METHOD, _parse_params(args.param))
+        configs = regress_configs(args.method or DEFAULT_METHOD, _parse_params(args.param), scenes)
         _check_budget(args, estimate_suite(configs, source="regress"))
     return main_regress(Path(args.baseline) if args.baseline else BASELINE, update=args.update,
-                        method=args.method or DEFAULT_METHOD, params=_parse_params(args.param))
+                        method=args.method or DEFAULT_METHOD, params=_parse_params(args.param), folder=scenes)
 
 
 # ------------------------------------------------------------------- bench
@@ -608,6 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--update", action="store_true", help="rewrite the baseline with this run's figures")
     p.add_argument("--method", default=None, help="detector (default: robust)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="detector parameter to try")
+    p.add_argument("--scenes", help="folder of scene TOML files (default experiments/regress)")
     p.add_argument("--dry-run", action="store_true",
                    help="check the baseline, the method and its parameters and print the estimated cost; run nothing")
     p.set_defaults(func=cmd_regress)

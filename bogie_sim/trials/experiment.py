@@ -114,6 +114,7 @@ def run_trial(
     out_dir: str | Path | None = None,
     figures: bool = True,
     program=None,
+    frame=None,
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
 
@@ -137,6 +138,11 @@ def run_trial(
         Weld this exported program instead of the path planned from the
         image (``bogie-sim run --program``): the image is still rendered and
         searched, and the metrics score what the program makes the torch do.
+    frame : bogie_sim.world.render.Frame, optional
+        This scene's image, captured earlier by a trial of the same scene and
+        seed (``result.frame``): used instead of rendering again, which gives
+        the same bytes (``bogie-sim regress`` runs several detectors on one
+        render of each scene).
     """
     # Imported here so that `bogie-sim detect` never pays for MuJoCo start-up.
     from bogie_sim.world import scene as scene_mod
@@ -156,7 +162,7 @@ def run_trial(
         timings["build_s"] = time.perf_counter() - tic
         try:
             result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None,
-                                program=program)
+                                program=program, frame=frame)
         finally:
             scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
     result.metrics["mujoco_warnings"] = float(len(warned))
@@ -166,7 +172,7 @@ def run_trial(
     return result
 
 
-def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
+def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None, frame=None) -> TrialResult:
     import pipeline
     from bogie_sim.trials import metrics as metrics_mod
     from bogie_sim.world import render
@@ -175,11 +181,11 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
     from bogie_sim.world.scene import rng_streams
 
     tic = time.perf_counter()
-    if config.pipeline.camera == "hand_eye":
+    if frame is None and config.pipeline.camera == "hand_eye":
         from bogie_sim.reports.render_files import hand_eye_data
 
         frame = render.capture(scene, "hand_eye", hand_eye_data(scene))
-    else:
+    elif frame is None:
         frame = render.capture(scene, "fixed")
     timings["render_s"] = time.perf_counter() - tic
 

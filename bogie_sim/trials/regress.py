@@ -17,8 +17,8 @@ from bogie_sim.files import write_json_atomic
 from bogie_sim.resources import experiment_path
 from pipeline.methods import DEFAULT_METHOD
 
-__all__ = ["REGRESS_DIR", "BASELINE", "TOLERANCES", "DEGRADATIONS", "regress_configs", "run_regress_suite", "compare",
-           "main_regress"]
+__all__ = ["REGRESS_DIR", "BASELINE", "TOLERANCES", "DEGRADATIONS", "regress_configs", "run_regress_suite",
+           "scene_key", "compare", "main_regress"]
 
 REGRESS_DIR = experiment_path("regress")
 BASELINE = experiment_path("baseline.json")
@@ -35,19 +35,30 @@ TOLERANCES = {
 }
 
 
-# Deliberately worse settings, one per method, that the guard must catch
-# (tests/test_regress.py runs each). The paper's: one 4x4 median pass instead of
-# two 10x10 ones, which leaves the raking-light texture in the edge image.
-# Robust's, of the same weight on its own parameters: a spline ten times
-# stiffer, which cuts the corners of the curved seams.
+# Deliberately worse settings, one per method, that the guard must catch: each
+# must make `bogie-sim regress` fail, naming the scene and the metric
+# (tests/test_regress.py, marker `regress`, in CI). Each weakens one stage the
+# method relies on by as much as the paper's own does, on the method's own
+# parameters; what each did on the scenes when it was chosen (issue 18):
 DEGRADATIONS = {
+    # One 4x4 median pass instead of two 10x10 ones: the raking-light texture stays in
+    # the edge image (tee: max CTE 0.21 -> 0.56 mm, RMS 0.14 -> 0.38 mm).
     "paper": {"median_size": 4, "median_passes": 1},
+    # The same on the method built on it (straight's max CTE 0.10 -> 0.68 mm).
+    "paper_plus": {"median_size": 4, "median_passes": 1},
+    # A spline ten times stiffer: the seam through many_scratches is lost.
     "robust": {"smoothing_fraction": 0.3},
+    # Neither the median nor the opening that clean the dark mask: bare_noisy's seam is
+    # lost in the camera noise.
+    "otsu": {"median_size": 1, "opening_size": 1},
+    # No median before the threshold: heavy_rust's rust is taken for the seam (0.1 -> 63 mm).
+    "roi_threshold": {"median_size": 1},
 }
 
 
-def regress_configs(method: str = DEFAULT_METHOD, params: dict | None = None, folder: Path = REGRESS_DIR) -> list:
-    """Every ``folder/*.toml`` with the detector set to ``method`` and ``params``, validated.
+def regress_configs(method: str = DEFAULT_METHOD, params: dict | None = None, folder: Path = REGRESS_DIR,
+                    scenes: list[str] | None = None) -> list:
+    """Every ``folder/*.toml`` (or those named in ``scenes``) with the detector set to ``method`` and ``params``.
 
     Raises
     ------
@@ -58,6 +69,11 @@ def regress_configs(method: str = DEFAULT_METHOD, params: dict | None = None, fo
     files = sorted(Path(folder).glob("*.toml"))
     if not files:
         raise ConfigError(f"{folder}: no regression scenes (*.toml)")
+    if scenes is not None:
+        unknown = sorted(set(scenes) - {f.stem for f in files})
+        if unknown:
+            raise ConfigError(f"{folder}: no scene {unknown[0]!r} (has {', '.join(f.stem for f in files)})")
+        files = [f for f in files if f.stem in scenes]
     configs = []
     for path in files:
         config = load_experiment(path)
@@ -70,20 +86,43 @@ def regress_configs(method: str = DEFAULT_METHOD, params: dict | None = None, fo
 
 
 def run_regress_suite(method: str = DEFAULT_METHOD, params: dict | None = None, folder: Path = REGRESS_DIR,
-                      progress: bool = True) -> dict:
-    """Run every ``folder/*.toml`` once; ``{trial: {"found": bool, metric: value}}`` (see :func:`regress_configs`)."""
+                      progress: bool = True, frames: dict | None = None, scenes: list[str] | None = None) -> dict:
+    """Run every ``folder/*.toml`` once; ``{trial: {"found": bool, metric: value}}`` (see :func:`regress_configs`).
+
+    Parameters
+    ----------
+    scenes : list of str, optional
+        Only these scenes (file stems).
+    frames : dict, optional
+        Renders shared between calls, filled as scenes are rendered: a scene
+        already in it is not rendered again (a scene and seed render to the
+        same bytes whatever the detector), so checking several methods or
+        settings costs one render per scene.
+    """
     from tqdm import tqdm
 
     from bogie_sim.trials.experiment import run_trial
 
-    configs = regress_configs(method, params, folder)
+    configs = regress_configs(method, params, folder, scenes)
+    frames = {} if frames is None else frames
     results = {}
     for config in tqdm(configs, desc="regress", unit="scene", disable=not progress):
-        result = run_trial(config, trial=config.name, method=method, figures=False)
+        key = scene_key(config)
+        result = run_trial(config, trial=config.name, method=method, figures=False, frame=frames.get(key))
+        frames.setdefault(key, result.frame)
         entry = {"found": bool(result.found)}
         entry.update({k: result.metrics.get(k) for k in TOLERANCES})
         results[config.name] = entry
     return results
+
+
+def scene_key(config) -> str:
+    """What the image depends on: the whole experiment but its detector."""
+    import json
+
+    data = config.model_dump(mode="json")
+    del data["pipeline"]["detector"]
+    return json.dumps(data, sort_keys=True)
 
 
 def compare(current: dict, baseline: dict) -> list[str]:
@@ -136,8 +175,11 @@ def read_baseline(path: Path) -> dict:
 
 
 def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: str = DEFAULT_METHOD,
-                 params: dict | None = None) -> int:
-    """Exit status: 0 when nothing got worse (or after ``update``), 1 naming each regression."""
+                 params: dict | None = None, folder: Path = REGRESS_DIR, frames: dict | None = None) -> int:
+    """Exit status: 0 when nothing got worse (or after ``update``), 1 naming each regression.
+
+    ``folder`` holds the scenes; ``frames`` is shared renders (:func:`run_regress_suite`).
+    """
     # Read the baseline first: a missing or broken one is reported before minutes of trials.
     exists = Path(baseline_path).exists()
     stored = read_baseline(baseline_path) if exists or not update else {"methods": {}}
@@ -145,7 +187,7 @@ def main_regress(baseline_path: Path = BASELINE, update: bool = False, method: s
         raise ConfigError(f"{baseline_path}: no baseline for method {method!r} (has "
                           f"{', '.join(sorted(stored['methods'])) or 'none'}); create it with "
                           f"`bogie-sim regress --method {method} --update`")
-    current = run_regress_suite(method=method, params=params)
+    current = run_regress_suite(method=method, params=params, folder=folder, frames=frames)
     for trial, entry in current.items():
         shown = ", ".join(f"{k}={v:.3f}" for k, v in entry.items() if isinstance(v, float))
         print(f"  {trial:16s} found={entry['found']}  {shown}")
