@@ -30,21 +30,25 @@ def _check(truth, frame):
     seam = detection.seams[0]
     errors = pipeline.evaluate_seam(seam.points_px, truth_px)
     footprint_mm = frame.camera.footprint_m(truth.surface_z_m) * 1000
-    # The paper reached 2-3 mm; hold the vision part to 1 mm RMS, and to 4 px.
-    assert errors["cte_rmse_px"] * footprint_mm < 1.0, errors
-    assert errors["cte_rmse_px"] < 4.0, errors
+    # Measured on these six renders with robust (issue 18): vision RMS at most 0.86 px = 0.22 mm (the
+    # parabolic ones; 0.02-0.07 mm straight), the planned path's RMS at most 0.23 mm, coverage at
+    # least 0.966, the median gap 2.03-2.29 mm against a true gap of 1.5-3 mm (2.25 mm mid-range).
+    # Bounds: 3x the worst RMS (the paper reached 2-3 mm max); the gap within the true range, which
+    # is 3x the largest measured offset from its middle.
+    assert errors["cte_rmse_px"] * footprint_mm < 0.7, errors
     assert errors["coverage"] > 0.9, errors
     path = pipeline.plan(seam, frame.camera, truth.surface_z_m)
     mm = pipeline.evaluate_seam(path.points_mm[path.welding], truth.centreline_m[:, :2] * 1000, unit="mm")
-    assert mm["cte_rmse_mm"] < 1.0, mm
+    assert mm["cte_rmse_mm"] < 0.7, mm
     gap_mm = np.median(path.gap_width_mm[path.welding])
-    assert 0.5 * truth.gap_width_m.min() * 1000 < gap_mm < 2.0 * truth.gap_width_m.max() * 1000
+    assert truth.gap_width_m.min() * 1000 <= gap_mm <= truth.gap_width_m.max() * 1000, gap_mm
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("profile,width,seed", [("straight", 640, 2), ("parabolic", 640, 1),
-                                                ("straight", 1280, 5), ("parabolic", 1280, 3)])
+@pytest.mark.parametrize("profile,width,seed", [("straight", 640, 2), ("parabolic", 640, 1)])
 def test_detects_the_rendered_seam(profile, width, seed):
+    # At 1280x960 the default detector is held to its baseline on both joints by `make regress`
+    # (CI's second step); the photo-like renders below are 1280x960 too.
     _check(*_frame(profile, width, seed))
 
 
