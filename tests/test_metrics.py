@@ -205,9 +205,17 @@ def test_evaluate_returns_flat_floats_with_the_contract_keys():
     truth = make_truth(STRAIGHT)
     result = metrics.score_trial(make_trace(STRAIGHT), truth)
     assert all(isinstance(v, float) for v in result.values())
-    for key in ("cte_rmse_mm", "cte_p95_mm", "cte_max_mm", "coverage", "x_err_rms_mm", "y_err_max_mm",
-                "speed_err_mm_s", "gap_err_rmse_mm", "vision_cte_rmse_mm", "tracking_cte_max_mm"):
-        assert key in result, key
+    # Exactly the keys score_trial's docstring and docs/contracts.md name (a renamed key is a
+    # record nobody reads: mutation testing found them unchecked).
+    stats = ("rmse", "p95", "max", "mean")
+    expected = ({f"cte_{k}_mm" for k in stats} | {f"{a}_err_{k}_mm" for a in "xy" for k in ("rms", "max", "mean")}
+                | {"coverage", "overrun_mm", "speed_mean_mm_s", "speed_cmd_mm_s", "speed_err_mm_s", "speed_err_pct",
+                   "welding_time_s", "vision_overrun_mm", "vision_coverage"}
+                | {f"{p}_{k}_mm" for p in ("gap_err", "vision_gap_err") for k in ("rmse", "mean", "max")}
+                | {f"{p}_cte_{k}_mm" for p in ("tracking", "vision") for k in stats})
+    assert set(result) == expected
+    detected = metrics.score_trial(make_trace(STRAIGHT), truth, detected_mm=make_trace(STRAIGHT).actual_mm)
+    assert set(detected) == expected and detected["vision_coverage"] == pytest.approx(1.0)
     # Without a path or a detection those are not measured: NaN (null in JSON).
     assert np.isnan(result["tracking_cte_max_mm"]) and np.isnan(result["vision_cte_rmse_mm"])
 
@@ -223,3 +231,72 @@ def test_trace_that_never_welds():
 def test_malformed_input_says_what_was_expected():
     with pytest.raises(ValueError, match=r"expected shape \(N, 2\)"):
         metrics.cross_track_error(np.zeros((3, 4)), STRAIGHT)
+
+
+# ------------------------------------------- what mutation testing found unchecked (issue 18)
+def test_overrun_is_the_farther_of_the_two_ends():
+    truth = make_truth(STRAIGHT)
+    # 20 mm past the end only, then 15 mm before the start only.
+    assert metrics.score_trial(make_trace([[-150.0, 0.0], [170.0, 0.0]]), truth)["overrun_mm"] == pytest.approx(20.0)
+    assert metrics.score_trial(make_trace([[-165.0, 0.0], [150.0, 0.0]]), truth)["overrun_mm"] == pytest.approx(15.0)
+    assert metrics.score_trial(make_trace([[-100.0, 0.0], [100.0, 0.0]]), truth)["overrun_mm"] == 0.0
+
+
+def test_error_profile_components_beyond_the_ends_and_its_clock():
+    truth = make_truth(STRAIGHT)
+    # 1 mm left (+y) of the seam and 5 mm on past its end: the error is across the seam's
+    # line, not to its end point, and x / y are the point minus the closest true point.
+    trace = make_trace(np.array([[100.0, 1.0], [155.0, 1.0]]))
+    profile = metrics.error_profile(trace, truth)
+    np.testing.assert_allclose(profile["x_err_mm"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(profile["y_err_mm"], 1.0, atol=1e-9)
+    np.testing.assert_allclose(profile["cte_mm"], 1.0, atol=1e-9)
+    assert profile["arc_mm"][-1] == pytest.approx(305.0)
+    np.testing.assert_array_equal(profile["t_s"], trace.t[trace.welding])
+    diagonal = metrics.error_profile(np.array([[3.0, -1.0]]), np.array([[0.0, 0.0], [10.0, 10.0]]))
+    # Closest point (1, 1): the error is (2, -2).
+    assert diagonal["x_err_mm"][0] == pytest.approx(2.0) and diagonal["y_err_mm"][0] == pytest.approx(-2.0)
+
+
+def test_mean_speed_skips_pairs_across_a_gap_in_the_mask():
+    t = np.arange(6, dtype=float)
+    x = np.array([0.0, 1.0, 2.0, 50.0, 51.0, 52.0])  # a jump of 48 mm between samples 2 and 3
+    points = np.column_stack([x, np.zeros(6)])
+    mask = np.array([True, True, True, False, True, True])
+    # Pairs 0-1, 1-2 and 4-5: 3 mm in 3 s; the jump is not welding.
+    assert metrics.mean_speed(t, points, mask) == pytest.approx(1.0)
+    assert metrics.mean_speed(t, points) == pytest.approx(52.0 / 5.0)
+
+
+def test_commanded_speed_is_measured_on_the_welding_samples_only():
+    truth = make_truth(STRAIGHT)
+    trace = make_trace(STRAIGHT, welding=lambda s: s < 150.0)
+    # Commanded twice as fast after the welding stretch: not part of the weld.
+    trace.commanded_mm = trace.commanded_mm.copy()
+    tail = ~trace.welding
+    trace.commanded_mm[tail, 0] += 2.0 * (trace.commanded_mm[tail, 0] - trace.commanded_mm[tail][0, 0])
+    result = metrics.score_trial(trace, truth)
+    assert result["speed_cmd_mm_s"] == pytest.approx(SPEED, rel=1e-6)
+
+
+def test_vision_coverage_uses_the_tolerance_given():
+    truth = make_truth(STRAIGHT)
+    detected = make_trace(STRAIGHT).actual_mm + [0.0, 0.8]  # 0.8 mm off the seam everywhere, 0.04 mm apart
+    loose = metrics.score_trial(make_trace(STRAIGHT), truth, detected_mm=detected, tolerance_mm=1.0)
+    tight = metrics.score_trial(make_trace(STRAIGHT), truth, detected_mm=detected, tolerance_mm=0.5)
+    assert loose["vision_coverage"] == pytest.approx(1.0) and tight["vision_coverage"] == 0.0
+
+
+def test_in_view_keeps_the_longest_visible_stretch():
+    truth = make_truth(STRAIGHT, gap_mm=lambda s: 1.0 + s / 300.0)
+    n = len(truth.centreline_m)
+    assert metrics.in_view(truth, None) is truth and metrics.in_view(truth, np.ones(n, bool)) is truth
+    assert metrics.in_view(truth, np.zeros(n, bool)) is None
+    visible = np.zeros(n, bool)
+    visible[10:40] = True      # 30 stations
+    visible[100:200] = True    # 100 stations: the longest
+    visible[-5:] = True
+    seen = metrics.in_view(truth, visible)
+    assert (seen.first, seen.last) == (100, 199)
+    np.testing.assert_array_equal(seen.centreline_m, truth.centreline_m[100:200])
+    np.testing.assert_array_equal(seen.gap_width_m, truth.gap_width_m[100:200])

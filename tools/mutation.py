@@ -38,8 +38,14 @@ REPO = Path(__file__).resolve().parent.parent
 # Target: the tests that exercise it and run in seconds (the rendered, end-to-end ones
 # would make every mutant cost minutes; what they add over these is the simulator).
 TARGETS = {
-    "pipeline/stages": ["tests/test_pipeline_stages.py", "tests/test_impulse.py", "tests/test_methods_robust.py",
-                        "tests/test_methods_paper_plus.py"],
+    "pipeline/stages": ["tests/test_pipeline_stages.py", "tests/test_impulse.py", "tests/test_methods_paper_plus.py",
+                        *[f"tests/test_methods_robust.py::{name}" for name in (
+                            "test_subpixel_localiser_recovers_a_known_offset", "test_gap_width_from_the_two_edges",
+                            "test_gap_edges_reject_a_step_and_check_inputs",
+                            "test_valley_filter_answers_a_bar_not_a_step",
+                            "test_spline_follows_a_parabola_through_outliers",
+                            "test_oriented_hough_finds_a_broken_faint_line_among_texture",
+                            "test_a_curve_that_doubles_back_is_cut_at_the_cusp")]],
     "pipeline/planner.py": ["tests/test_pipeline_planner.py"],
     "bogie_sim/trials/metrics.py": ["tests/test_metrics.py"],
 }
