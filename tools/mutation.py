@@ -107,7 +107,7 @@ def _statuses(folder: Path, env: dict) -> dict[str, str]:
     return statuses
 
 
-def run_target(target: str, sample: int | None, seed: int, env: dict) -> bool:
+def run_target(target: str, sample: int | None, seed: int, env: dict, recheck: bool = False) -> bool:
     """Mutate and test one target; print its score and survivors. False when mutmut failed."""
     folder = _scratch(target, TARGETS[target])
     print(f"== {target} (in {folder.relative_to(REPO)})", flush=True)
@@ -120,7 +120,9 @@ def run_target(target: str, sample: int | None, seed: int, env: dict) -> bool:
             return False
     chosen = sorted(random.Random(seed).sample(names, sample)) if sample and sample < len(names) else names
     known = _statuses(folder, env)
-    pending = [n for n in chosen if known.get(n, "not checked") == "not checked"]
+    # Untested ones; with `recheck` the survivors too (after tests were added for them).
+    again = {"not checked"} | ({"survived", "no tests"} if recheck else set())
+    pending = [n for n in chosen if known.get(n, "not checked") in again]
     if pending and _mutmut(folder, env, "run", "--max-children", "1", *pending).returncode != 0:
         return False
     statuses = _statuses(folder, env)
@@ -145,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("targets", nargs="*", metavar="TARGET", help=f"any of {', '.join(TARGETS)} (default: all)")
     parser.add_argument("--sample", type=int, default=None, help="test a random sample of this many mutants")
     parser.add_argument("--seed", type=int, default=18, help="the sample's seed")
+    parser.add_argument("--recheck", action="store_true", help="test the surviving mutants again (after new tests)")
     args = parser.parse_args(argv)
     unknown = [t for t in args.targets if t not in TARGETS]
     if unknown:
@@ -153,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--sample must be at least 1, got {args.sample}")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutants, not this tree
     env.setdefault("MUJOCO_GL", "egl")
-    ok = [run_target(t, args.sample, args.seed, env) for t in args.targets or list(TARGETS)]
+    ok = [run_target(t, args.sample, args.seed, env, args.recheck) for t in args.targets or list(TARGETS)]
     return 0 if all(ok) else 1
 
 
