@@ -264,6 +264,10 @@ class LightConfig(Strict):
     # "hand_eye": carried with the hand-eye camera (a ring light); pos_mm and
     # dir are then in that camera's frame (it looks along its -z).
     mount: Literal["world", "hand_eye"] = "world"
+    # Radius of the lamp's emitting disc (reflector, diffuser, window), mm: the
+    # deferred renderer's shadows have its penumbra. 0: a point (hard shadows).
+    # A directional lamp's disc is seen from its pos_mm's distance.
+    radius_mm: float = Field(0.0, ge=0.0, le=5000.0)
 
     @model_validator(mode="after")
     def _direction(self):
@@ -478,6 +482,12 @@ class PipelineConfig(Strict):
     # hand-eye camera on the torch carriage posed over hand_eye.look_at_mm
     # (a close-up; needs hand_eye.enabled).
     camera: Literal["fixed", "hand_eye"] = "fixed"
+    camera_model: Literal["true", "calibrated"] = Field(
+        "true", description="The camera model the planner maps the seam with: the scene's own (true), or the one "
+                            "calibrated from rendered board views and registered to the table, as a shop would "
+                            "(calibrated; made once per camera configuration and cached, README 'Calibration').")
+    calibration_views: int = Field(20, ge=3, le=500, description="Board views the calibrated camera model is made "
+                                                                  "from (camera_model = calibrated).")
     step_mm: float = Field(1.0, gt=0.05, le=20.0)
     lead_in_mm: float = Field(5.0, ge=0.0, le=100.0)
     lead_out_mm: float = Field(5.0, ge=0.0, le=100.0)
