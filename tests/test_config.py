@@ -22,7 +22,9 @@ BAD_FILES = {
 }
 
 
-@pytest.mark.parametrize("path", [p for p in EXAMPLES if "sweeps" not in p.parts], ids=lambda p: p.name)
+# Sweep files (sweeps/, dev_sweeps/) are not experiments: test_sweep and test_devset load them.
+@pytest.mark.parametrize("path", [p for p in EXAMPLES if not any(part.endswith("sweeps") for part in p.parts)],
+                         ids=lambda p: p.name)
 def test_shipped_experiments_validate(path):
     config = load_experiment(path)
     assert isinstance(config, ExperimentConfig)

@@ -203,8 +203,9 @@ def test_compare_runs_each_method_on_the_same_scenes_and_reports_them_side_by_si
                           '[[axes]]\nfield = "surface.contrast"\nvalues = [0.08]\n')
     out = tmp_path / "out"
     # The sweep's own methods are replaced by --methods.
+    # --worst 0: the worst cases' re-render is test_a_sweep_named_to_escape_writes_only_inside_out's.
     assert main(["-q", "compare", str(sweep_file), "--out", str(out), "--methods", "robust,otsu", "--workers", "1",
-                 "--worst", "1"]) == 0
+                 "--worst", "0"]) == 0
     with open(out / "results.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert sorted(r["method"] for r in rows) == ["otsu", "robust"]
@@ -212,5 +213,5 @@ def test_compare_runs_each_method_on_the_same_scenes_and_reports_them_side_by_si
     assert len({r["seed"] for r in rows}) == 1 and rows[0]["surface.contrast"] == rows[1]["surface.contrast"]
     report = (out / "report.md").read_text()
     assert "robust" in report and "otsu" in report and "Where each method fails" in report
-    assert (out / "report.html").is_file() and any((out / "worst").iterdir())
+    assert (out / "report.html").is_file()
     assert "report: " in capsys.readouterr().out
