@@ -198,6 +198,9 @@ def test_skeleton_paths_orders_a_curve_and_drops_spurs():
     assert len(chain) >= 175
     assert np.all(np.abs(np.diff(chain[:, 0])) <= 1)
     assert {chain[0, 0], chain[-1, 0]} == {10.0, 189.0}
+    # Every chain point is a skeleton pixel, (u, v) = (column, row): a chain shifted by one pixel
+    # survived mutation testing (issue 18).
+    assert skel[chain[:, 1].astype(int), chain[:, 0].astype(int)].all()
 
 
 def test_split_at_corners_and_join_chains():
