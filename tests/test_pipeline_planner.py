@@ -121,3 +121,23 @@ def test_evaluate_seam_known_offsets_and_coverage():
     assert pipeline.evaluate_seam(far, truth, max_cte=5.0)["coverage"] == 0.0
     empty = pipeline.evaluate_seam(np.zeros((0, 2)), truth)
     assert empty["coverage"] == 0.0 and np.isnan(empty["cte_rmse_px"])
+
+
+def test_starting_at_the_far_end_reverses_the_gap_with_the_points():
+    # A gap widening from 1 px to 4 px along +x: planned from the +x end, the widths must come
+    # reversed with the points (a path with its widths left in the old order survived mutation
+    # testing; issue 18). Each welding point keeps the width measured where it lies.
+    camera = _tilted_camera_with_distortion()
+    s = np.linspace(-0.15, 0.15, 301)
+    world = np.column_stack([s, np.full_like(s, 0.02), np.full_like(s, 0.01)])
+    width_px = np.linspace(1.0, 4.0, len(s))
+    seam = pipeline.Seam(camera.project(world), width_px)
+    forward = pipeline.plan(seam, camera, plane_z_m=0.01, start_near_mm=(-1000.0, 0.0))
+    backward = pipeline.plan(seam, camera, plane_z_m=0.01, start_near_mm=(1000.0, 0.0))
+    f_xy, b_xy = forward.points_mm[forward.welding], backward.points_mm[backward.welding]
+    assert f_xy[0, 0] < f_xy[-1, 0] and b_xy[0, 0] > b_xy[-1, 0]
+    f_gap, b_gap = forward.gap_width_mm[forward.welding], backward.gap_width_mm[backward.welding]
+    assert f_gap[0] < f_gap[-1] and b_gap[0] > b_gap[-1]
+    # The same width at the same place whichever way the path runs (the widths interpolate
+    # linearly along x here, so within a step's share of the 3 px change).
+    np.testing.assert_allclose(np.interp(b_xy[::-1, 0], f_xy[:, 0], f_gap), b_gap[::-1], atol=0.05)
