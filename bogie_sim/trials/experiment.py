@@ -115,6 +115,7 @@ def run_trial(
     out_dir: str | Path | None = None,
     figures: bool = True,
     program=None,
+    frame=None,
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
 
@@ -138,6 +139,11 @@ def run_trial(
         Weld this exported program instead of the path planned from the
         image (``bogie-sim run --program``): the image is still rendered and
         searched, and the metrics score what the program makes the torch do.
+    frame : bogie_sim.world.render.Frame, optional
+        This scene's image, captured earlier by a trial of the same scene and
+        seed (``result.frame``): used instead of rendering again, which gives
+        the same bytes (``bogie-sim regress`` runs several detectors on one
+        render of each scene).
     """
     # Imported here so that `bogie-sim detect` never pays for MuJoCo start-up.
     from bogie_sim.world import scene as scene_mod
@@ -157,7 +163,7 @@ def run_trial(
         timings["build_s"] = time.perf_counter() - tic
         try:
             result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None,
-                                program=program)
+                                program=program, frame=frame)
         finally:
             scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
     result.metrics["mujoco_warnings"] = float(len(warned))
@@ -167,7 +173,7 @@ def run_trial(
     return result
 
 
-def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
+def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None, frame=None) -> TrialResult:
     import pipeline
     from pipeline.plane import SeamPlane
     from bogie_sim.trials import metrics as metrics_mod
@@ -182,8 +188,9 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
         from bogie_sim.reports.render_files import hand_eye_data
 
         data = hand_eye_data(scene)
-        frame = render.capture(scene, "hand_eye", data)
-    else:
+        if frame is None:
+            frame = render.capture(scene, "hand_eye", data)
+    elif frame is None:
         frame = render.capture(scene, "fixed")
     timings["render_s"] = time.perf_counter() - tic
 
