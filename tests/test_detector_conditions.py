@@ -184,3 +184,26 @@ def test_with_the_camera_a_band_wider_than_a_gap_is_a_face_not_a_seam():
     errors = _errors(gap, found)
     assert errors["cte_max_px"] < 0.5 / gap.footprint_mm and errors["coverage"] > 0.9, errors
     assert 1.5 - 2 * gap.footprint_mm < found.seams[0].info["width_median_mm"] < 3.0 + 2 * gap.footprint_mm
+
+
+def test_a_line_that_ends_on_the_plate_is_refused_when_ends_must_be_explained():
+    # A dark painted stroke 3 mm wide ending 40 mm inside a plate at both ends: locally a gap.
+    rng = np.random.default_rng(5)
+    x = np.arange(640)[None, :] * np.ones((480, 1))
+    y = np.arange(480)[:, None] * np.ones((1, 640))
+    stroke = cv2_blur(((np.abs(y - 240.0) <= 2.5) & (x > 120) & (x < 520)).astype(float))
+    image = 140.0 - 120.0 * stroke + rng.normal(0.0, 3.0, (480, 640))
+    rgb = np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    strict = pipeline.detect(rgb, method="robust", params={"require_explained_end": True})
+    assert not strict.found
+    assert any("neither where the plates end" in r["reason"] for r in strict.diagnostics["rejected"]), strict.reason
+    # A gap runs to where its plates end: with the same rule it is still found.
+    scene = make_scene(**RESOLVED)
+    found = pipeline.detect(scene.rgb, method="robust", params={"require_explained_end": True})
+    assert found.found and any(found.seams[0].info["at_plate_end"]), found.reason
+
+
+def cv2_blur(image):
+    import cv2
+
+    return cv2.GaussianBlur(image, (0, 0), 0.8)

@@ -184,6 +184,13 @@ class RobustParams(MethodParams):
         ... at most this many gap widths beyond the band's end.
     end_step_k : float
         ... to a step of both flanks at least this many (averaged) noise levels.
+    require_explained_end : bool
+        Reject a seam both of whose ends are in view and neither at a step of both flanks (the
+        plates' end faces, :func:`_reach_plate_ends`): a gap runs to where its plates end or
+        out of the frame; a painted line, a scratch or a streak of the grain ends on the
+        surface it is drawn on. Off by default: the plate-end test misses some true ends
+        (measured on the shop development scenes: 6 of 47 seams lost, against 7 of 30 false
+        seams on seam-free scenes at 640x480 removed; docs/detectors.md).
     bridge_fraction : float
         Runs without a band up to this long inside a seam are bridged (rust
         across the gap, a stretch where raking light reaches the gap floor).
@@ -259,6 +266,7 @@ class RobustParams(MethodParams):
     end_step_k: float = 4.0
     bridge_fraction: float = 0.08
     end_trim_px: float = 1.0
+    require_explained_end: bool = False
     min_relative_score: float = 0.7
     max_seams: int = 1
     hough_fallback: bool = True
@@ -802,13 +810,21 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
     width = np.interp(t_out, final.params, _running_median(vw, 9))
+    at_plate_end = [False, False]
     if p.reach_plate_ends:
-        points, width = _reach_plate_ends(grey, points, width, ctx.noise, p)
+        points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
     score = length * float(np.median(depth)) * info["valid_fraction"] * likeness
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
     margin = 0.5 * width_med + p.truncation_margin_px
     info["truncated"] = ends_at_border(points, (w, h), margin)
+    info["at_plate_end"] = list(at_plate_end)
+    # A gap runs between two plates to where they end, or on out of the frame. A dark line that
+    # ends in view at both ends with both flanks going on unchanged is drawn on a surface
+    # (a marker, a scratch, a streak of the grain), not a gap between plates.
+    if p.require_explained_end and not any(info["truncated"]) and not any(at_plate_end):
+        return None, {**info, "reason": "both ends in view and neither where the plates end: a line on a "
+                                        "surface (marker, scratch), not a gap between plates"}
     info["evidence"] = _evidence(info, threshold, min_len)
     info["confidence"] = float(np.prod(list(info["evidence"].values())))
     return (score, points, width, info), info
@@ -850,10 +866,13 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     -------
     points, width : ndarray
         With the extensions (1 px spacing), or unchanged.
+    at_plate_end : list of bool
+        For the start and the end: whether both flanks step there (the plates' end faces).
     """
     h, w = grey.shape
+    at_plate_end = [False, False]
     if len(points) < 8:
-        return points, width
+        return points, width, at_plate_end
     pieces_p, pieces_w = [points], [width]
     for end in (0, 1):
         idx = 0 if end == 0 else len(points) - 1
@@ -887,20 +906,30 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         floor = max(p.end_step_k * noise * np.sqrt(2.0 / max(p.flank_span_px, 1.0)), 1e-6)
         # Each flank's first clear step out from the band's end is its plate's end (a stronger one
         # beyond is the table's: a shadow, the next plate).
-        ends = []
-        for d in (d_left, d_right):
-            strength = np.abs(d)
-            strength[s < 1.0] = 0.0
-            above = np.flatnonzero(strength > floor)
-            if len(above) == 0:
-                break
-            k = int(above[0])
-            while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
-                k += 1
-            ends.append(float(s[k]))
-        # Either way (to a brighter or a darker table: plates differ), but at one end face.
-        if len(ends) < 2 or abs(ends[0] - ends[1]) > 2.0 * half + 2.0:
+        def first_steps(from_s):
+            found = []
+            for d in (d_left, d_right):
+                strength = np.abs(d)
+                strength[s < from_s] = 0.0
+                above = np.flatnonzero(strength > floor)
+                if len(above) == 0:
+                    return []
+                k = int(above[0])
+                while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
+                    k += 1
+                found.append(float(s[k]))
+            return found
+
+        def one_face(found):
+            # Either way (to a brighter or a darker table: plates differ), but at one end face.
+            return len(found) == 2 and abs(found[0] - found[1]) <= 2.0 * half + 2.0
+
+        ends = first_steps(1.0)
+        if not one_face(ends):
+            # The band may reach the plates' end itself: both flanks step at its tip.
+            at_plate_end[end] = one_face(first_steps(-1.0))
             continue
+        at_plate_end[end] = True
         # Never past either plate's end: a torch run off the plates is worse than a short weld.
         reach_to = min(ends)
         steps = np.arange(1.0, reach_to + 1e-9, 1.0)
@@ -911,7 +940,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         else:
             pieces_p.append(extra)
             pieces_w.append(np.full(len(extra), width[idx]))
-    return np.vstack(pieces_p), np.concatenate(pieces_w)
+    return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end
 
 
 def _evidence(info: dict, threshold: float, min_len: float) -> dict:
