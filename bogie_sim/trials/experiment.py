@@ -9,6 +9,8 @@ them together and writes what they return.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 import time
 from contextlib import contextmanager
@@ -21,7 +23,7 @@ from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml, with_
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from bogie_sim.provenance import provenance
 
-__all__ = ["TrialResult", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
+__all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
            "mujoco_warnings"]
 
 # Where the planned path starts: the seam end nearest the robot's home corner,
@@ -106,6 +108,91 @@ def _seam_to_follow(detection):
     return detection.seams[int(np.argmax(lengths))]
 
 
+def view_key(config: ExperimentConfig, seed: int) -> str:
+    """What decides a trial's scene and image: the whole config but its name and detector, and the seed.
+
+    Trials with equal keys (the same point of a sweep run by several
+    methods) see the same model and the same image bytes, so one
+    :class:`Views` renders it once for all of them.
+    """
+    data = config.model_dump(mode="json")
+    data.pop("name", None)
+    data["pipeline"].pop("detector", None)
+    data["seed"] = int(seed)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass
+class View:
+    """A built scene and the frame its trial camera took: what every method of one scene starts from."""
+
+    key: str
+    scene: object
+    frame: object
+    timings_s: dict
+    warnings: list
+
+
+class Views:
+    """The last scene and frame, kept for the next trial of the same :func:`view_key` (one entry).
+
+    Use it as a context manager around the trials of one scene (``with
+    Views() as views: run_trial(..., views=views)``): leaving it, or a trial
+    of another scene, closes the kept scene. The frame is only read by the
+    trials, never changed.
+    """
+
+    def __init__(self) -> None:
+        self.view: View | None = None
+        self.hits = 0
+
+    def get(self, config: ExperimentConfig, seed: int) -> View:
+        key = view_key(config, seed)
+        if self.view is not None and self.view.key == key:
+            self.hits += 1
+            return self.view
+        self.close()
+        self.view = _make_view(config, seed, key)
+        return self.view
+
+    def close(self) -> None:
+        if self.view is not None:
+            self.view.scene.close()
+            self.view = None
+
+    def __enter__(self) -> "Views":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _make_view(config: ExperimentConfig, seed: int, key: str = "") -> View:
+    """Build the scene and capture the trial's camera: the two steps shared by every method."""
+    from bogie_sim.world import render
+    from bogie_sim.world import scene as scene_mod
+
+    timings: dict[str, float] = {}
+    with mujoco_warnings() as warned:
+        tic = time.perf_counter()
+        scene = scene_mod.build(config, seed)
+        timings["build_s"] = time.perf_counter() - tic
+        try:
+            tic = time.perf_counter()
+            if config.pipeline.camera == "hand_eye":
+                from bogie_sim.reports.render_files import hand_eye_data
+
+                frame = render.capture(scene, "hand_eye", hand_eye_data(scene))
+            else:
+                frame = render.capture(scene, "fixed")
+            timings["render_s"] = time.perf_counter() - tic
+        except BaseException:
+            scene.close()
+            raise
+    return View(key=key, scene=scene, frame=frame, timings_s=timings, warnings=list(warned))
+
+
 def run_trial(
     config: ExperimentConfig,
     trial: str | None = None,
@@ -114,6 +201,7 @@ def run_trial(
     out_dir: str | Path | None = None,
     figures: bool = True,
     program=None,
+    views: Views | None = None,
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
 
@@ -137,10 +225,12 @@ def run_trial(
         Weld this exported program instead of the path planned from the
         image (``bogie-sim run --program``): the image is still rendered and
         searched, and the metrics score what the program makes the torch do.
+    views : Views, optional
+        Take the scene and frame from here when the previous trial had the
+        same :func:`view_key` (another method on the same scene), and leave
+        them there for the next; ``None`` builds and renders afresh and
+        frees the scene at the end. Either way the image bytes are the same.
     """
-    # Imported here so that `bogie-sim detect` never pays for MuJoCo start-up.
-    from bogie_sim.world import scene as scene_mod
-
     seed = config.seed if seed is None else int(seed)
     if seed != config.seed:
         config = config.model_copy(update={"seed": seed})
@@ -148,17 +238,21 @@ def run_trial(
         config = with_detector(config, method)
     method = config.pipeline.detector.method
     trial = safe_name(trial or config.name)
-    timings: dict[str, float] = {}
 
-    with mujoco_warnings() as warned:
-        tic = time.perf_counter()
-        scene = scene_mod.build(config, seed)
-        timings["build_s"] = time.perf_counter() - tic
-        try:
-            result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None,
-                                program=program)
-        finally:
-            scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
+    own = views is None
+    views = Views() if own else views
+    try:
+        hits = views.hits
+        view = views.get(config, seed)
+        # A view taken over cost this trial nothing: its build and render are the first trial's.
+        timings = dict(view.timings_s) if views.hits == hits else {"build_s": 0.0, "render_s": 0.0}
+        with mujoco_warnings() as warned:
+            result = _run_built(view.scene, view.frame, config, trial, method, seed, timings,
+                                keep_stages=out_dir is not None, program=program)
+        warned = view.warnings + warned
+    finally:
+        if own:
+            views.close()  # frees the scene now, not at garbage collection: sweeps run thousands
     result.metrics["mujoco_warnings"] = float(len(warned))
     result.mujoco_warnings = list(warned[:20])
     if out_dir is not None:
@@ -166,22 +260,12 @@ def run_trial(
     return result
 
 
-def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
+def _run_built(scene, frame, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
     import pipeline
     from bogie_sim.trials import metrics as metrics_mod
-    from bogie_sim.world import render
     from bogie_sim.robot import servo as robot
     from bogie_sim.world.contrast import measure_contrast
     from bogie_sim.world.scene import rng_streams
-
-    tic = time.perf_counter()
-    if config.pipeline.camera == "hand_eye":
-        from bogie_sim.reports.render_files import hand_eye_data
-
-        frame = render.capture(scene, "hand_eye", hand_eye_data(scene))
-    else:
-        frame = render.capture(scene, "fixed")
-    timings["render_s"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
     detector = config.pipeline.detector
@@ -302,19 +386,38 @@ def run_suite(
     method: str | None = None,
     progress: bool = True,
     program=None,
+    methods: list[str] | None = None,
+    figures: bool = True,
 ) -> list[TrialResult]:
     """Run named trials in order into ``out_dir``, writing ``summary.json`` after each.
 
     Summary records are rewritten after every trial so an interrupted run
     leaves a valid ``summary.json`` of what finished.
+
+    With ``methods``, every trial runs once per method into
+    ``out_dir/METHOD/TRIAL`` (each method's own ``summary.json``): a scene is
+    built and rendered once and every method detects on that same image
+    (:class:`Views`). The results come method by method, as if each
+    method's suite had run alone.
     """
     from tqdm import tqdm
 
     out_dir = output_dir(out_dir)
-    results: list[TrialResult] = []
-    bar = tqdm(configs, desc="trials", unit="trial", disable=not progress, dynamic_ncols=True)
-    for name, config in bar:
-        bar.set_postfix_str(name)
-        results.append(run_trial(config, trial=name, method=method, out_dir=out_dir, program=program))
-        write_summary(out_dir, [summary_record(r) for r in results])
-    return results
+    if methods is None:
+        folders = {method: out_dir}
+        methods = [method]
+    else:
+        folders = {m: output_dir(out_dir / m) for m in methods}
+    results: dict = {m: [] for m in methods}
+    bar = tqdm(total=len(configs) * len(methods), desc="trials", unit="trial", disable=not progress,
+               dynamic_ncols=True)
+    for name, config in configs:
+        with Views() as views:
+            for m in methods:
+                bar.set_postfix_str(f"{name} {m}" if m else name)
+                results[m].append(run_trial(config, trial=name, method=m, out_dir=folders[m], program=program,
+                                            views=views, figures=figures))
+                write_summary(folders[m], [summary_record(r) for r in results[m]])
+                bar.update(1)
+    bar.close()
+    return [r for m in methods for r in results[m]]

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from bogie_sim.world import renderers
 from bogie_sim.world.cameras import pose_from_data
 from bogie_sim.world.sensor import apply_sensor
 from bogie_sim.world.occlusion import occlusion_image, pixel_points, surface_normals
@@ -89,16 +90,18 @@ class Frame:
 
 # --------------------------------------------------------------- renderers
 def renderer_for(scene: Scene, width: int, height: int) -> mujoco.Renderer:
-    """The scene's renderer for images of ``width x height``, made once and kept.
+    """The scene's renderer for images of ``width x height``, kept until ``Scene.close()``.
 
     A ``mujoco.Renderer`` owns a GL context and its framebuffers: creating
-    one per frame would cost more than rendering. They are freed by
-    ``Scene.close()``.
+    one per frame, or per trial, would cost more than rendering. The scene
+    takes one over from an earlier scene of this thread when their contexts
+    are laid out alike (:mod:`bogie_sim.world.renderers`), and
+    ``Scene.close()`` hands it back for the next.
     """
     key = (id(scene.model), width, height)
     renderer = scene._renderers.get(key)
     if renderer is None:
-        renderer = mujoco.Renderer(scene.model, height=height, width=width)
+        renderer = renderers.take(scene.model, width, height)
         scene._renderers[key] = renderer
     return renderer
 

@@ -166,9 +166,15 @@ class Scene:
         self.geom_labels = _geom_labels(self.model)
 
     def close(self) -> None:
-        """Free the renderers' GL contexts (also done when the scene is garbage-collected)."""
+        """Hand the renderers back for the next scene of this thread (:mod:`bogie_sim.world.renderers`).
+
+        At most a couple stay alive, idle, per thread; ``renderers.free_idle()``
+        frees them (GL contexts) at once.
+        """
+        from bogie_sim.world import renderers
+
         for renderer in self._renderers.values():
-            renderer.close()
+            renderers.give_back(renderer)
         self._renderers.clear()
 
     def __enter__(self) -> "Scene":
