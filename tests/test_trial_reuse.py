@@ -1,0 +1,55 @@
+"""Work kept between trials (issue 14): a taken-over GL context and a shared frame change no byte and no metric."""
+
+import numpy as np
+
+from bogie_sim.config import ExperimentConfig
+from bogie_sim.trials.experiment import Views, run_trial, view_key
+from bogie_sim.world import render, renderers
+from bogie_sim.world import scene as scene_mod
+
+SMALL = {"width": 320, "height": 240}
+
+
+def _frames_equal(a, b) -> None:
+    for name in ("rgb", "rgb_clean", "depth", "labels", "gap_coverage"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
+    first = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}})
+    # Another joint, light, finish and seed: other meshes, texture sizes and lamps in the same context layout.
+    second = ExperimentConfig.model_validate({
+        "camera": {**SMALL, "noise": {"sigma": 0.01}}, "workpiece": {"profile": "straight", "joint": "tee"},
+        "lighting": {"preset": "low_angle"}, "surface": {"rust": {"coverage": 0.4}}, "seed": 5})
+    renderers.free_idle()
+    with scene_mod.build(first, seed=1) as scene:
+        render.capture(scene)
+        context = next(iter(scene._renderers.values()))
+    with scene_mod.build(second) as scene:
+        assert (scene.model.tex_width.tolist() != context.model.tex_width.tolist()
+                or scene.model.mesh_vertnum.tolist() != context.model.mesh_vertnum.tolist())
+        reused = render.capture(scene)
+        assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
+    renderers.free_idle()
+    with scene_mod.build(second) as scene:
+        fresh = render.capture(scene)
+        assert next(iter(scene._renderers.values())) is not context
+    _frames_equal(reused, fresh)
+
+
+def test_methods_sharing_one_frame_give_the_metrics_of_their_own_trials():
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "straight"}, "seed": 2})
+    with Views() as views:
+        paper = run_trial(config, method="paper", views=views)
+        shared = run_trial(config, method="robust", views=views)
+        assert views.hits == 1 and shared.frame is paper.frame
+    alone = run_trial(config, method="robust")
+    _frames_equal(shared.frame, alone.frame)
+    assert shared.found == alone.found
+    drop = ("time_",)
+    assert ({k: v for k, v in shared.metrics.items() if not k.startswith(drop)}
+            == {k: v for k, v in alone.metrics.items() if not k.startswith(drop)})
+    # The key ignores the detector and the name, nothing else.
+    assert view_key(paper.config, 2) == view_key(shared.config, 2) != view_key(shared.config, 3)
+    assert view_key(config, 2) != view_key(config.model_copy(update={"camera": config.camera.model_copy(
+        update={"width": 322})}), 2)
