@@ -17,10 +17,21 @@ __all__ = ["add_global_options", "apply_global_options", "print_trials", "comple
            "add_completion_parser", "add_overwrite_argument", "refuse_overwrite"]
 
 
-def add_global_options(parser: argparse.ArgumentParser) -> None:
-    from bogie_sim.provenance import provenance_line
+class _VersionAction(argparse.Action):
+    """``--version``: the provenance line, made only when asked (it reads package metadata and runs git)."""
 
-    parser.add_argument("--version", action="version", version=provenance_line())
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from bogie_sim.provenance import provenance_line
+
+        print(provenance_line())  # on stdout, as argparse's own version action
+        parser.exit()
+
+
+def add_global_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--version", action=_VersionAction, help="show the version and commit, and exit")
     loudness = parser.add_mutually_exclusive_group()
     loudness.add_argument("-q", "--quiet", action="store_true", help="no progress bars (warnings and errors still)")
     loudness.add_argument("-v", "--verbose", action="store_true",

@@ -431,6 +431,8 @@ def cmd_bench(args) -> int:
     _check_count(args.width, "--width", 32)
     _check_count(args.height, "--height", 32)
 
+    if args.startup or args.throughput:
+        return _bench_goals(args)
     if args.testbed:
         if args.out:
             from bogie_sim.files import output_file
@@ -470,6 +472,34 @@ def cmd_bench(args) -> int:
         rgb = pipeline.read_image(image)
         print(bench.format_table(bench.run_benchmark(args.width, args.height, args.repeats, rgb)))
         _bench_methods(image, args.repeats)
+    return 0
+
+
+def _bench_goals(args) -> int:
+    """``bench --startup`` / ``--throughput``: issue 14's whole-process figures into the benchmark file."""
+    import tempfile
+
+    from bogie_sim.bench.results import DEFAULT_PATH, machine, record_section
+    from bogie_sim.files import output_file
+
+    out = args.out or str(DEFAULT_PATH)
+    output_file(out, "--out")
+    for wanted, section in ((args.startup, "startup"), (args.throughput, "throughput")):
+        if not wanted:
+            continue
+        before = machine()
+        with tempfile.TemporaryDirectory() as tmp:
+            if section == "startup":
+                from bogie_sim.bench.startup import startup_figures
+
+                figures = startup_figures(Path(tmp), repeats=args.repeats)
+            else:
+                from bogie_sim.bench.throughput import throughput_figures
+
+                _check_count(args.trials, "--trials", 2)
+                figures = throughput_figures(Path(tmp), repeats=args.repeats, trials=args.trials,
+                                             demo=not args.no_demo)
+        print(f"{section}: {record_section(out, section, figures, before, args.repeats)}")
     return 0
 
 
@@ -620,7 +650,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--image", help="benchmark on this image instead of a rendered scene")
     p.add_argument("--testbed", action="store_true",
                    help="time the steps of a whole trial (build, render, detect, plan, physics) instead")
-    p.add_argument("--out", help="with --testbed: write the figures to this JSON file")
+    p.add_argument("--startup", action="store_true",
+                   help="whole-process start-up: --help, detect IMAGE, detect DIR (into the benchmark file)")
+    p.add_argument("--throughput", action="store_true",
+                   help="sweep trials per hour at 640x480 and 1280x960 on 2 workers, and make demo's run")
+    p.add_argument("--trials", type=int, default=20, help="with --throughput: trials per sweep (default 20)")
+    p.add_argument("--no-demo", action="store_true", help="with --throughput: skip timing `bogie-sim reproduce`")
+    p.add_argument("--out", help="with --testbed: write the figures to this JSON file; with --startup or "
+                                 "--throughput: the benchmark file (default bench/results.json)")
     p.set_defaults(func=cmd_bench)
 
     add_fields_parser(sub)

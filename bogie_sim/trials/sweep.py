@@ -22,7 +22,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from bogie_sim.config import ConfigError, ExperimentConfig, Strict, _describe, config_hash, load_experiment, with_overrides, with_detector
 
-__all__ = ["SweepConfig", "SweepTrial", "load_sweep", "expand", "run_sweep", "trial_record"]
+__all__ = ["SweepConfig", "SweepTrial", "load_sweep", "expand", "run_sweep", "trial_record", "trial_records"]
 
 Scalar = float | int | bool | str
 # Dask's own default is 30 s; the CLI has already checked that the port answers.
@@ -145,23 +145,54 @@ def expand(sweep: SweepConfig, base: ExperimentConfig, source: str = "sweep") ->
 
 def trial_record(config_data: dict, trial_id: str, method: str) -> dict:
     """Run one trial in a worker and return its ``summary.json`` record (picklable in and out)."""
+    return trial_records([(trial_id, method, config_data)])[0]
+
+
+def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
+    """Run one scene's trials, ``(trial_id, method, config_data)`` each, in a worker: one render, every method on it.
+
+    The methods of one sweep point see the same image bytes, so the scene
+    is built and rendered once (:class:`bogie_sim.trials.experiment.Views`).
+    Each trial's failure is its own record.
+    """
     # A worker is an entry point of its own (a Dask worker is started by the user).
     from bogie_sim.gl import use_offscreen_gl
 
     use_offscreen_gl()
     from bogie_sim.config import validate_dict
-    from bogie_sim.trials.experiment import mujoco_warnings, run_trial, summary_record
+    from bogie_sim.trials.experiment import Views, mujoco_warnings, run_trial, summary_record
 
-    config = validate_dict(config_data, source=trial_id)
-    with mujoco_warnings() as warned:
-        try:
-            return summary_record(run_trial(config, trial=trial_id, method=method, figures=False))
-        except Exception as err:  # noqa: BLE001: every failure of one trial is that trial's result
-            # A point of the sweep that cannot be built (e.g. a platband wider than
-            # the curve's radius), or whose physics blows up, is a result, not a
-            # reason to stop the other trials: it is stored with its error and
-            # shown in the report, and a rerun does not try it again.
-            return failed_record(trial_id, config, method, err, warned)
+    records = []
+    with Views() as views:
+        for trial_id, method, config_data in runs:
+            config = validate_dict(config_data, source=trial_id)
+            with mujoco_warnings() as warned:
+                try:
+                    records.append(summary_record(run_trial(config, trial=trial_id, method=method, figures=False,
+                                                            views=views)))
+                except Exception as err:  # noqa: BLE001: every failure of one trial is that trial's result
+                    # A point of the sweep that cannot be built (e.g. a platband wider than
+                    # the curve's radius), or whose physics blows up, is a result, not a
+                    # reason to stop the other trials: it is stored with its error and
+                    # shown in the report, and a rerun does not try it again.
+                    records.append(failed_record(trial_id, config, method, err, warned))
+    return records
+
+
+def _by_scene(todo: list[SweepTrial]) -> list[list[SweepTrial]]:
+    """Consecutive trials of one scene (the methods of a point and seed) as one group, in order."""
+    from bogie_sim.trials.experiment import view_key
+
+    groups: list[list[SweepTrial]] = []
+    last = None
+    for t in todo:
+        key = view_key(t.config, t.seed)
+        if groups and key == last:
+            groups[-1].append(t)
+        else:
+            groups.append([t])
+        last = key
+    return groups
 
 
 def failed_record(trial_id: str, config: ExperimentConfig, method: str, err: BaseException,
@@ -279,13 +310,13 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
     executor, submit, as_completed = _submit_dask(scheduler) if scheduler else _submit_local(workers)
     try:
         futures = {}
-        for t in todo:
-            future = submit(trial_record, t.config.model_dump(mode="json"), t.trial_id, t.method)
-            futures[future] = t
+        for group in _by_scene(todo):
+            future = submit(trial_records, [(t.trial_id, t.method, t.config.model_dump(mode="json")) for t in group])
+            futures[future] = group
         for future in as_completed(list(futures)):
-            t = futures[future]
+            group = futures[future]
             try:
-                record = future.result()
+                records = future.result()
             except BrokenProcessPool as err:
                 # The worker process died (killed, out of memory): which trial killed
                 # it is not known, so nothing is stored and a rerun resumes.
@@ -293,11 +324,12 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
                                   f"{len(store.done())} trials are stored; run the same command to resume, "
                                   f"with fewer --workers if the machine ran out of memory") from None
             except Exception as err:  # noqa: BLE001: e.g. a result that could not be sent back
-                record = failed_record(t.trial_id, t.config, t.method, err)
-            # Per trial: a resumed sweep may hold trials of two versions of the code.
-            record["provenance"] = provenance()
-            store.add(t.trial_id, t.config_hash, t.point, t.seed, record)
-            bar.update(1)
+                records = [failed_record(t.trial_id, t.config, t.method, err) for t in group]
+            for t, record in zip(group, records):
+                # Per trial: a resumed sweep may hold trials of two versions of the code.
+                record["provenance"] = provenance()
+                store.add(t.trial_id, t.config_hash, t.point, t.seed, record)
+                bar.update(1)
     finally:
         bar.close()
         store.close()
