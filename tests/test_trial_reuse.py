@@ -15,26 +15,42 @@ def _frames_equal(a, b) -> None:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
+def _forget_everything() -> None:
+    renderers.free_idle()
+    scene_mod.clear_kept()
+
+
 def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
     first = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}})
     # Another joint, light, finish and seed: other meshes, texture sizes and lamps in the same context layout.
     second = ExperimentConfig.model_validate({
         "camera": {**SMALL, "noise": {"sigma": 0.01}}, "workpiece": {"profile": "straight", "joint": "tee"},
         "lighting": {"preset": "low_angle"}, "surface": {"rust": {"coverage": 0.4}}, "seed": 5})
-    renderers.free_idle()
+    # The same geometry under another light and finish: the height field and parking pose are kept too.
+    third = second.model_copy(update={"lighting": second.lighting.model_copy(update={"preset": "diffuse"}),
+                                      "surface": first.surface})
+    _forget_everything()
     with scene_mod.build(first, seed=1) as scene:
         render.capture(scene)
         context = next(iter(scene._renderers.values()))
-    with scene_mod.build(second) as scene:
-        assert (scene.model.tex_width.tolist() != context.model.tex_width.tolist()
-                or scene.model.mesh_vertnum.tolist() != context.model.mesh_vertnum.tolist())
-        reused = render.capture(scene)
-        assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
-    renderers.free_idle()
-    with scene_mod.build(second) as scene:
-        fresh = render.capture(scene)
-        assert next(iter(scene._renderers.values())) is not context
-    _frames_equal(reused, fresh)
+        uploaded = (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist())
+    reused = {}
+    for name, config in (("second", second), ("third", third)):
+        with scene_mod.build(config) as scene:
+            if name == "second":
+                assert (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist()) != uploaded
+            reused[name] = render.capture(scene)
+            assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
+            if name == "third":
+                assert scene.height_field() is field, "the same geometry's height field was made again"
+            field = scene.height_field()
+    for name, config in (("second", second), ("third", third)):
+        _forget_everything()
+        with scene_mod.build(config) as scene:
+            fresh = render.capture(scene)
+            assert next(iter(scene._renderers.values())) is not context and scene.height_field() is not field
+        _frames_equal(reused[name], fresh)
+    assert not np.array_equal(reused["second"].rgb, reused["third"].rgb)
 
 
 def test_methods_sharing_one_frame_give_the_metrics_of_their_own_trials():

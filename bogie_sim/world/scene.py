@@ -47,6 +47,7 @@ __all__ = [
     "MODELS_DIR",
     "Scene",
     "build",
+    "clear_kept",
     "plate_render_mesh",
     "rng_streams",
 ]
@@ -146,7 +147,8 @@ class Scene:
             cell = min(occlusion.CELL_M, max(gap / occlusion.CELLS_ACROSS_GAP, 2e-5))
             area = (extent[2] - extent[0]) * (extent[3] - extent[1])
             cell = max(cell, float(np.sqrt(area / MAX_FIELD_CELLS)))
-            self._height_field = occlusion.height_field(self.workpiece.plates, extent, cell)
+            key = ("field", _plates_key(self.workpiece.plates), tuple(map(float, extent)), float(cell))
+            self._height_field = _last_of(key, lambda: occlusion.height_field(self.workpiece.plates, extent, cell))
         return self._height_field
 
     def new_data(self) -> mujoco.MjData:
@@ -182,6 +184,42 @@ class Scene:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+# ----------------------------------------------------- kept between scenes
+# The last height field and parking pose, by what they are computed from:
+# the trials of an appearance sweep share the geometry (same workpiece and
+# seed under other light, finish or noise), and the height field with the
+# distance maps it caches costs about a third of a 640x480 render.
+_LAST: dict = {}
+
+
+def _plates_key(plates) -> str:
+    """A digest of the plates' vertices and faces: equal digests, equal geometry."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for plate in plates:
+        digest.update(plate.name.encode())
+        digest.update(np.ascontiguousarray(plate.vertices_m, dtype=np.float64).tobytes())
+        digest.update(np.ascontiguousarray(plate.faces, dtype=np.int64).tobytes())
+    return digest.hexdigest()
+
+
+def clear_kept() -> None:
+    """Forget the kept height field and parking pose (the next scene computes its own)."""
+    _LAST.clear()
+
+
+def _last_of(key: tuple, make):
+    """``make()``, or the value kept from the last call with the same key (one value per kind, ``key[0]``)."""
+    kept = _LAST.get(key[0])
+    if kept is not None and kept[0] == key:
+        return kept[1]
+    _LAST.pop(key[0], None)  # drop the old value before making the new: the peak memory stays one value's
+    value = make()
+    _LAST[key[0]] = (key, value)
+    return value
 
 
 # ------------------------------------------------------------------ seeding
@@ -636,7 +674,9 @@ def build(config: ExperimentConfig, seed: int | None = None) -> Scene:
         cameras=list(cameras),
         geom_labels=labels,
         rng_sensor=rngs["sensor"],
-        park_qpos=_park_qpos(model, labels, config),
+        # The pose depends on what the rays can hit: the robot, the table's skin and the plates, and the camera.
+        park_qpos=_last_of(("park", config.robot.model, config.camera.model_dump_json(), _plates_key(workpiece.plates),
+                            tuple(map(float, table_region))), lambda: _park_qpos(model, labels, config)).copy(),
         camera_sizes={name: (c.width, c.height) for name, c in cameras.items()},
         scene_cameras=cameras,
         table_texture_extent_m=tuple(float(v) for v in table_region),
