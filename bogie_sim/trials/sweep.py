@@ -179,6 +179,12 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
     return records
 
 
+def _geometry_order(group: list[SweepTrial]) -> tuple:
+    """What decides a scene's geometry (the workpiece, its seed, the camera and robot): equal tuples, one geometry."""
+    config = group[0].config
+    return (config.workpiece.model_dump_json(), group[0].seed, config.camera.model_dump_json(), config.robot.model)
+
+
 def _by_scene(todo: list[SweepTrial]) -> list[list[SweepTrial]]:
     """Consecutive trials of one scene (the methods of a point and seed) as one group, in order."""
     from bogie_sim.trials.experiment import view_key
@@ -310,7 +316,10 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
     executor, submit, as_completed = _submit_dask(scheduler) if scheduler else _submit_local(workers)
     try:
         futures = {}
-        for group in _by_scene(todo):
+        # Scenes of one geometry one after the other: a worker keeps the last height
+        # field and parking pose (bogie_sim.world.scene), so an appearance sweep
+        # computes them once per workpiece and seed, not once per trial.
+        for group in sorted(_by_scene(todo), key=_geometry_order):
             future = submit(trial_records, [(t.trial_id, t.method, t.config.model_dump(mode="json")) for t in group])
             futures[future] = group
         for future in as_completed(list(futures)):
