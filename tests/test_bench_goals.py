@@ -1,0 +1,31 @@
+"""The benchmark file of `bogie-sim bench --startup / --throughput` (issue 14): sections kept, the sweep it times."""
+
+import json
+
+from bogie_sim.bench import throughput
+from bogie_sim.bench.results import record_section
+from bogie_sim.trials.sweep import expand, load_sweep
+
+
+def test_each_section_is_rewritten_alone_with_its_machine_and_provenance(tmp_path):
+    path = tmp_path / "bench" / "results.json"
+    path.parent.mkdir()
+    record_section(path, "startup", {"help_s": {"value": 0.2}}, {"cpus": 2, "load_1min": 0.5}, repeats=5)
+    record_section(path, "throughput", {"demo_s": {"value": 30.0}}, {"cpus": 2, "load_1min": 1.0}, repeats=5)
+    record_section(path, "startup", {"help_s": {"value": 0.25}}, {"cpus": 2, "load_1min": 0.7}, repeats=3)
+    data = json.loads(path.read_text())
+    assert data["startup"]["figures"]["help_s"]["value"] == 0.25 and data["startup"]["repeats"] == 3
+    assert data["throughput"]["figures"]["demo_s"]["value"] == 30.0
+    for section in data.values():
+        assert section["statistic"] == "median" and "git_commit" in section["provenance"]
+        assert {"cpus", "load_1min"} <= set(section["machine_after"])
+
+
+def test_the_timed_sweep_has_the_trials_asked_for_at_the_size_asked_for(tmp_path):
+    path = throughput._sweep_toml(tmp_path, 640, 480, trials=60)
+    sweep, base = load_sweep(path)
+    trials = expand(sweep, base)
+    assert len(trials) >= 60 and {t.method for t in trials} == {"robust"}
+    assert {(t.config.camera.width, t.config.camera.height) for t in trials} == {(640, 480)}
+    # Appearance only: one workpiece geometry per seed.
+    assert len({t.config.workpiece.model_dump_json() for t in trials}) == 1
