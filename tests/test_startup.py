@@ -38,3 +38,11 @@ def test_each_builtin_method_is_loaded_from_its_own_module_alone():
             "print(sorted(m for m in sys.modules if m.startswith('pipeline.methods.')))")
     out = subprocess.run([sys.executable, "-c", lone], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "['pipeline.methods.robust']", out
+
+
+def test_checking_a_method_name_loads_that_method_alone():
+    # `detect`, `run` and `reproduce` check --method without loading every detector's libraries.
+    script = ("import sys\nfrom bogie_sim.cli.main import _check_methods\n_check_methods(['robust'])\n"
+              "print(sorted(m for m in sys.modules if m.startswith('pipeline.methods.')))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['pipeline.methods.robust']", out

@@ -108,10 +108,13 @@ def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None =
 
     warn = warn or (lambda line: print(line, file=sys.stderr))
     method = method or DEFAULT_METHOD
-    if method not in pipeline.available_methods():
-        raise UserError(f"--method {method!r}: expected one of {', '.join(pipeline.available_methods())}")
     try:
-        parameters = make_params(get_method(method), params or None)
+        # Only the module of this method loads (the registry loads the others to list them on a typo).
+        info = get_method(method)
+    except ValueError:
+        raise UserError(f"--method {method!r}: expected one of {', '.join(pipeline.available_methods())}") from None
+    try:
+        parameters = make_params(info, params or None)
     except ValueError as err:
         raise UserError(f"--param for method {method!r}: {err}") from None
     if plane_z_mm is not None and not np.isfinite(plane_z_mm):

@@ -48,11 +48,14 @@ def _user_errors():
 def _check_methods(methods, flag: str = "--method") -> None:
     """A method name the registry does not know is the user's typo: one line, exit 2."""
     import pipeline
+    from pipeline.methods import get_method
 
-    known = pipeline.available_methods()
     for name in methods:
-        if name is not None and name not in known:
-            raise UserError(f"{flag} {name!r}: expected one of {', '.join(known)}")
+        try:
+            if name is not None:
+                get_method(name)  # loads this method's module only, not every detector's libraries
+        except ValueError:
+            raise UserError(f"{flag} {name!r}: expected one of {', '.join(pipeline.available_methods())}") from None
 
 
 def _check_seed(seed: int | None) -> None:
