@@ -69,3 +69,17 @@ def test_methods_sharing_one_frame_give_the_metrics_of_their_own_trials():
     assert view_key(paper.config, 2) == view_key(shared.config, 2) != view_key(shared.config, 3)
     assert view_key(config, 2) != view_key(config.model_copy(update={"camera": config.camera.model_copy(
         update={"width": 322})}), 2)
+
+
+def test_figures_drawn_in_the_background_are_the_bytes_drawn_inline(tmp_path):
+    from bogie_sim.reports.figure_worker import FigureWriter
+    from bogie_sim.reports.trial_figures import trial_figures
+
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}, "seed": 1})
+    result = run_trial(config, method="robust")
+    assert result.trace is not None
+    inline = trial_figures(result, tmp_path / "inline")
+    with FigureWriter(background=True) as drawer:
+        drawer.submit(result, tmp_path / "worker")
+        assert drawer._pool is not None or not drawer.background
+    assert inline and all((tmp_path / "worker" / p.name).read_bytes() == p.read_bytes() for p in inline)

@@ -408,16 +408,23 @@ def run_suite(
         methods = [method]
     else:
         folders = {m: output_dir(out_dir / m) for m in methods}
+    from bogie_sim.reports.figure_worker import FigureWriter
+
     results: dict = {m: [] for m in methods}
     bar = tqdm(total=len(configs) * len(methods), desc="trials", unit="trial", disable=not progress,
                dynamic_ncols=True)
-    for name, config in configs:
-        with Views() as views:
-            for m in methods:
-                bar.set_postfix_str(f"{name} {m}" if m else name)
-                results[m].append(run_trial(config, trial=name, method=m, out_dir=folders[m], program=program,
-                                            views=views, figures=figures))
-                write_summary(folders[m], [summary_record(r) for r in results[m]])
-                bar.update(1)
+    # The figures are drawn in a background process while the next trial runs; all are written on return.
+    with FigureWriter(background=len(configs) * len(methods) > 1) as drawer:
+        for name, config in configs:
+            with Views() as views:
+                for m in methods:
+                    bar.set_postfix_str(f"{name} {m}" if m else name)
+                    result = run_trial(config, trial=name, method=m, out_dir=folders[m], program=program,
+                                       views=views, figures=False)
+                    if figures and result.trace is not None:
+                        drawer.submit(result, folders[m] / result.trial)
+                    results[m].append(result)
+                    write_summary(folders[m], [summary_record(r) for r in results[m]])
+                    bar.update(1)
     bar.close()
     return [r for m in methods for r in results[m]]
