@@ -48,11 +48,14 @@ def _user_errors():
 def _check_methods(methods, flag: str = "--method") -> None:
     """A method name the registry does not know is the user's typo: one line, exit 2."""
     import pipeline
+    from pipeline.methods import get_method
 
-    known = pipeline.available_methods()
     for name in methods:
-        if name is not None and name not in known:
-            raise UserError(f"{flag} {name!r}: expected one of {', '.join(known)}")
+        try:
+            if name is not None:
+                get_method(name)  # loads this method's module only, not every detector's libraries
+        except ValueError:
+            raise UserError(f"{flag} {name!r}: expected one of {', '.join(pipeline.available_methods())}") from None
 
 
 def _check_seed(seed: int | None) -> None:
@@ -273,10 +276,9 @@ def cmd_reproduce(args) -> int:
     _check_budget(args, estimate_suite([config for _, config in suite], runs_per_config=len(methods),
                                        source="reproduce"))
     output_dir(args.out, "--out")
-    all_results = []
-    for method in methods:
-        # DIR/METHOD/TRIAL whatever the number of methods: a script finds a trial in the same place.
-        all_results += run_suite(suite, Path(args.out) / method, method=method)
+    # DIR/METHOD/TRIAL whatever the number of methods: a script finds a trial in the same place.
+    # Each test's scene is rendered once for all methods.
+    all_results = run_suite(suite, Path(args.out), methods=methods, figures=args.figures)
     # One summary.json for all methods, side by side, as the README names it.
     write_summary(args.out, [summary_record(r) for r in all_results])
     title = "The paper's 8 tests, reproduced" if len(suite) == 8 else f"The paper's tests, {len(suite)} of 8, reproduced"
@@ -433,6 +435,8 @@ def cmd_bench(args) -> int:
     _check_count(args.width, "--width", 32)
     _check_count(args.height, "--height", 32)
 
+    if args.startup or args.throughput:
+        return _bench_goals(args)
     if args.testbed:
         if args.out:
             from bogie_sim.files import output_file
@@ -472,6 +476,34 @@ def cmd_bench(args) -> int:
         rgb = pipeline.read_image(image)
         print(bench.format_table(bench.run_benchmark(args.width, args.height, args.repeats, rgb)))
         _bench_methods(image, args.repeats)
+    return 0
+
+
+def _bench_goals(args) -> int:
+    """``bench --startup`` / ``--throughput``: issue 14's whole-process figures into the benchmark file."""
+    import tempfile
+
+    from bogie_sim.bench.results import DEFAULT_PATH, machine, record_section
+    from bogie_sim.files import output_file
+
+    out = args.out or str(DEFAULT_PATH)
+    output_file(out, "--out")
+    for wanted, section in ((args.startup, "startup"), (args.throughput, "throughput")):
+        if not wanted:
+            continue
+        before = machine()
+        with tempfile.TemporaryDirectory() as tmp:
+            if section == "startup":
+                from bogie_sim.bench.startup import startup_figures
+
+                figures = startup_figures(Path(tmp), repeats=args.repeats)
+            else:
+                from bogie_sim.bench.throughput import throughput_figures
+
+                _check_count(args.trials, "--trials", 2)
+                figures = throughput_figures(Path(tmp), repeats=args.repeats, trials=args.trials,
+                                             demo=not args.no_demo)
+        print(f"{section}: {record_section(out, section, figures, before, args.repeats)}")
     return 0
 
 
@@ -570,6 +602,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=None, help="camera width (default: the tests' 1280)")
     p.add_argument("--height", type=int, default=None, help="camera height (default: the tests' 960)")
     p.add_argument("--tests", type=int, default=None, help="run only the first N of each joint type")
+    p.add_argument("--figures", action=argparse.BooleanOptionalAction, default=True,
+                   help="write each trial's figures (default); --no-figures writes the data and the report only")
     p.add_argument("--ablation", action="store_true",
                    help="the published method, each paper_plus addition alone and all of them: ablation.csv, "
                         "a sensitivity figure and the report")
@@ -621,7 +655,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--image", help="benchmark on this image instead of a rendered scene")
     p.add_argument("--testbed", action="store_true",
                    help="time the steps of a whole trial (build, render, detect, plan, physics) instead")
-    p.add_argument("--out", help="with --testbed: write the figures to this JSON file")
+    p.add_argument("--startup", action="store_true",
+                   help="whole-process start-up: --help, detect IMAGE, detect DIR (into the benchmark file)")
+    p.add_argument("--throughput", action="store_true",
+                   help="sweep trials per hour at 640x480 and 1280x960 on 2 workers, and make demo's run")
+    p.add_argument("--trials", type=int, default=20, help="with --throughput: trials per sweep (default 20)")
+    p.add_argument("--no-demo", action="store_true", help="with --throughput: skip timing `bogie-sim reproduce`")
+    p.add_argument("--out", help="with --testbed: write the figures to this JSON file; with --startup or "
+                                 "--throughput: the benchmark file (default bench/results.json)")
     p.set_defaults(func=cmd_bench)
 
     from bogie_sim.cli.calibrate import add_calibrate_parser

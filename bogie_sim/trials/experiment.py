@@ -9,6 +9,8 @@ them together and writes what they return.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 import time
 from contextlib import contextmanager
@@ -21,7 +23,7 @@ from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml, with_
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from bogie_sim.provenance import provenance
 
-__all__ = ["TrialResult", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
+__all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
            "mujoco_warnings"]
 
 # Where the planned path starts: the seam end nearest the robot's home corner,
@@ -98,13 +100,104 @@ class TrialResult:
     contrast: dict = field(default_factory=dict)
     mujoco_warnings: list = field(default_factory=list)  # the first few, verbatim
     program: object = None  # the G-code program welded instead of the plan (pipeline.export.GcodeProgram)
-    scan: object = None  # the hand-eye scan the path came from ([scan]; bogie_sim.trials.scan.ScanResult)
 
 
 def _seam_to_follow(detection):
     """The longest detected seam: the testbed's scenes hold one joint each."""
     lengths = [np.sum(np.linalg.norm(np.diff(s.points_px, axis=0), axis=1)) for s in detection.seams]
     return detection.seams[int(np.argmax(lengths))]
+
+
+def view_key(config: ExperimentConfig, seed: int) -> str:
+    """What decides a trial's scene and image: the whole config but its name and detector, and the seed.
+
+    Trials with equal keys (the same point of a sweep run by several
+    methods) see the same model and the same image bytes, so one
+    :class:`Views` renders it once for all of them.
+    """
+    data = config.model_dump(mode="json")
+    data.pop("name", None)
+    data["pipeline"].pop("detector", None)
+    data["seed"] = int(seed)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass
+class View:
+    """A built scene and the frame its trial camera took: what every method of one scene starts from."""
+
+    key: str
+    scene: object
+    frame: object
+    timings_s: dict
+    warnings: list
+    data: object = None  # the hand-eye camera's MjData, or None for the fixed camera
+
+
+class Views:
+    """The last scene and frame, kept for the next trial of the same :func:`view_key` (one entry).
+
+    Use it as a context manager around the trials of one scene (``with
+    Views() as views: run_trial(..., views=views)``): leaving it, or a trial
+    of another scene, closes the kept scene. The frame is only read by the
+    trials, never changed.
+    """
+
+    def __init__(self, frame=None) -> None:
+        self.view: View | None = None
+        self.hits = 0
+        # A frame rendered earlier for the first scene asked for (run_trial's frame=): not rendered again.
+        self._frame = frame
+
+    def get(self, config: ExperimentConfig, seed: int) -> View:
+        key = view_key(config, seed)
+        if self.view is not None and self.view.key == key:
+            self.hits += 1
+            return self.view
+        self.close()
+        self.view = _make_view(config, seed, key, frame=self._frame)
+        self._frame = None
+        return self.view
+
+    def close(self) -> None:
+        if self.view is not None:
+            self.view.scene.close()
+            self.view = None
+
+    def __enter__(self) -> "Views":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _make_view(config: ExperimentConfig, seed: int, key: str = "", frame=None) -> View:
+    """Build the scene and capture the trial's camera: the two steps shared by every method."""
+    from bogie_sim.world import render
+    from bogie_sim.world import scene as scene_mod
+
+    timings: dict[str, float] = {}
+    with mujoco_warnings() as warned:
+        tic = time.perf_counter()
+        scene = scene_mod.build(config, seed)
+        timings["build_s"] = time.perf_counter() - tic
+        try:
+            tic = time.perf_counter()
+            data = None  # the robot's state the hand-eye camera is posed by (the calibration reuses it)
+            if config.pipeline.camera == "hand_eye":
+                from bogie_sim.reports.render_files import hand_eye_data
+
+                data = hand_eye_data(scene)
+                if frame is None:
+                    frame = render.capture(scene, "hand_eye", data)
+            elif frame is None:
+                frame = render.capture(scene, "fixed")
+            timings["render_s"] = time.perf_counter() - tic
+        except BaseException:
+            scene.close()
+            raise
+    return View(key=key, scene=scene, frame=frame, timings_s=timings, warnings=list(warned), data=data)
 
 
 def run_trial(
@@ -115,6 +208,7 @@ def run_trial(
     out_dir: str | Path | None = None,
     figures: bool = True,
     program=None,
+    views: Views | None = None,
     frame=None,
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
@@ -139,15 +233,17 @@ def run_trial(
         Weld this exported program instead of the path planned from the
         image (``bogie-sim run --program``): the image is still rendered and
         searched, and the metrics score what the program makes the torch do.
+    views : Views, optional
+        Take the scene and frame from here when the previous trial had the
+        same :func:`view_key` (another method on the same scene), and leave
+        them there for the next; ``None`` builds and renders afresh and
+        frees the scene at the end. Either way the image bytes are the same.
     frame : bogie_sim.world.render.Frame, optional
         This scene's image, captured earlier by a trial of the same scene and
         seed (``result.frame``): used instead of rendering again, which gives
         the same bytes (``bogie-sim regress`` runs several detectors on one
-        render of each scene).
+        render of each scene). Not with ``views``.
     """
-    # Imported here so that `bogie-sim detect` never pays for MuJoCo start-up.
-    from bogie_sim.world import scene as scene_mod
-
     seed = config.seed if seed is None else int(seed)
     if seed != config.seed:
         config = config.model_copy(update={"seed": seed})
@@ -155,17 +251,23 @@ def run_trial(
         config = with_detector(config, method)
     method = config.pipeline.detector.method
     trial = safe_name(trial or config.name)
-    timings: dict[str, float] = {}
 
-    with mujoco_warnings() as warned:
-        tic = time.perf_counter()
-        scene = scene_mod.build(config, seed)
-        timings["build_s"] = time.perf_counter() - tic
-        try:
-            result = _run_built(scene, config, trial, method, seed, timings, keep_stages=out_dir is not None,
-                                program=program, frame=frame)
-        finally:
-            scene.close()  # frees the GL context now, not at garbage collection: sweeps run thousands
+    if frame is not None and views is not None:
+        raise ValueError("run_trial: give frame or views, not both")
+    own = views is None
+    views = Views(frame) if own else views
+    try:
+        hits = views.hits
+        view = views.get(config, seed)
+        # A view taken over cost this trial nothing: its build and render are the first trial's.
+        timings = dict(view.timings_s) if views.hits == hits else {"build_s": 0.0, "render_s": 0.0}
+        with mujoco_warnings() as warned:
+            result = _run_built(view.scene, view.frame, view.data, config, trial, method, seed, timings,
+                                keep_stages=out_dir is not None, program=program)
+        warned = view.warnings + warned
+    finally:
+        if own:
+            views.close()  # frees the scene now, not at garbage collection: sweeps run thousands
     result.metrics["mujoco_warnings"] = float(len(warned))
     result.mujoco_warnings = list(warned[:20])
     if out_dir is not None:
@@ -173,26 +275,13 @@ def run_trial(
     return result
 
 
-def _run_built(scene, config, trial, method, seed, timings, keep_stages, program=None, frame=None) -> TrialResult:
+def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
     import pipeline
     from pipeline.plane import SeamPlane
     from bogie_sim.trials import metrics as metrics_mod
-    from bogie_sim.world import render
     from bogie_sim.robot import servo as robot
     from bogie_sim.world.contrast import measure_contrast
     from bogie_sim.world.scene import rng_streams
-
-    tic = time.perf_counter()
-    data = None
-    if config.pipeline.camera == "hand_eye":
-        from bogie_sim.reports.render_files import hand_eye_data
-
-        data = hand_eye_data(scene)
-        if frame is None:
-            frame = render.capture(scene, "hand_eye", data)
-    elif frame is None:
-        frame = render.capture(scene, "fixed")
-    timings["render_s"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
     detector = config.pipeline.detector
@@ -204,35 +293,26 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
     timings["detect_s"] = time.perf_counter() - tic
 
     truth = scene.truth
-    scanned = None
-    if config.scan.enabled and program is None:
-        # A seam longer than a view: the path comes from the hand-eye scan along the coarse one.
-        from bogie_sim.trials.scan import scan_seam
-
-        scanned = scan_seam(scene, config, frame, detection, HOME_MM)
-        timings.update(scanned.timings_s)
-    found = detection.found or program is not None if scanned is None else scanned.path is not None
-    result = TrialResult(trial=trial, config=config, seed=seed, method=method, found=found,
-                         metrics={}, timings_s=timings, reason=detection.reason if scanned is None else scanned.reason,
-                         frame=frame, detection=detection, truth=truth, scan=scanned)
+    result = TrialResult(trial=trial, config=config, seed=seed, method=method,
+                         found=detection.found or program is not None,
+                         metrics={}, timings_s=timings, reason=detection.reason,
+                         frame=frame, detection=detection, truth=truth)
 
     if result.found:
         tic = time.perf_counter()
-        seam = _seam_to_follow(detection) if program is None and scanned is None else None
+        seam = _seam_to_follow(detection) if program is None else None
         if seam is not None and seam.confidence is not None:
             # What the detector predicted, beside what the trial measured (the sweep's reliability table).
             result.metrics["confidence"] = float(seam.confidence)
         planned = {}  # camera model -> the path planned with it
-        if scanned is None:
-            for model_name, camera in _planner_cameras(config, scene, frame, data, timings, program).items():
-                planned[model_name] = pipeline.plan(
-                    seam, camera, plane_z_m=truth.surface_z_m,
-                    step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
-                    lead_out_mm=config.pipeline.lead_out_mm,
-                    travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
-                )
-        path = (program.to_weld_path() if program is not None else scanned.path if scanned is not None
-                else planned.get("calibrated", planned.get("true")))
+        for model_name, camera in _planner_cameras(config, scene, frame, data, timings, program).items():
+            planned[model_name] = pipeline.plan(
+                seam, camera, plane_z_m=truth.surface_z_m,
+                step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
+                lead_out_mm=config.pipeline.lead_out_mm,
+                travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
+            )
+        path = program.to_weld_path() if program is not None else planned.get("calibrated", planned.get("true"))
         timings["plan_s"] = time.perf_counter() - tic - timings.get("calibrate_s", 0.0)
 
         tic = time.perf_counter()
@@ -244,7 +324,7 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
         # resampled: the vision error is measured on them.
         detected_mm = path.points_mm[path.welding]
         # Scored on what the camera shows (a close-up or oblique view holds part of the seam).
-        seen = metrics_mod.in_view(truth, frame.seam_in_view) if scanned is None else truth  # a scan: the whole seam
+        seen = metrics_mod.in_view(truth, frame.seam_in_view)
         if "calibrated" in planned:
             # Calibration error apart from vision and tracking error, as `reproduce --realistic` splits them.
             result.metrics = metrics_mod.score_split(trace, seen if seen is not None else truth, path,
@@ -260,10 +340,6 @@ def _run_built(scene, config, trial, method, seed, timings, keep_stages, program
         result.metrics.update(process_metrics(path, trace, program, seam_mm=truth.centreline_m[:, :2] * 1000.0))
     else:
         result.metrics = {"coverage": 0.0}
-    if scanned is not None:
-        from bogie_sim.trials.scan import scan_metrics
-
-        result.metrics.update(scan_metrics(scanned))
     visible = frame.seam_in_view
     result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
 
@@ -338,12 +414,7 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
         report.trial_figures(result, trial_dir)
     # The record also says which rule decided each boundary and each seam candidate (issue 17).
     decisions = result.detection.decisions() if result.detection is not None else {}
-    scan = {"scan": result.scan.record()} if result.scan is not None else {}
-    if result.scan is not None and figures:
-        from bogie_sim.reports.scan_figure import write_scan_figure
-
-        write_scan_figure(result, trial_dir / "scan.png")
-    write_json_atomic(trial_dir / "record.json", {**summary_record(result), "decisions": decisions, **scan,
+    write_json_atomic(trial_dir / "record.json", {**summary_record(result), "decisions": decisions,
                                                   "provenance": provenance()})
 
 
@@ -360,19 +431,45 @@ def run_suite(
     method: str | None = None,
     progress: bool = True,
     program=None,
+    methods: list[str] | None = None,
+    figures: bool = True,
 ) -> list[TrialResult]:
     """Run named trials in order into ``out_dir``, writing ``summary.json`` after each.
 
     Summary records are rewritten after every trial so an interrupted run
     leaves a valid ``summary.json`` of what finished.
+
+    With ``methods``, every trial runs once per method into
+    ``out_dir/METHOD/TRIAL`` (each method's own ``summary.json``): a scene is
+    built and rendered once and every method detects on that same image
+    (:class:`Views`). The results come method by method, as if each
+    method's suite had run alone.
     """
     from tqdm import tqdm
 
     out_dir = output_dir(out_dir)
-    results: list[TrialResult] = []
-    bar = tqdm(configs, desc="trials", unit="trial", disable=not progress, dynamic_ncols=True)
-    for name, config in bar:
-        bar.set_postfix_str(name)
-        results.append(run_trial(config, trial=name, method=method, out_dir=out_dir, program=program))
-        write_summary(out_dir, [summary_record(r) for r in results])
-    return results
+    if methods is None:
+        folders = {method: out_dir}
+        methods = [method]
+    else:
+        folders = {m: output_dir(out_dir / m) for m in methods}
+    from bogie_sim.reports.figure_worker import FigureWriter
+
+    results: dict = {m: [] for m in methods}
+    bar = tqdm(total=len(configs) * len(methods), desc="trials", unit="trial", disable=not progress,
+               dynamic_ncols=True)
+    # The figures are drawn in a background process while the next trial runs; all are written on return.
+    with FigureWriter(background=len(configs) * len(methods) > 1) as drawer:
+        for name, config in configs:
+            with Views() as views:
+                for m in methods:
+                    bar.set_postfix_str(f"{name} {m}" if m else name)
+                    result = run_trial(config, trial=name, method=m, out_dir=folders[m], program=program,
+                                       views=views, figures=False)
+                    if figures and result.trace is not None:
+                        drawer.submit(result, folders[m] / result.trial)
+                    results[m].append(result)
+                    write_summary(folders[m], [summary_record(r) for r in results[m]])
+                    bar.update(1)
+    bar.close()
+    return [r for m in methods for r in results[m]]

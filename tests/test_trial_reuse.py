@@ -1,0 +1,85 @@
+"""Work kept between trials (issue 14): a taken-over GL context and a shared frame change no byte and no metric."""
+
+import numpy as np
+
+from bogie_sim.config import ExperimentConfig
+from bogie_sim.trials.experiment import Views, run_trial, view_key
+from bogie_sim.world import render, renderers
+from bogie_sim.world import scene as scene_mod
+
+SMALL = {"width": 320, "height": 240}
+
+
+def _frames_equal(a, b) -> None:
+    for name in ("rgb", "rgb_clean", "depth", "labels", "gap_coverage"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def _forget_everything() -> None:
+    renderers.free_idle()
+    scene_mod.clear_kept()
+
+
+def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
+    first = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}})
+    # Another joint, light, finish and seed: other meshes, texture sizes and lamps in the same context layout.
+    second = ExperimentConfig.model_validate({
+        "camera": {**SMALL, "noise": {"sigma": 0.01}}, "workpiece": {"profile": "straight", "joint": "tee"},
+        "lighting": {"preset": "low_angle"}, "surface": {"rust": {"coverage": 0.4}}, "seed": 5})
+    # The same geometry under another light and finish: the height field and parking pose are kept too.
+    third = second.model_copy(update={"lighting": second.lighting.model_copy(update={"preset": "diffuse"}),
+                                      "surface": first.surface})
+    _forget_everything()
+    with scene_mod.build(first, seed=1) as scene:
+        render.capture(scene)
+        context = next(iter(scene._renderers.values()))
+        uploaded = (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist())
+    reused = {}
+    for name, config in (("second", second), ("third", third)):
+        with scene_mod.build(config) as scene:
+            if name == "second":
+                assert (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist()) != uploaded
+            reused[name] = render.capture(scene)
+            assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
+            if name == "third":
+                assert scene.height_field() is field, "the same geometry's height field was made again"
+            field = scene.height_field()
+    for name, config in (("second", second), ("third", third)):
+        _forget_everything()
+        with scene_mod.build(config) as scene:
+            fresh = render.capture(scene)
+            assert next(iter(scene._renderers.values())) is not context and scene.height_field() is not field
+        _frames_equal(reused[name], fresh)
+    assert not np.array_equal(reused["second"].rgb, reused["third"].rgb)
+
+
+def test_methods_sharing_one_frame_give_the_metrics_of_their_own_trials():
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "straight"}, "seed": 2})
+    with Views() as views:
+        paper = run_trial(config, method="paper", views=views)
+        shared = run_trial(config, method="robust", views=views)
+        assert views.hits == 1 and shared.frame is paper.frame
+    alone = run_trial(config, method="robust")
+    _frames_equal(shared.frame, alone.frame)
+    assert shared.found == alone.found
+    drop = ("time_",)
+    assert ({k: v for k, v in shared.metrics.items() if not k.startswith(drop)}
+            == {k: v for k, v in alone.metrics.items() if not k.startswith(drop)})
+    # The key ignores the detector and the name, nothing else.
+    assert view_key(paper.config, 2) == view_key(shared.config, 2) != view_key(shared.config, 3)
+    assert view_key(config, 2) != view_key(config.model_copy(update={"camera": config.camera.model_copy(
+        update={"width": 322})}), 2)
+
+
+def test_figures_drawn_in_the_background_are_the_bytes_drawn_inline(tmp_path):
+    from bogie_sim.reports.figure_worker import FigureWriter
+    from bogie_sim.reports.trial_figures import trial_figures
+
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}, "seed": 1})
+    result = run_trial(config, method="robust")
+    assert result.trace is not None
+    inline = trial_figures(result, tmp_path / "inline")
+    with FigureWriter(background=True) as drawer:
+        drawer.submit(result, tmp_path / "worker")
+        assert drawer._pool is not None or not drawer.background
+    assert inline and all((tmp_path / "worker" / p.name).read_bytes() == p.read_bytes() for p in inline)
