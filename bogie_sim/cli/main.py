@@ -14,6 +14,7 @@ from pathlib import Path
 from bogie_sim.cli.errors import EXIT_USAGE, UserError
 from bogie_sim.cli.overrides import add_fields_parser, add_set_argument, apply_sets
 from bogie_sim.cli.view_scene import add_view_parser
+from bogie_sim.cli.learned import add_learned_parsers
 from bogie_sim.cli.conventions import (add_completion_parser, add_global_options, add_overwrite_argument,
                                       apply_global_options, print_trials, refuse_overwrite)
 from bogie_sim.gl import use_offscreen_gl
@@ -622,6 +623,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="with --testbed: write the figures to this JSON file")
     p.set_defaults(func=cmd_bench)
 
+    add_learned_parsers(sub)
     add_fields_parser(sub)
     add_view_parser(sub)
     add_completion_parser(sub)

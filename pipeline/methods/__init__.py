@@ -129,9 +129,9 @@ def make_params(info: MethodInfo, params=None):
 
 # The built-in methods and the module that registers each.
 _BUILTIN = {"robust": "robust", "paper": "paper", "paper_plus": "paper_plus", "otsu": "classic",
-            "roi_threshold": "classic"}
+            "roi_threshold": "classic", "learned": "learned"}
 
 
 def _load_builtin() -> None:
     # Importing registers them; done lazily so that importing the registry is cheap.
-    from . import classic, paper, paper_plus, robust  # noqa: F401
+    from . import classic, learned, paper, paper_plus, robust  # noqa: F401

@@ -1,0 +1,74 @@
+"""`bogie-sim dataset-score`: detectors on a data set's split, scored in mm against its labels.
+
+Vision only (no weld is run): the detected seam is mapped through the item's
+camera onto the seam plane and compared with the true centre line over the
+stations in view. An item succeeds as a sweep trial does (found, coverage of
+the seam in view >= 95 %, maximum cross-track error within ``max_cte_mm``).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = ["score_item", "score_split"]
+
+
+def score_item(data: Path, record: dict, method: str) -> dict:
+    """One item's detection by ``method`` against its labels: found, CTE in px and mm, coverage, time."""
+    import pipeline
+    from pipeline.camera import CameraModel
+    from pipeline.plane import seam_to_plane_mm
+
+    bgr = cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR)
+    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    start = time.perf_counter()
+    detection = pipeline.detect(rgb, method=method)
+    ms = 1000.0 * (time.perf_counter() - start)
+    seam = record["seam"]
+    in_view = np.asarray(seam["in_view"], bool)
+    out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
+           "lighting": record["point"].get("lighting.preset"), "reason": detection.reason}
+    if not detection.found or in_view.sum() < 2:
+        return out | {"cte_max_mm": float("nan"), "coverage": 0.0}
+    camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
+    truth_mm = np.asarray(seam["points_mm"], float)[in_view]
+    xy_mm, _ = seam_to_plane_mm(detection.seams[0], camera, float(np.mean(truth_mm[:, 2])) * 1e-3)
+    ok = np.all(np.isfinite(xy_mm), axis=1)
+    mm = pipeline.evaluate_seam(xy_mm[ok], truth_mm[:, :2], unit="mm", max_cte=2.0)
+    px = pipeline.evaluate_seam(detection.seams[0].points_px, np.asarray(seam["polyline"], float)[in_view], unit="px")
+    return out | {"cte_max_mm": mm["cte_max_mm"], "cte_rmse_mm": mm["cte_rmse_mm"], "coverage": mm["coverage"],
+                  "cte_rmse_px": px["cte_rmse_px"]}
+
+
+def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: float = 1.0, progress=None) -> dict:
+    """Every item of ``split`` through every method: per-item rows and per-method summaries."""
+    data = Path(data)
+    records = [json.loads((data / "items" / f"{line.strip()}.json").read_text())
+               for line in (data / f"{split}.txt").read_text().splitlines() if line.strip()]
+    rows = []
+    for record in records:
+        for method in methods:
+            row = score_item(data, record, method)
+            row["success"] = bool(row["found"] and row["coverage"] >= 0.95 and row["cte_max_mm"] <= max_cte_mm)
+            rows.append(row)
+            if progress is not None:
+                progress(row)
+    summary = {}
+    for method in methods:
+        mine = [r for r in rows if r["method"] == method]
+        diffuse = [r for r in mine if r["lighting"] == "diffuse"]
+        found = [r for r in mine if r["found"]]
+        summary[method] = {
+            "items": len(mine), "success": sum(r["success"] for r in mine),
+            "success_rate": sum(r["success"] for r in mine) / max(len(mine), 1),
+            "found": len(found), "diffuse_items": len(diffuse),
+            "diffuse_success": sum(r["success"] for r in diffuse),
+            "median_cte_max_mm": float(np.median([r["cte_max_mm"] for r in found])) if found else float("nan"),
+            "median_ms": float(np.median([r["ms"] for r in mine])) if mine else float("nan"),
+        }
+    return {"data": str(data), "split": split, "max_cte_mm": max_cte_mm, "summary": summary, "rows": rows}

@@ -1,0 +1,109 @@
+"""The testbed as a data generator (`bogie-sim dataset`) and the learned detector (`--method learned`)."""
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+import pipeline
+from bogie_sim.cli.main import main
+from bogie_sim.learned.train import TrainRecipe, _sample, augment
+from bogie_sim.resources import experiments_dir
+from bogie_sim.trials.dataset import SPLITS, build_dataset, split_of
+from bogie_sim.trials.sweep import load_sweep
+from pipeline.methods import get_method, make_params
+from pipeline.methods.learned import SHIPPED_WEIGHTS
+
+FIXED = Path(__file__).parent / "data" / "learned"
+
+
+def test_split_is_drawn_per_point_in_the_stated_fractions():
+    splits = [split_of(i, 0) for i in range(1200)]
+    assert [split_of(i, 0) for i in range(100, 200)] == splits[100:200]  # a point's split is its own
+    for name, fraction in SPLITS:
+        # Binomial: the standard deviation of the fraction is <= 0.0133 at n = 1200; about 4 of them.
+        assert abs(splits.count(name) / 1200 - fraction) < 0.055
+    assert [split_of(i, 1) for i in range(200)] != splits[:200]
+
+
+def test_dataset_writes_images_masks_coco_and_resumes(tmp_path):
+    base = experiments_dir() / "examples" / "parabolic.toml"
+    sweep_file = tmp_path / "tiny.toml"
+    sweep_file.write_text(f'name = "tiny"\nbase = "{base}"\nmode = "random"\nsamples = 1\nseed_start = 5\n'
+                          '[overrides]\n"camera.width" = 160\n"camera.height" = 120\n'
+                          '[[axes]]\nfield = "lighting.intensity"\nrange = [0.8, 1.2]\n')
+    sweep, config = load_sweep(sweep_file)
+    out = tmp_path / "ds"
+    first = build_dataset(sweep, config, out, sweep_path="tiny.toml")
+    assert first["rendered"] == 1 and first["total"] == 1
+    coco = json.loads((out / "annotations.json").read_text())
+    image, ann = coco["images"][0], coco["annotations"][0]
+    assert coco["categories"][0]["name"] == "seam" and ann["image_id"] == image["id"]
+    rgb = cv2.imread(str(out / image["file_name"]))
+    gap = cv2.imread(str(out / image["gap_mask"]), cv2.IMREAD_GRAYSCALE)
+    parts = cv2.imread(str(out / image["parts_mask"]), cv2.IMREAD_GRAYSCALE)
+    assert rgb.shape == (120, 160, 3) and gap.shape == parts.shape == (120, 160)
+    assert set(np.unique(gap)) <= {0, 255} and ((gap > 0) == (parts == 4)).all()
+    # The labelled centre line runs along the gap mask: its in-view stations lie within a pixel
+    # of a gap pixel (the gap is ~1 px wide here; projection and rasterisation each give 0.5 px).
+    polyline = np.asarray(ann["polyline"])[np.asarray(ann["in_view"])]
+    distance = cv2.distanceTransform((gap == 0).astype(np.uint8), cv2.DIST_L2, 5)
+    near = distance[np.clip(np.rint(polyline[:, 1]).astype(int), 0, 119), np.clip(np.rint(polyline[:, 0]).astype(int), 0, 159)]
+    assert np.mean(near <= 1.5) > 0.9
+    assert len(ann["gap_width_px"]) == len(ann["gap_width_mm"]) == len(ann["polyline"])
+    assert json.loads((out / image["camera"]).read_text())["width"] == 160
+    assert (out / f"{image['split']}.txt").read_text().split() == [image["item"]]
+    assert "lighting.intensity" in (out / "README.md").read_text()
+    before = (out / "annotations.json").read_bytes()
+    again = build_dataset(sweep, config, out, sweep_path="tiny.toml")
+    assert again["rendered"] == 0 and again["skipped"] == 1
+    assert (out / "annotations.json").read_bytes() == before
+
+
+def test_augmentations_are_seeded_and_change_the_photograph():
+    rng = np.random.default_rng(0)
+    rgb = (rng.random((60, 80, 3)) * 200 + 20).astype(np.uint8)
+    recipe = TrainRecipe()
+    a = augment(rgb, np.random.default_rng(3), recipe)
+    assert a.shape == rgb.shape and a.dtype == np.uint8
+    assert np.array_equal(a, augment(rgb, np.random.default_rng(3), recipe))
+    assert not np.array_equal(a, rgb)
+    gap = np.zeros((240, 320), np.float32)
+    gap[:, 150:154] = 1.0
+    x, t = _sample(("id", np.repeat(np.repeat(rgb, 4, 0), 4, 1)[:240, :320], gap), np.random.default_rng(1), recipe)
+    assert x.shape == (3, recipe.crop_px, recipe.crop_px) and t.shape == (1, recipe.crop_px, recipe.crop_px)
+    assert 0.0 <= t.min() and t.max() <= 1.0
+
+
+def test_learned_parameters_are_checked():
+    info = get_method("learned")
+    with pytest.raises(ValueError, match="threshold"):
+        make_params(info, {"threshold": 1.5})
+    with pytest.raises(ValueError, match="weights"):
+        make_params(info, {"weights": "/no/such/file.onnx"})
+
+
+def _fixed_set():
+    truth = json.loads((FIXED / "truth.json").read_text())
+    for name, entry in truth["images"].items():
+        rgb = cv2.cvtColor(cv2.imread(str(FIXED / name)), cv2.COLOR_BGR2RGB)
+        yield name, rgb, entry
+
+
+def test_shipped_weights_still_give_the_stated_accuracy():
+    # The weights travel with the package (pyproject package-data) and are a few MB at most.
+    assert SHIPPED_WEIGHTS.is_file() and SHIPPED_WEIGHTS.stat().st_size < 5_000_000
+    truth = json.loads((FIXED / "truth.json").read_text())
+    errors = []
+    for name, rgb, entry in _fixed_set():
+        detection = pipeline.detect(rgb, method="learned")
+        if entry["seam"]:
+            assert detection.found, f"{name}: {detection.reason}"
+            polyline = np.asarray(entry["polyline_px"])[np.asarray(entry["in_view"])]
+            errors.append(pipeline.evaluate_seam(detection.seams[0].points_px, polyline)["cte_rmse_px"])
+        else:
+            assert not detection.found, f"{name}: a seam found on an image without one"
+    # truth.json states what the shipped weights gave on this set when they were made, and the margin.
+    assert np.median(errors) <= truth["stated_median_cte_rmse_px"] + truth["margin_px"]
