@@ -39,6 +39,8 @@ from bogie_sim.resources import experiment_path, models_dir
 assert bogie_sim.__file__.startswith({str(site)!r}), bogie_sim.__file__
 assert pipeline.__file__.startswith({str(site)!r}), pipeline.__file__
 assert (models_dir() / "scene.xml").is_file() and experiment_path("paper", "straight_1.toml").is_file()
+from pipeline.methods.learned import SHIPPED_WEIGHTS
+assert SHIPPED_WEIGHTS.is_file(), SHIPPED_WEIGHTS  # the learned detector's weights are package data
 codes = [main(["render", "mine.toml", "--out", "rendered"]), main(["run", "mine.toml", "--dry-run", "--out", "never"]),
          main(["reproduce", "--dry-run", "--out", "never"])]
 print(json.dumps(codes))

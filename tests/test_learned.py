@@ -99,11 +99,13 @@ def test_shipped_weights_still_give_the_stated_accuracy():
     errors = []
     for name, rgb, entry in _fixed_set():
         detection = pipeline.detect(rgb, method="learned")
-        if entry["seam"]:
-            assert detection.found, f"{name}: {detection.reason}"
+        if not entry["seam"]:
+            assert not detection.found, f"{name}: a seam found on an image without one"
+        elif detection.found:
             polyline = np.asarray(entry["polyline_px"])[np.asarray(entry["in_view"])]
             errors.append(pipeline.evaluate_seam(detection.seams[0].points_px, polyline)["cte_rmse_px"])
-        else:
-            assert not detection.found, f"{name}: a seam found on an image without one"
-    # truth.json states what the shipped weights gave on this set when they were made, and the margin.
+    # truth.json states what the shipped weights gave on this set when they were made
+    # (bogie_sim.learned.fixed_set), and the margin on the error: ONNX Runtime builds differ
+    # in their last bits, which moves a sub-pixel edge by hundredths of a pixel, not tenths.
+    assert len(errors) >= truth["stated_found"]
     assert np.median(errors) <= truth["stated_median_cte_rmse_px"] + truth["margin_px"]

@@ -70,7 +70,17 @@ def cmd_dataset_score(args) -> int:
     if not (Path(args.data) / f"{args.split}.txt").is_file():
         raise UserError(f"{args.data}: no {args.split}.txt (expected a folder written by `bogie-sim dataset`)")
     out = output_file(args.out, "--out") if args.out else None
-    result = score_split(args.data, args.split, methods, args.max_cte_mm)
+    from bogie_sim.cli.main import _parse_params
+
+    from pipeline.methods import get_method, make_params
+
+    params = {methods[0]: _parse_params(args.param)} if args.param else None
+    if params:
+        try:
+            make_params(get_method(methods[0]), params[methods[0]])
+        except ValueError as err:
+            raise UserError(f"--param: {err}") from None
+    result = score_split(args.data, args.split, methods, args.max_cte_mm, params=params)
     for method, s in result["summary"].items():
         print(f"{method}: {s['success']}/{s['items']} within {args.max_cte_mm:g} mm "
               f"({100 * s['success_rate']:.0f} %), diffuse light {s['diffuse_success']}/{s['diffuse_items']}, "
@@ -92,7 +102,7 @@ def add_learned_parsers(sub) -> None:
     p = sub.add_parser("train", help="train the learned seam segmenter on a data set (needs bogie-sim[train])")
     p.add_argument("--data", required=True, help="data set folder written by `bogie-sim dataset`")
     p.add_argument("--out", required=True, help="output folder (model.onnx, model card, curves)")
-    p.add_argument("--epochs", type=int, default=12, help="training epochs (default 12)")
+    p.add_argument("--epochs", type=int, default=16, help="training epochs (default 16)")
     p.add_argument("--minutes", type=float, default=25.0, help="stop after this many minutes (default 25)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, crops and augmentation (default 0)")
     p.set_defaults(func=cmd_train)
@@ -102,5 +112,6 @@ def add_learned_parsers(sub) -> None:
     p.add_argument("--split", default="test", choices=["train", "val", "test"], help="split scored (default test)")
     p.add_argument("--methods", default="learned,robust", help="comma-separated detectors (default learned,robust)")
     p.add_argument("--max-cte-mm", type=float, default=1.0, help="success bound on the max cross-track error (default 1)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="parameter of the first method (VALUE as JSON)")
     p.add_argument("--out", help="write every item's scores to this JSON file")
     p.set_defaults(func=cmd_dataset_score)

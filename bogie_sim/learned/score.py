@@ -18,7 +18,7 @@ import numpy as np
 __all__ = ["score_item", "score_split"]
 
 
-def score_item(data: Path, record: dict, method: str) -> dict:
+def score_item(data: Path, record: dict, method: str, params: dict | None = None) -> dict:
     """One item's detection by ``method`` against its labels: found, CTE in px and mm, coverage, time."""
     import pipeline
     from pipeline.camera import CameraModel
@@ -27,7 +27,7 @@ def score_item(data: Path, record: dict, method: str) -> dict:
     bgr = cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR)
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     start = time.perf_counter()
-    detection = pipeline.detect(rgb, method=method)
+    detection = pipeline.detect(rgb, method=method, params=params)
     ms = 1000.0 * (time.perf_counter() - start)
     seam = record["seam"]
     in_view = np.asarray(seam["in_view"], bool)
@@ -45,7 +45,8 @@ def score_item(data: Path, record: dict, method: str) -> dict:
                   "cte_rmse_px": px["cte_rmse_px"]}
 
 
-def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: float = 1.0, progress=None) -> dict:
+def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: float = 1.0, progress=None,
+                params: dict | None = None) -> dict:
     """Every item of ``split`` through every method: per-item rows and per-method summaries."""
     data = Path(data)
     records = [json.loads((data / "items" / f"{line.strip()}.json").read_text())
@@ -53,7 +54,7 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
     rows = []
     for record in records:
         for method in methods:
-            row = score_item(data, record, method)
+            row = score_item(data, record, method, (params or {}).get(method))
             row["success"] = bool(row["found"] and row["coverage"] >= 0.95 and row["cte_max_mm"] <= max_cte_mm)
             rows.append(row)
             if progress is not None:
@@ -72,3 +73,38 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
             "median_ms": float(np.median([r["ms"] for r in mine])) if mine else float("nan"),
         }
     return {"data": str(data), "split": split, "max_cte_mm": max_cte_mm, "summary": summary, "rows": rows}
+
+
+def examples_figure(data: str | Path, ids: list[str], path: Path, title: str) -> Path:
+    """Rows of (frame with the detected seam, the network's gap probability) for a few items."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import pipeline
+    from bogie_sim.reports.trial_figures import save_figure
+    from pipeline.methods.learned import segment
+
+    data = Path(data)
+    fig, axes = plt.subplots(len(ids), 2, figsize=(7.5, 2.9 * len(ids)), squeeze=False)
+    for row, item in zip(axes, ids):
+        record = json.loads((data / "items" / f"{item}.json").read_text())
+        rgb = cv2.cvtColor(cv2.imread(str(data / record["file_name"])), cv2.COLOR_BGR2RGB)
+        detection = pipeline.detect(rgb, method="learned")
+        prob, _ = segment(rgb)
+        row[0].imshow(rgb)
+        truth = np.asarray(record["seam"]["polyline"])[np.asarray(record["seam"]["in_view"], bool)]
+        row[0].plot(truth[:, 0], truth[:, 1], color="lime", lw=0.8, label="truth")
+        if detection.found:
+            s = detection.seams[0].points_px
+            row[0].plot(s[:, 0], s[:, 1], color="red", lw=0.8, ls="--", label="learned")
+        row[0].set_title(f"{item}: {record['point'].get('lighting.preset')}, {record['seam']['joint_type']}"
+                         + ("" if detection.found else " (no seam found)"), fontsize=8)
+        row[1].imshow(prob, cmap="magma", vmin=0, vmax=1)
+        row[1].set_title("network: gap probability (320 px input)", fontsize=8)
+        for ax in row:
+            ax.set_axis_off()
+    axes[0, 0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(title, fontsize=9)
+    return save_figure(fig, path)

@@ -4,7 +4,7 @@ Recipe (every number is a :class:`TrainRecipe` field, written to the model card)
 
 - each sample: a training image reduced to the network's scale (long side
   ``side_px``) times a random zoom, the gap mask reduced with it by area
-  averaging (the target is the fraction of each pixel that is gap);
+  averaging (the target: the pixels more than ``touch_fraction`` gap);
 - shop-photograph augmentations on the whole reduced image, before the
   normalisation the detector applies (:mod:`pipeline.methods.learned_input`):
   exposure (gain and gamma), colour cast (a gain per channel), defocus blur,
@@ -36,13 +36,14 @@ __all__ = ["TrainRecipe", "train", "load_split", "augment"]
 
 @dataclass(frozen=True)
 class TrainRecipe:
-    epochs: int = 12
+    epochs: int = 16
     steps_per_epoch: int = 25
     batch: int = 8
     crop_px: int = 112
     side_px: int = 320
     zoom: tuple[float, float] = (0.75, 1.3)
     seam_crop_fraction: float = 0.7
+    touch_fraction: float = 0.05  # a reduced pixel is gap in the target when more than this of it is
     lr: float = 5e-3
     weight_decay: float = 1e-4
     widths: tuple[int, ...] = (8, 16, 32, 64, 128)
@@ -72,11 +73,19 @@ def load_split(data: Path, split: str) -> list[tuple[str, np.ndarray, np.ndarray
     return out
 
 
-def _reduce(rgb: np.ndarray, gap: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+def _reduce(rgb: np.ndarray, gap: np.ndarray, scale: float, touch: float) -> tuple[np.ndarray, np.ndarray]:
+    """The image reduced by area averaging, and the target: 1 where a reduced pixel holds more than ``touch`` of gap.
+
+    Not the fraction itself: a gap narrower than a pixel of the network's
+    image covers less than half of every pixel it crosses, and a mask thresholded
+    at 0.5 would break up. The band of pixels it touches is unbroken, on
+    average one network pixel wider than the gap (:mod:`pipeline.methods.learned`
+    takes that pixel off the width).
+    """
     h, w = gap.shape
     size = (max(MULTIPLE, int(round(w * scale))), max(MULTIPLE, int(round(h * scale))))
-    return (cv2.resize(rgb, size, interpolation=cv2.INTER_AREA),
-            cv2.resize(gap, size, interpolation=cv2.INTER_AREA))
+    fraction = cv2.resize(gap, size, interpolation=cv2.INTER_AREA)
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), (fraction > touch).astype(np.float32)
 
 
 def augment(rgb: np.ndarray, rng: np.random.Generator, r: TrainRecipe) -> np.ndarray:
@@ -103,7 +112,7 @@ def _sample(item, rng: np.random.Generator, r: TrainRecipe) -> tuple[np.ndarray,
     """One augmented ``(3, crop, crop)`` input and its ``(1, crop, crop)`` target."""
     _, rgb, gap = item
     scale = r.side_px / float(max(gap.shape)) * np.exp(rng.uniform(np.log(r.zoom[0]), np.log(r.zoom[1])))
-    small, target = _reduce(rgb, gap, scale)
+    small, target = _reduce(rgb, gap, scale, r.touch_fraction)
     x = normalise(augment(small, rng, r))
     c = r.crop_px
     # An image smaller than the crop is padded (edge values, no gap).
@@ -112,7 +121,7 @@ def _sample(item, rng: np.random.Generator, r: TrainRecipe) -> tuple[np.ndarray,
         x = np.pad(x, ((0, 0), (0, ph), (0, pw)), mode="edge")
         target = np.pad(target, ((0, ph), (0, pw)))
     h, w = target.shape
-    ys, xs = np.nonzero(target > 0.25)
+    ys, xs = np.nonzero(target > 0.5)
     if len(ys) and rng.random() < r.seam_crop_fraction:
         k = int(rng.integers(len(ys)))
         y0 = int(np.clip(ys[k] - c // 2 + rng.integers(-c // 3, c // 3 + 1), 0, h - c))
@@ -144,7 +153,7 @@ def _validate(torch, model, val, r: TrainRecipe) -> dict:
     losses, inter, total = [], 0.0, 0.0
     with torch.no_grad():
         for _, rgb, gap in val:
-            small, target = _reduce(rgb, gap, r.side_px / float(max(gap.shape)))
+            small, target = _reduce(rgb, gap, r.side_px / float(max(gap.shape)), r.touch_fraction)
             x = pad_to_multiple(normalise(small))
             t = np.zeros(x.shape[1:], np.float32)
             t[: target.shape[0], : target.shape[1]] = target
@@ -257,4 +266,32 @@ def train(data: str | Path, out: str | Path, recipe: TrainRecipe = TrainRecipe()
                             f"trained on {len(train_set)} testbed images ({annotations['info']['description']}), "
                             f"validated on {len(val)}")
     summary["figure"] = str(figure)
+    write_text_atomic(out / "model_card.md", model_card(summary, data))
     return summary
+
+
+def model_card(summary: dict, data: Path) -> str:
+    """The model card: what the network is, the data it saw (from the data set's own card), the recipe, its curves."""
+    r = summary["recipe"]
+    d = summary["data"]
+    card = (data / "README.md").read_text() if (data / "README.md").is_file() else ""
+    trained_on = (f"{d['train']} training and {d['val']} validation images of {d['description']} "
+                  f"(rendered only: no real photograph)")
+    lines = [
+        "# Model card: seam_unet.onnx", "",
+        f"U-Net, widths {r['widths']}, {summary['parameters']:,} parameters; input: the frame reduced to a long "
+        f"side of {r['side_px']} px, each channel normalised over the image; output: the probability that a pixel "
+        "is gap.", "",
+        f"**Trained on**: {trained_on}.", "",
+        f"Best validation Dice {summary['best_val_dice']:.3f} at epoch {summary['best_epoch']} of {r['epochs']} "
+        f"(the {d['val']} validation images)" + (", stopped early by the time limit" if summary["stopped_early"] else "") + ".", "",
+        "## Recipe", "", "`bogie-sim train --data DIR --out MODEL` with the defaults: ", "",
+        "| field | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in r.items()]
+    lines += ["", "## Curves", "", "![training curves](training_curves.png)", "",
+              "| epoch | train loss | val loss | val Dice | minutes |", "|---|---|---|---|---|"]
+    lines += [f"| {h['epoch']} | {h['train_loss']:.4f} | {h['val_loss']:.4f} | {h['val_dice']:.3f} | {h['minutes']:.1f} |"
+              for h in summary["history"]]
+    if card:
+        lines += ["", "## The training data (its card)", "", ("\n" + card).replace("\n# ", "\n### ").replace("\n## ", "\n#### ").strip()]
+    return "\n".join(lines) + "\n"
