@@ -1,6 +1,7 @@
 """A learned seam detector: a small U-Net finds the gap, classic stages measure it.
 
-1. the frame reduced (area averaging) to the network's scale, its long side
+1. where isolated extreme pixels are many (:mod:`pipeline.stages.impulse`),
+   a 3x3 median first; the frame reduced (area averaging) to the network's scale, its long side
    ``input_side_px``, normalised (:mod:`pipeline.methods.learned_input`);
 2. the U-Net (ONNX Runtime, one thread; weights trained only on the
    testbed's renders, ``weights/seam_unet.md``) gives each pixel's
@@ -94,6 +95,9 @@ class LearnedParams(MethodParams):
         flank (median along it): a plate's outer edge, which the network also
         marks, is a shallower band (0.17-0.20 on the seam-free frame of
         ``tests/data/learned``, 0.28-0.47 on validation seams).
+    impulse_fraction : float
+        Above this fraction of isolated extreme pixels the network sees the
+        frame through a 3x3 median.
     """
 
     weights: str = ""
@@ -112,6 +116,7 @@ class LearnedParams(MethodParams):
     truncation_margin_px: float = 4.0
     max_candidates: int = 4
     min_relative_depth: float = 0.22
+    impulse_fraction: float = 0.002
 
     def __post_init__(self):
         self._require([
@@ -130,6 +135,7 @@ class LearnedParams(MethodParams):
             (self.truncation_margin_px >= 0.0, "truncation_margin_px must be >= 0"),
             (self.max_candidates >= 1, "max_candidates must be >= 1"),
             (0.0 <= self.min_relative_depth < 1.0, "min_relative_depth must be in [0, 1)"),
+            (0.0 <= self.impulse_fraction <= 1.0, "impulse_fraction must be in [0, 1]"),
         ])
         if self.weights and not Path(self.weights).is_file():
             raise ValueError(f"weights: no such ONNX file {self.weights!r}")
@@ -293,7 +299,13 @@ def detect_learned(rgb: np.ndarray, params: LearnedParams | None = None, keep_st
         return Detection(found=found, method="learned", image_size=(w0, h0), seams=seams, timings_ms=timer.ms,
                          stages=stages, diagnostics=diag, reason=reason)
 
-    prob, scale = segment(rgb, p.input_side_px, p.weights)
+    raw = to_grey(rgb, p.grey_weights)
+    grey, impulses = remove_impulses(raw)
+    # Isolated extreme pixels (dead pixels, spatter, salt-and-pepper) are no part of a seam, and
+    # the network never saw them: where there are more than a few, it sees the image through a
+    # 3x3 median (replacing only the pixels found leaves their lighter neighbours as lines).
+    seen = cv2.medianBlur(rgb, 3) if impulses.fraction > p.impulse_fraction else rgb
+    prob, scale = segment(seen, p.input_side_px, p.weights)
     timer.lap("network")
     chains, n_chains = _candidate_chains(prob, p)
     diag.update(scale=scale, n_chains=n_chains, gap_fraction=float((prob > p.threshold).mean()))
@@ -309,7 +321,6 @@ def detect_learned(rgb: np.ndarray, params: LearnedParams | None = None, keep_st
     if not sure:
         return finish(False, [], f"no seam: mean gap probability along the best line {chains[0][1]:.2f} "
                                  f"< {p.min_mean_probability:.2f}")
-    grey, impulses = remove_impulses(to_grey(rgb, p.grey_weights))
     refined = [_refine(grey, c, m, scale, p) for c, m in sure[: p.max_candidates]]
     diag["candidates"] = [{"mean_probability": r.mean_probability, "edge_valid_fraction": r.valid_fraction,
                            "relative_depth": r.relative_depth, "score": float(r.score)} for r in refined]
