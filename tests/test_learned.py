@@ -109,3 +109,16 @@ def test_shipped_weights_still_give_the_stated_accuracy():
     # in their last bits, which moves a sub-pixel edge by hundredths of a pixel, not tenths.
     assert len(errors) >= truth["stated_found"]
     assert np.median(errors) <= truth["stated_median_cte_rmse_px"] + truth["margin_px"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["train", "--data", "no_such_folder", "--out", "m"], "no annotations.json"),
+    (["dataset-score", "no_such_folder"], "no test.txt"),
+    (["dataset-score", str(FIXED), "--methods", "learned,nothing"], "'nothing': expected one of"),
+])
+def test_bad_input_is_one_line(argv, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err, err
+    assert not (tmp_path / "m").exists()
