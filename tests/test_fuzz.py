@@ -103,6 +103,9 @@ def seeds_of(method: str) -> list[int]:
 KNOWN = {
     # The method as published has no test of a seam's evidence against noise (issue 17 keeps it so).
     ("paper", 361): "the paper's method as published finds a seam in salt-and-pepper noise",
+    # The same two cases of it that paper is dealt since `learned` made six methods (case s goes to method s % 6).
+    ("paper", 878): "the paper's method as published finds a seam in salt-and-pepper noise",
+    ("paper", 1442): "the paper's method as published finds a seam in salt-and-pepper noise",
 }
 
 
