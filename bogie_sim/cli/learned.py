@@ -42,14 +42,14 @@ def cmd_dataset(args) -> int:
 def cmd_train(args) -> int:
     from bogie_sim.learned.train import TrainRecipe, train
 
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        raise UserError("training needs PyTorch: pip install 'bogie-sim[train]'") from None
     if not (Path(args.data) / "annotations.json").is_file():
         raise UserError(f"--data {args.data}: no annotations.json (expected a folder written by `bogie-sim dataset`)")
     if args.epochs < 1:
         raise UserError(f"--epochs {args.epochs}: expected a whole number of at least 1")
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        raise UserError("training needs PyTorch: pip install 'bogie-sim[train]'") from None
     recipe = TrainRecipe(epochs=args.epochs, seed=args.seed, minutes=args.minutes)
     result = train(args.data, args.out, recipe)
     print(f"{args.out}: {result['onnx']} (best val dice {result['best_val_dice']:.3f} at epoch "
