@@ -358,7 +358,7 @@ def detect_learned(rgb: np.ndarray, params: LearnedParams | None = None, keep_st
     info = {"mean_probability": mean_prob, "edge_valid_fraction": valid_fraction,
             "edge_width_fraction": float(np.isfinite(edge_widths).mean()),
             "relative_depth": best.relative_depth,
-            "width_median_px": float(np.median(widths)), "mask_width_fraction": float(good.mean()),
+            "width_median_px": float(np.median(widths)), "width_found_fraction": float(good.mean()),
             "residual_rms_px": float(curve.residual_rms_px), "impulses": impulses.to_dict()}
     confidence = float(np.clip(mean_prob, 0.0, 1.0))
     seam = Seam(out_pts, widths, info, confidence=confidence, truncated=truncated)
