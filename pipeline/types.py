@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Seam", "Detection", "start_first", "ends_at_border"]
+__all__ = ["Seam", "Detection", "start_first", "ends_at_border", "detection_finisher"]
 
 
 def ends_at_border(points: np.ndarray, image_size: tuple[int, int], margin_px: float) -> tuple[bool, bool]:
@@ -191,3 +191,17 @@ class Detection:
             "timings_ms": {k: float(v) for k, v in self.timings_ms.items()},
             "reason": self.reason,
         }
+
+
+def detection_finisher(method: str, image_size: tuple[int, int], timer, stages: dict, diagnostics: dict):
+    """``finish(found, seams, reason) -> Detection`` for a method: its total time and what it kept, in one place.
+
+    ``timer`` is the method's :class:`pipeline.timing.StageTimer`; ``stages`` and
+    ``diagnostics`` are the dicts the method fills as it goes.
+    """
+    def finish(found: bool, seams: list, reason: str) -> Detection:
+        timer.ms["total"] = sum(timer.ms.values())
+        return Detection(found=found, method=method, image_size=image_size, seams=seams, timings_ms=timer.ms,
+                         stages=stages, diagnostics=diagnostics, reason=reason)
+
+    return finish

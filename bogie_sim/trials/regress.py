@@ -53,6 +53,10 @@ DEGRADATIONS = {
     "otsu": {"median_size": 1, "opening_size": 1},
     # No median before the threshold: heavy_rust's rust is taken for the seam (0.1 -> 63 mm).
     "roi_threshold": {"median_size": 1},
+    # The network sees the image at half its input size (160 px instead of 320): hard_light's
+    # gap width 0.35 -> 0.73 mm RMS, parabolic's coverage 0.956 -> 0.888. (A ten times stiffer
+    # spline, robust's degradation, regressed no scene of learned's.)
+    "learned": {"input_side_px": 160},
 }
 
 

@@ -42,7 +42,7 @@ from ..stages.profile import normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import fit_spline_curve
 from ..timing import StageTimer
-from ..types import Detection, Seam, ends_at_border, start_first
+from ..types import Detection, detection_finisher, Seam, ends_at_border, start_first
 from . import MethodParams, register_method
 from .learned_input import net_scale, normalise, pad_to_multiple, reduce_image
 
@@ -294,10 +294,7 @@ def detect_learned(rgb: np.ndarray, params: LearnedParams | None = None, keep_st
     stages: dict[str, np.ndarray] = {}
     diag: dict = {"params": p.to_dict()}
 
-    def finish(found, seams, reason):
-        timer.ms["total"] = sum(timer.ms.values())
-        return Detection(found=found, method="learned", image_size=(w0, h0), seams=seams, timings_ms=timer.ms,
-                         stages=stages, diagnostics=diag, reason=reason)
+    finish = detection_finisher("learned", (w0, h0), timer, stages, diag)
 
     raw = to_grey(rgb, p.grey_weights)
     grey, impulses = remove_impulses(raw)

@@ -54,7 +54,7 @@ from ..stages.profile import noise_level, normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
-from ..types import Detection, Seam, ends_at_border, start_first
+from ..types import Detection, detection_finisher, Seam, ends_at_border, start_first
 from . import MethodParams, register_method
 
 __all__ = ["RobustParams", "detect_robust"]
@@ -1045,10 +1045,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     stages: dict[str, np.ndarray] = {}
     diag: dict = {"params": p.to_dict()}
 
-    def finish(found, seams, reason):
-        timer.ms["total"] = sum(timer.ms.values())
-        return Detection(found=found, method="robust", image_size=(w0, h0), seams=seams, timings_ms=timer.ms,
-                         stages=stages, diagnostics=diag, reason=reason)
+    finish = detection_finisher("robust", (w0, h0), timer, stages, diag)
 
     grey_full = to_grey(rgb, p.grey_weights)
     # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
