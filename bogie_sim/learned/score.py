@@ -22,22 +22,25 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
     """One item's detection by ``method`` against its labels: found, CTE in px and mm, coverage, time."""
     import pipeline
     from pipeline.camera import CameraModel
-    from pipeline.plane import seam_to_plane_mm
+    from pipeline.plane import SeamPlane, seam_to_plane_mm
 
     bgr = cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR)
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-    start = time.perf_counter()
-    detection = pipeline.detect(rgb, method=method, params=params)
-    ms = 1000.0 * (time.perf_counter() - start)
     seam = record["seam"]
     in_view = np.asarray(seam["in_view"], bool)
+    camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
+    truth_mm = np.asarray(seam["points_mm"], float)
+    plane_z_m = float(np.mean(truth_mm[:, 2])) * 1e-3
+    start = time.perf_counter()
+    # As in a trial: the detector knows the camera and the seam plane (a method that uses them judges in mm).
+    detection = pipeline.detect(rgb, method=method, params=params, plane=SeamPlane(camera, plane_z_m))
+    ms = 1000.0 * (time.perf_counter() - start)
     out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
            "lighting": record["point"].get("lighting.preset"), "reason": detection.reason}
     if not detection.found or in_view.sum() < 2:
         return out | {"cte_max_mm": float("nan"), "coverage": 0.0}
-    camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
-    truth_mm = np.asarray(seam["points_mm"], float)[in_view]
-    xy_mm, _ = seam_to_plane_mm(detection.seams[0], camera, float(np.mean(truth_mm[:, 2])) * 1e-3)
+    truth_mm = truth_mm[in_view]
+    xy_mm, _ = seam_to_plane_mm(detection.seams[0], camera, plane_z_m)
     ok = np.all(np.isfinite(xy_mm), axis=1)
     mm = pipeline.evaluate_seam(xy_mm[ok], truth_mm[:, :2], unit="mm", max_cte=2.0)
     px = pipeline.evaluate_seam(detection.seams[0].points_px, np.asarray(seam["polyline"], float)[in_view], unit="px")
