@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/bogie-sim reproduce --out runs/paper
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=15
 
 # The regression guard: every method against experiments/baseline.json, every degradation of
 # bogie_sim/trials/regress.py's catalogue caught (CI's second step; minutes: full-size renders).

@@ -138,8 +138,13 @@ def test_params_dict_overrides_defaults():
     assert detection.diagnostics["params"]["fit_degree"] == 2
 
 
-def test_method_registry_takes_a_second_method():
+def test_method_registry_takes_a_second_method(monkeypatch):
     from dataclasses import dataclass
+
+    from pipeline import methods
+
+    # Registered for this test only: other tests see the shipped methods (each needs a baseline).
+    monkeypatch.setattr(methods, "_REGISTRY", dict(methods._REGISTRY))
 
     @dataclass
     class NothingParams:

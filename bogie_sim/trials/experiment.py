@@ -100,6 +100,7 @@ class TrialResult:
     contrast: dict = field(default_factory=dict)
     mujoco_warnings: list = field(default_factory=list)  # the first few, verbatim
     program: object = None  # the G-code program welded instead of the plan (pipeline.export.GcodeProgram)
+    scan: object = None  # the hand-eye scan the path came from ([scan]; bogie_sim.trials.scan.ScanResult)
 
 
 def _seam_to_follow(detection):
@@ -293,26 +294,35 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
     timings["detect_s"] = time.perf_counter() - tic
 
     truth = scene.truth
-    result = TrialResult(trial=trial, config=config, seed=seed, method=method,
-                         found=detection.found or program is not None,
-                         metrics={}, timings_s=timings, reason=detection.reason,
-                         frame=frame, detection=detection, truth=truth)
+    scanned = None
+    if config.scan.enabled and program is None:
+        # A seam longer than a view: the path comes from the hand-eye scan along the coarse one.
+        from bogie_sim.trials.scan import scan_seam
+
+        scanned = scan_seam(scene, config, frame, detection, HOME_MM)
+        timings.update(scanned.timings_s)
+    found = detection.found or program is not None if scanned is None else scanned.path is not None
+    result = TrialResult(trial=trial, config=config, seed=seed, method=method, found=found,
+                         metrics={}, timings_s=timings, reason=detection.reason if scanned is None else scanned.reason,
+                         frame=frame, detection=detection, truth=truth, scan=scanned)
 
     if result.found:
         tic = time.perf_counter()
-        seam = _seam_to_follow(detection) if program is None else None
+        seam = _seam_to_follow(detection) if program is None and scanned is None else None
         if seam is not None and seam.confidence is not None:
             # What the detector predicted, beside what the trial measured (the sweep's reliability table).
             result.metrics["confidence"] = float(seam.confidence)
         planned = {}  # camera model -> the path planned with it
-        for model_name, camera in _planner_cameras(config, scene, frame, data, timings, program).items():
-            planned[model_name] = pipeline.plan(
-                seam, camera, plane_z_m=truth.surface_z_m,
-                step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
-                lead_out_mm=config.pipeline.lead_out_mm,
-                travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
-            )
-        path = program.to_weld_path() if program is not None else planned.get("calibrated", planned.get("true"))
+        if scanned is None:
+            for model_name, camera in _planner_cameras(config, scene, frame, data, timings, program).items():
+                planned[model_name] = pipeline.plan(
+                    seam, camera, plane_z_m=truth.surface_z_m,
+                    step_mm=config.pipeline.step_mm, lead_in_mm=config.pipeline.lead_in_mm,
+                    lead_out_mm=config.pipeline.lead_out_mm,
+                    travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM,
+                )
+        path = (program.to_weld_path() if program is not None else scanned.path if scanned is not None
+                else planned.get("calibrated", planned.get("true")))
         timings["plan_s"] = time.perf_counter() - tic - timings.get("calibrate_s", 0.0)
 
         tic = time.perf_counter()
@@ -324,7 +334,7 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
         # resampled: the vision error is measured on them.
         detected_mm = path.points_mm[path.welding]
         # Scored on what the camera shows (a close-up or oblique view holds part of the seam).
-        seen = metrics_mod.in_view(truth, frame.seam_in_view)
+        seen = metrics_mod.in_view(truth, frame.seam_in_view) if scanned is None else truth  # a scan: the whole seam
         if "calibrated" in planned:
             # Calibration error apart from vision and tracking error, as `reproduce --realistic` splits them.
             result.metrics = metrics_mod.score_split(trace, seen if seen is not None else truth, path,
@@ -340,6 +350,10 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
         result.metrics.update(process_metrics(path, trace, program, seam_mm=truth.centreline_m[:, :2] * 1000.0))
     else:
         result.metrics = {"coverage": 0.0}
+    if scanned is not None:
+        from bogie_sim.trials.scan import scan_metrics
+
+        result.metrics.update(scan_metrics(scanned))
     visible = frame.seam_in_view
     result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
 
@@ -414,7 +428,12 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
         report.trial_figures(result, trial_dir)
     # The record also says which rule decided each boundary and each seam candidate (issue 17).
     decisions = result.detection.decisions() if result.detection is not None else {}
-    write_json_atomic(trial_dir / "record.json", {**summary_record(result), "decisions": decisions,
+    scan = {"scan": result.scan.record()} if result.scan is not None else {}
+    if result.scan is not None and figures:
+        from bogie_sim.reports.scan_figure import write_scan_figure
+
+        write_scan_figure(result, trial_dir / "scan.png")
+    write_json_atomic(trial_dir / "record.json", {**summary_record(result), "decisions": decisions, **scan,
                                                   "provenance": provenance()})
 
 
