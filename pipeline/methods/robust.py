@@ -21,10 +21,11 @@ plate edges) and for sub-pixel accuracy:
    ragged border inside the gap (light reaching its floor), the centre is
    taken from the other, cut edge (:func:`_anchor_ragged`);
 5. checks that keep decoys out: long enough, a band on most of its length,
-   clearly deeper than the noise, of consistent width, and *seam-like*:
-   plate of the same level on both flanks (a shadow along an outer edge has
-   plate on one side and table, brighter or darker by the plate-table
-   contrast, on the other), and a smooth centre line;
+   clearly deeper than the noise, of consistent width, and *seam-like*: two
+   edges equally sharp (a plate's cast shadow has a lamp's penumbra on its
+   far side), straight, a smooth centre line, and, when the camera and the
+   seam plane are given (``plane``), no wider on the plane than a gap a weld
+   bridges (a plate's face or shadow is as wide as the plate is thick);
 6. when no chain passes, the strongest lines of an oriented Hough
    transform of the ridges (:mod:`pipeline.stages.lines`) go through 4-5:
    a gap only as dark as the texture (diffuse light) breaks into ridges too
