@@ -41,8 +41,9 @@ class SeamPlane:
         ``scale``: the pixels are of an image reduced by this factor (pixel
         centres map as ``(p + 0.5) * scale - 0.5``).
         """
-        a = (np.asarray(a_px, dtype=float) + 0.5) * scale - 0.5
-        b = (np.asarray(b_px, dtype=float) + 0.5) * scale - 0.5
+        a, b = np.asarray(a_px, dtype=float), np.asarray(b_px, dtype=float)
+        if scale != 1:
+            a, b = (a + 0.5) * scale - 0.5, (b + 0.5) * scale - 0.5
         pa = self.camera.pixel_to_plane(a, self.z_m)
         pb = self.camera.pixel_to_plane(b, self.z_m)
         return np.linalg.norm(pb[:, :2] - pa[:, :2], axis=1) / MM
@@ -76,10 +77,7 @@ def seam_to_plane_mm(seam: Seam, camera: CameraModel, plane_z_m: float) -> tuple
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
     half = 0.5 * seam.gap_width_px[:, None] * normal
-    a = camera.pixel_to_plane(pts - half, plane_z_m)
-    b = camera.pixel_to_plane(pts + half, plane_z_m)
-    gap_mm = np.linalg.norm(b[:, :2] - a[:, :2], axis=1) / MM
-    return xy_mm, gap_mm
+    return xy_mm, SeamPlane(camera, plane_z_m).distance_mm(pts - half, pts + half)
 
 
 def seam_record(seam: Seam, camera: CameraModel | None = None, plane_z_m: float = 0.0) -> dict:

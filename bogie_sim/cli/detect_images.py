@@ -100,7 +100,7 @@ def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None =
     import pipeline
     from pipeline.camera import CameraModel
     from pipeline.detect import MIN_IMAGE_SIDE
-    from pipeline.plane import SeamPlane, detection_record, seam_record
+    from pipeline.plane import SeamPlane, detection_record
 
     from pipeline.methods import DEFAULT_METHOD, get_method, make_params
 
