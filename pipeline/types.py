@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Seam", "Detection", "start_first", "ends_at_border", "detection_finisher"]
+__all__ = ["Seam", "Detection", "start_first", "ends_at_border", "start_detection"]
 
 
 def ends_at_border(points: np.ndarray, image_size: tuple[int, int], margin_px: float) -> tuple[bool, bool]:
@@ -193,15 +193,24 @@ class Detection:
         }
 
 
-def detection_finisher(method: str, image_size: tuple[int, int], timer, stages: dict, diagnostics: dict):
-    """``finish(found, seams, reason) -> Detection`` for a method: its total time and what it kept, in one place.
+def start_detection(method: str, rgb: np.ndarray, params):
+    """What every method's run begins with: ``(timer, stages, diagnostics, finish)``.
 
-    ``timer`` is the method's :class:`pipeline.timing.StageTimer`; ``stages`` and
-    ``diagnostics`` are the dicts the method fills as it goes.
+    ``timer`` is a :class:`pipeline.timing.StageTimer`, ``stages`` and
+    ``diagnostics`` (holding ``params``' values) the dicts the method fills as it
+    goes, and ``finish(found, seams, reason)`` the :class:`Detection` of them
+    with its total time.
     """
+    from .timing import StageTimer
+
+    timer = StageTimer()
+    h, w = rgb.shape[:2]
+    stages: dict[str, np.ndarray] = {}
+    diagnostics: dict = {"params": params.to_dict()}
+
     def finish(found: bool, seams: list, reason: str) -> Detection:
         timer.ms["total"] = sum(timer.ms.values())
-        return Detection(found=found, method=method, image_size=image_size, seams=seams, timings_ms=timer.ms,
+        return Detection(found=found, method=method, image_size=(w, h), seams=seams, timings_ms=timer.ms,
                          stages=stages, diagnostics=diagnostics, reason=reason)
 
-    return finish
+    return timer, stages, diagnostics, finish

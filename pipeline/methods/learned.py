@@ -41,8 +41,7 @@ from ..stages.impulse import remove_impulses
 from ..stages.profile import normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import fit_spline_curve
-from ..timing import StageTimer
-from ..types import Detection, detection_finisher, Seam, ends_at_border, start_first
+from ..types import Detection, start_detection, Seam, ends_at_border, start_first
 from . import MethodParams, register_method
 from .learned_input import net_scale, normalise, pad_to_multiple, reduce_image
 
@@ -289,12 +288,8 @@ def detect_learned(rgb: np.ndarray, params: LearnedParams | None = None, keep_st
         ``found=False`` with a reason when the network finds no seam.
     """
     p = params or LearnedParams()
-    timer = StageTimer()
     h0, w0 = rgb.shape[:2]
-    stages: dict[str, np.ndarray] = {}
-    diag: dict = {"params": p.to_dict()}
-
-    finish = detection_finisher("learned", (w0, h0), timer, stages, diag)
+    timer, stages, diag, finish = start_detection("learned", rgb, p)
 
     raw = to_grey(rgb, p.grey_weights)
     grey, impulses = remove_impulses(raw)

@@ -46,7 +46,6 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..timing import StageTimer
 from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.impulse import remove_impulses
@@ -55,7 +54,7 @@ from ..stages.profile import noise_level, normal_profiles
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
-from ..types import Detection, detection_finisher, Seam, ends_at_border, start_first
+from ..types import Detection, start_detection, Seam, ends_at_border, start_first
 from . import MethodParams, register_method
 
 __all__ = ["RobustParams", "detect_robust"]
@@ -1041,12 +1040,8 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         ``found=False`` with a reason when no candidate passes the checks.
     """
     p = params or RobustParams()
-    timer = StageTimer()
     h0, w0 = rgb.shape[:2]
-    stages: dict[str, np.ndarray] = {}
-    diag: dict = {"params": p.to_dict()}
-
-    finish = detection_finisher("robust", (w0, h0), timer, stages, diag)
+    timer, stages, diag, finish = start_detection("robust", rgb, p)
 
     grey_full = to_grey(rgb, p.grey_weights)
     # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
