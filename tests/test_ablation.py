@@ -1,6 +1,7 @@
 """``reproduce --ablation`` (issue 17): the published method and each paper_plus addition, on the same image."""
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -42,13 +43,22 @@ def test_meets_bound_needs_found_coverage_and_the_bound():
 
 
 @pytest.mark.slow
-def test_a_small_ablation_scores_every_variant_on_the_same_image(tmp_path):
+def test_a_small_ablation_scores_every_variant_on_the_same_image(tmp_path, monkeypatch):
+    from bogie_sim.robot import servo
+
+    executed = []
+    real_execute = servo.execute
+    monkeypatch.setattr(servo, "execute", lambda model, path, *a, **k: executed.append(path) or real_execute(model, path, *a, **k))
     suite = paper_suite(width=320, height=240, tests=1)[:1]
     variants = [VARIANTS[0], ("off", "paper_plus", {**PaperParams().to_dict(), **{a: False for a in ADDITIONS}}),
                 VARIANTS[-1]]
     rows, sens = run_ablation(suite, sensitivity=False, variants=variants, progress=False)
     assert [r["variant"] for r in rows] == ["paper", "off", "paper_plus"]
     paper, off, plus = rows
+    # One run in physics per distinct planned path: "off" plans the published method's path and shares its weld.
+    distinct = {json.dumps(p.to_dict(), sort_keys=True) for p in executed}
+    assert len(executed) == len(distinct)
+    assert len(executed) <= sum(r["found"] for r in rows) - (1 if off["found"] else 0)
     # Every switch off is the published method: the same weld to the last digit.
     for key in ("found", "cte_max_mm", "coverage", "boundaries", "line_rules", "seam_rule"):
         assert paper[key] == off[key], key

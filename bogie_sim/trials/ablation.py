@@ -21,6 +21,7 @@ same tracking error to every value.
 from __future__ import annotations
 
 import csv
+import json
 import time
 from pathlib import Path
 
@@ -94,20 +95,31 @@ def plan_path(seam, camera, truth, config):
                          travel_speed_mm_s=config.robot.travel_speed_mm_s, start_near_mm=HOME_MM)
 
 
-def _weld(scene, config, frame, detection, seen) -> dict:
-    """Plan along the longest seam, weld in physics, score as a trial does; ``{}`` when nothing was found."""
+def _weld(scene, config, frame, detection, seen, welded: dict | None = None) -> dict:
+    """Plan along the longest seam, weld in physics, score as a trial does; ``{}`` when nothing was found.
+
+    ``welded``: scores by planned path, for one scene. Variants that plan the
+    same path (most additions change nothing on a given test) share one run
+    in physics: the robot is deterministic for a path and seed.
+    """
     from bogie_sim.robot import servo as robot
     from bogie_sim.trials import metrics as metrics_mod
 
     if not detection.found:
         return {}
     path = plan_path(longest_seam(detection), frame.camera, scene.truth, config)
+    key = json.dumps(path.to_dict(), sort_keys=True)
+    if welded is not None and key in welded:
+        return dict(welded[key])
     from bogie_sim.world.scene import rng_streams
 
     # The robot's own named stream, as run_trial draws it (the ideal robot draws nothing from it).
     trace = robot.execute(scene.model, path, config.robot, rng_streams(config.seed)["robot"])
-    return metrics_mod.score_trial(trace, seen, path, detected_mm=path.points_mm[path.welding],
-                                   detected_gap_mm=path.gap_width_mm[path.welding])
+    scores = metrics_mod.score_trial(trace, seen, path, detected_mm=path.points_mm[path.welding],
+                                     detected_gap_mm=path.gap_width_mm[path.welding])
+    if welded is not None:
+        welded[key] = dict(scores)
+    return scores
 
 
 def vision_scores(scene, config, frame, detection, seen) -> dict:
@@ -164,11 +176,12 @@ def run_ablation(suite, sensitivity: bool = True, variants=None, progress: bool 
         with scene_mod.build(config, config.seed) as scene:
             frame = render.capture(scene, "fixed")
             seen = metrics_mod.in_view(scene.truth, frame.seam_in_view) or scene.truth
+            welded: dict = {}
             for variant, method, params in variants:
                 tic = time.perf_counter()
                 detection = pipeline.detect(frame.rgb, method, params or None)
                 detect_s = time.perf_counter() - tic
-                m = _weld(scene, config, frame, detection, seen)
+                m = _weld(scene, config, frame, detection, seen, welded)
                 row = {"variant": variant, "test": name, "joint": config.workpiece.profile, "seed": config.seed,
                        "found": bool(detection.found), "cte_max_mm": m.get("cte_max_mm"),
                        "vision_cte_max_mm": m.get("vision_cte_max_mm"),
