@@ -22,11 +22,23 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
+def _has_build_backend() -> bool:
+    """Whether this environment holds the ``[build-system]`` requirement (setuptools >= 68)."""
+    try:
+        import setuptools
+    except ImportError:
+        return False
+    return int(setuptools.__version__.split(".")[0]) >= 68
+
+
 def test_a_wheel_installed_elsewhere_renders_and_runs_from_another_directory(tmp_path):
     wheels, site, work = tmp_path / "wheels", tmp_path / "site", tmp_path / "work"
     work.mkdir()
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
-    subprocess.run(pip + ["wheel", "--no-deps", "-w", str(wheels), str(REPO)], check=True, cwd=tmp_path)
+    # The build backend the project declares, from this environment when it has it (an isolated
+    # build would first install setuptools into a fresh environment: two thirds of this test's time).
+    isolation = ["--no-build-isolation"] if _has_build_backend() else []
+    subprocess.run(pip + ["wheel", "--no-deps", *isolation, "-w", str(wheels), str(REPO)], check=True, cwd=tmp_path)
     (wheel,) = wheels.glob("bogie_sim-*.whl")
     subprocess.run(pip + ["install", "--no-deps", "--target", str(site), str(wheel)], check=True, cwd=tmp_path)
 
