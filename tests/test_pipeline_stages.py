@@ -223,3 +223,64 @@ def test_gap_width_from_band_area():
     offsets, profiles = normal_profiles(image, points, normals_of(points), 10.0, 0.25)
     width, _ = gap_width(offsets, profiles, (5.0, 10.0))
     assert np.median(width) == pytest.approx(3.0, abs=0.3)
+
+
+def _join_chains_pair_by_pair(chains, max_gap_px, max_angle_deg=20.0, reach_px=15):
+    """The reference: every pair of ends tried one by one, the closest joined first (the loop join_chains replaces)."""
+    def out_of(chain, at_start):
+        k = min(reach_px, len(chain) - 1)
+        vec = chain[0] - chain[k] if at_start else chain[-1] - chain[-1 - k]
+        return vec / max(np.linalg.norm(vec), 1e-9)
+
+    chains = [np.asarray(c, dtype=np.float64) for c in chains]
+    cos_limit = np.cos(np.radians(max_angle_deg))
+    while len(chains) > 1:
+        best = None
+        for i, a in enumerate(chains):
+            for j, b in enumerate(chains):
+                if i == j:
+                    continue
+                for a_start in (False, True):
+                    for b_start in (True, False):
+                        step = (b[0] if b_start else b[-1]) - (a[0] if a_start else a[-1])
+                        gap = float(np.linalg.norm(step))
+                        out_a, into_b = out_of(a, a_start), -out_of(b, b_start)
+                        if gap > max_gap_px or np.dot(out_a, into_b) < cos_limit:
+                            continue
+                        if gap > 1.0 and np.dot(step / gap, out_a) < cos_limit:
+                            continue
+                        if best is None or gap < best[0]:
+                            best = (gap, i, j, a_start, b_start)
+        if best is None:
+            break
+        _, i, j, a_start, b_start = best
+        joined = np.vstack([chains[i][::-1] if a_start else chains[i], chains[j] if b_start else chains[j][::-1]])
+        chains = [c for k, c in enumerate(chains) if k not in (i, j)] + [joined]
+    chains.sort(key=len, reverse=True)
+    return chains
+
+
+def test_join_chains_joins_what_the_pair_by_pair_reference_joins():
+    # Broken lines in every direction, reversed pieces, near misses and clutter: the array version
+    # must make the same joins in the same order as trying every pair of ends in turn.
+    rng = np.random.default_rng(7)
+    for trial in range(40):
+        chains = []
+        for _ in range(rng.integers(1, 6)):
+            angle = rng.uniform(0, np.pi)
+            direction = np.array([np.cos(angle), np.sin(angle)])
+            start = rng.uniform(0, 300, 2)
+            cuts = np.sort(rng.choice(np.arange(5, 195), size=rng.integers(0, 4), replace=False))
+            pieces = np.split(start + np.arange(200.0)[:, None] * direction + rng.normal(0, 0.4, (200, 2)), cuts)
+            for piece in pieces:
+                gap = int(rng.integers(0, 12))
+                piece = piece[gap:]
+                if len(piece) >= 2:
+                    chains.append(piece[::-1] if rng.random() < 0.5 else piece)
+        chains += [rng.uniform(0, 300, (int(rng.integers(2, 30)), 2)) for _ in range(rng.integers(0, 4))]
+        expected = _join_chains_pair_by_pair(chains, max_gap_px=15.0)
+        got = join_chains(chains, max_gap_px=15.0)
+        assert len(got) == len(expected), trial
+        for g, e in zip(got, expected):
+            np.testing.assert_array_equal(g, e)
+    assert join_chains([], 10.0) == [] and len(join_chains([np.zeros((3, 2))], 10.0)) == 1

@@ -275,11 +275,20 @@ def split_at_corners(chain: np.ndarray, window_px: int = 8, max_turn_deg: float 
     return split_at_corners(chain[:cut], k, max_turn_deg) + split_at_corners(chain[cut + 1:], k, max_turn_deg)
 
 
-def _end_direction(chain: np.ndarray, at_start: bool, reach: int) -> np.ndarray:
-    """Unit direction pointing out of the chain at one end, over ``reach`` pixels."""
-    k = min(reach, len(chain) - 1)
-    vec = chain[0] - chain[k] if at_start else chain[-1] - chain[-1 - k]
-    return vec / max(np.linalg.norm(vec), 1e-9)
+def _end_directions(chains: list[np.ndarray], reach: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each chain's two ends and the unit directions pointing out of it there, over ``reach`` px.
+
+    Returns ``ends, out`` of shape (N, 2, 2): index 1 is the chain's start,
+    index 0 its end (the order :func:`join_chains` tries them in).
+    """
+    ends = np.empty((len(chains), 2, 2))
+    out = np.empty((len(chains), 2, 2))
+    for n, chain in enumerate(chains):
+        k = min(reach, len(chain) - 1)
+        ends[n, 0], ends[n, 1] = chain[-1], chain[0]
+        out[n, 0], out[n, 1] = chain[-1] - chain[-1 - k], chain[0] - chain[k]
+    norm = np.sqrt(out[..., 0] * out[..., 0] + out[..., 1] * out[..., 1])
+    return ends, out / np.maximum(norm, 1e-9)[..., None]
 
 
 def join_chains(chains: list[np.ndarray], max_gap_px: float, max_angle_deg: float = 20.0,
@@ -289,7 +298,11 @@ def join_chains(chains: list[np.ndarray], max_gap_px: float, max_angle_deg: floa
     A seam's band can break where rust or a weak gap drops below the
     threshold. Two chains are joined when an end of one is within
     ``max_gap_px`` of an end of the other, and the step between them and
-    both end directions agree within ``max_angle_deg``.
+    both end directions agree within ``max_angle_deg``. The closest such
+    pair is joined first, then the next, until none is left. Every pair of
+    ends is tested at once (arrays of chains x chains x ends x ends): a
+    textured image gives a hundred chains, and pair by pair in Python this
+    was a sixth of the detector's time.
 
     Parameters
     ----------
@@ -307,38 +320,30 @@ def join_chains(chains: list[np.ndarray], max_gap_px: float, max_angle_deg: floa
     """
     chains = [np.asarray(c, dtype=np.float64) for c in chains]
     cos_limit = np.cos(np.radians(max_angle_deg))
-    merged = True
-    while merged and len(chains) > 1:
-        merged = False
-        best = None
-        for i in range(len(chains)):
-            for j in range(len(chains)):
-                if i == j:
-                    continue
-                a, b = chains[i], chains[j]
-                for a_start in (False, True):
-                    for b_start in (True, False):
-                        pa = a[0] if a_start else a[-1]
-                        pb = b[0] if b_start else b[-1]
-                        step = pb - pa
-                        gap = float(np.linalg.norm(step))
-                        if gap > max_gap_px:
-                            continue
-                        out_a = _end_direction(a, a_start, reach_px)
-                        # b continues a: its direction into b is minus its outward direction.
-                        into_b = -_end_direction(b, b_start, reach_px)
-                        if np.dot(out_a, into_b) < cos_limit:
-                            continue
-                        if gap > 1.0 and np.dot(step / gap, out_a) < cos_limit:
-                            continue
-                        if best is None or gap < best[0]:
-                            best = (gap, i, j, a_start, b_start)
-        if best is not None:
-            _, i, j, a_start, b_start = best
-            a = chains[i][::-1] if a_start else chains[i]
-            b = chains[j] if b_start else chains[j][::-1]
-            joined = np.vstack([a, b])
-            chains = [c for k, c in enumerate(chains) if k not in (i, j)] + [joined]
-            merged = True
+    while len(chains) > 1:
+        ends, out = _end_directions(chains, reach_px)
+        n = len(chains)
+        # Axes: chain a, chain b, a's end (end, start), b's end (start, end): b continues a.
+        b_order = [1, 0]
+        pa = ends[:, None, :, None, :]
+        pb = ends[None, :, None, b_order, :]
+        step = pb - pa
+        gap = np.sqrt(step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1])
+        out_a = out[:, None, :, None, :]
+        into_b = -out[None, :, None, b_order, :]
+        aligned = out_a[..., 0] * into_b[..., 0] + out_a[..., 1] * into_b[..., 1] >= cos_limit
+        with np.errstate(invalid="ignore", divide="ignore"):
+            towards = (step[..., 0] / gap) * out_a[..., 0] + (step[..., 1] / gap) * out_a[..., 1] >= cos_limit
+        ok = (gap <= max_gap_px) & aligned & ((gap <= 1.0) | towards)
+        ok[np.arange(n), np.arange(n)] = False
+        if not ok.any():
+            break
+        # The closest pair; among equals the first in (a, b, a's end, b's end) order.
+        flat = int(np.argmin(np.where(ok, gap, np.inf).ravel()))
+        i, j, a_end, b_end = np.unravel_index(flat, ok.shape)
+        a = chains[i][::-1] if a_end == 1 else chains[i]
+        b = chains[j] if b_end == 0 else chains[j][::-1]
+        joined = np.vstack([a, b])
+        chains = [c for k, c in enumerate(chains) if k not in (i, j)] + [joined]
     chains.sort(key=len, reverse=True)
     return chains
