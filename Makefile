@@ -18,8 +18,9 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/bogie-sim reproduce --out runs/paper
 
+# The suite, on every core (pytest-xdist): each test writes only under its own tmp_path.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q --durations=15
+	$(BIN)/python -m pytest -q -n auto --durations=15
 
 # The regression guard: every method against experiments/baseline.json, every degradation of
 # bogie_sim/trials/regress.py's catalogue caught (CI's second step; minutes: full-size renders).
