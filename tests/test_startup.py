@@ -19,9 +19,15 @@ def test_building_the_parser_imports_no_heavy_library():
     assert out.strip() == "[]", out
 
 
-def test_help_exits_0_and_lists_every_command():
-    out = subprocess.run([sys.executable, "-m", "bogie_sim.cli.main", "--help"], capture_output=True, text=True)
-    assert out.returncode == 0
+def test_help_exits_0_lists_every_command_and_loads_not_even_numpy():
+    # `bogie-sim --help` as main() runs it: not even NumPy, OpenCV or the detector package (export's
+    # --format choices, which need pipeline.export, are built only when the command is `export`).
+    light = HEAVY + ("numpy", "cv2", "pipeline", "pydantic")
+    script = ("import sys\nfrom bogie_sim.cli.main import main\ntry:\n    main(['--help'])\n"
+              "except SystemExit as done:\n    code = done.code\n"
+              f"print(code, sorted(m for m in {light!r} if m in sys.modules), file=sys.stderr)")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.stderr.strip().splitlines()[-1] == "0 []", out.stderr
     for command in ("render", "detect", "run", "reproduce", "sweep", "compare", "regress", "export", "bench"):
         assert command in out.stdout
 

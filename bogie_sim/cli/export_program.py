@@ -127,11 +127,18 @@ def cmd_export(args) -> int:
     return 0
 
 
-def add_export_parser(sub) -> None:
-    """The ``export`` subcommand's arguments."""
+def add_export_parser(sub, detailed: bool = True) -> None:
+    """The ``export`` subcommand's arguments.
+
+    With ``detailed=False`` only its line in the command list: its ``--format``
+    choices come from :mod:`pipeline.export` (NumPy, OpenCV), which another
+    command's start-up (``bogie-sim --help`` included) should not pay for.
+    """
+    p = sub.add_parser("export", help="a weld path (path.json) to a program: G-code, RAPID, KRL, URScript, ROS")
+    if not detailed:
+        return
     from pipeline.export import FORMATS
 
-    p = sub.add_parser("export", help="a weld path (path.json) to a program: G-code, RAPID, KRL, URScript, ROS")
     p.add_argument("path", help="path.json from `bogie-sim run` (WeldPath, table frame)")
     p.add_argument("--format", required=True, choices=[*FORMATS, "all"],
                    help="; ".join(f"{k}: {v[0]}" for k, v in FORMATS.items()) + "; all: every one of them")

@@ -543,7 +543,8 @@ def _add_param_option(p) -> None:
                    help="a parameter of the detector (repeat; VALUE as JSON, e.g. 0.5 or [0.3,0.3,0.4])")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
+    """The whole command line; ``detailed_export=False`` leaves out ``export``'s options (see :func:`main`)."""
     parser = argparse.ArgumentParser(
         prog="bogie-sim",
         description="Find weld seams on steel with a camera, and test the detector in a MuJoCo welding testbed.",
@@ -595,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from bogie_sim.cli.export_program import add_export_parser
 
-    add_export_parser(sub)
+    add_export_parser(sub, detailed=detailed_export)
 
     p = sub.add_parser("reproduce", help="the paper's 4 straight and 4 parabolic tests")
     p.add_argument("--method", action="append", help="detector; repeat to compare (default: paper and robust)")
@@ -676,9 +677,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_word(argv: list[str]) -> str | None:
+    """The command ``argv`` names (the first word that is not an option: the global options take no value)."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
 def main(argv: list[str] | None = None) -> int:
     use_offscreen_gl()
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Only `export` itself needs its --format choices, which load pipeline.export (NumPy, OpenCV).
+    parser = build_parser(detailed_export=_command_word(argv) == "export")
     args = parser.parse_args(argv)
     apply_global_options(args)
     try:

@@ -10,7 +10,6 @@ fields changed, validated like the file itself. ``docs/fields.md`` (and
 from __future__ import annotations
 
 import json
-import tomllib
 
 from bogie_sim.cli.errors import UserError
 
@@ -25,6 +24,8 @@ def add_set_argument(parser) -> None:
 
 def _value(text: str):
     """VALUE as TOML or JSON (640, 0.5, true, [10, 0], "x"); anything else is the text itself."""
+    import tomllib  # here, not at the top: every command's parser imports this module
+
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

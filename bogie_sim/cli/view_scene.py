@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 __all__ = ["add_view_parser", "cmd_view", "viewer_command"]
@@ -29,6 +27,10 @@ def viewer_command(xml: Path) -> list[str]:
 
 
 def cmd_view(args) -> int:
+    # subprocess and tempfile here, not at the top: every command's parser imports this module.
+    import subprocess
+    import tempfile
+
     from bogie_sim.cli.main import _check_seed
     from bogie_sim.cli.overrides import apply_sets
     from bogie_sim.config import load_experiment
