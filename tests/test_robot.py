@@ -263,3 +263,20 @@ def test_same_seed_same_trace_and_model_untouched(gantry):
         np.testing.assert_array_equal(a, b)
     assert gantry.opt.timestep == before[4]
 
+
+
+def test_contacts_are_skipped_only_where_none_can_form_and_the_trace_is_the_same(monkeypatch):
+    # The workshop's colliding geoms (floor, table top) are static: no contact can form, so the
+    # physics runs with collision detection off, and must give the very trace it gives with it on.
+    scene = mujoco.MjModel.from_xml_path(str(MODELS / "scene.xml"))
+    assert not robot._can_touch(scene)
+    path = make_path(line((-400, -350), 10, 20))
+    config = RobotConfig(encoder_resolution_mm=0.05, backlash_mm=0.2, friction=5.0)
+    skipped = robot.execute(scene, path, config, np.random.default_rng(3))
+    monkeypatch.setattr(robot, "_can_touch", lambda model: True)
+    checked = robot.execute(scene, path, config, np.random.default_rng(3))
+    np.testing.assert_array_equal(skipped.actual_mm, checked.actual_mm)
+    moving = scene.geom("torch_nozzle").id
+    scene.geom_contype[moving] = 1  # a torch that can touch the table: contacts stay on
+    monkeypatch.undo()
+    assert robot._can_touch(scene)

@@ -488,6 +488,17 @@ def following_error_mm(model: mujoco.MjModel, config: RobotConfig, direction=(1.
     return -jac @ (tau * np.linalg.solve(jac, velocity))
 
 
+def _can_touch(model: mujoco.MjModel) -> bool:
+    """Whether any contact can form: a colliding geom on a body that moves (not welded to the world).
+
+    MuJoCo never collides two geoms of bodies welded together, and the world
+    is one such weld: when every geom with a ``contype`` or ``conaffinity``
+    is static (the floor, the table top), there are never contacts.
+    """
+    colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    return bool(np.any(model.body_weldid[model.geom_bodyid[colliding]] != 0))
+
+
 def _prepare_model(model: mujoco.MjModel, config: RobotConfig, axes, gains, dt) -> mujoco.MjModel:
     """A copy of ``model`` with the servo and imperfections of ``config``.
 
@@ -497,6 +508,10 @@ def _prepare_model(model: mujoco.MjModel, config: RobotConfig, axes, gains, dt) 
     sim = copy.copy(model)
     sim.opt.timestep = dt
     sim.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    if not _can_touch(sim):
+        # Collision detection finds nothing here yet costs about 40 % of a step of the
+        # whole scene (26 -> 15 us measured); off, every step is the same to the bit.
+        sim.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     for i, axis in enumerate(axes):
         a = axis.actuator
         if sim.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_AFFINE:
