@@ -146,8 +146,7 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     points = pixel_points(canvas, depth)[surface]
     normals = surface_normals(points, field)
     if scene.config.render.ambient_occlusion:
-        sky = occlusion_image(canvas, depth, field, scene.config.render.occlusion_azimuths,
-                              seam_xy=scene.truth.centreline_m[:, :2])[surface]
+        sky = _sky(scene, canvas, depth)[surface]
     else:
         sky = np.ones(len(points), np.float32)
     material = model.geom_matid[geom_ids[surface]]
@@ -159,6 +158,15 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
                          model.vis.headlight.ambient, scene_lamps(model, data), camera_pos, specular, shininess,
                          field)
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def _sky(scene: Scene, canvas, depth: np.ndarray) -> np.ndarray:
+    """The sky view factor of each pixel (:func:`occlusion_image`), kept for the scene's next trial of this view."""
+    field = scene.height_field()
+    azimuths = scene.config.render.occlusion_azimuths
+    # The field is in the key by its own key: it spans the textured table, which the camera and texel decide.
+    return scene.kept_for_view("sky", canvas, depth, lambda: occlusion_image(
+        canvas, depth, field, azimuths, seam_xy=scene.truth.centreline_m[:, :2]), scene.height_field_key, azimuths)
 
 
 def _occlude_ambient(rgb: np.ndarray, ambient: np.ndarray, sky: np.ndarray) -> np.ndarray:
@@ -375,8 +383,7 @@ def capture(
         rgb = _render_pass(scene, renderer, data, cam_id)
         if options.ambient_occlusion and np.any(model.vis.headlight.ambient > 0):
             ambient = _render_pass(scene, renderer, data, cam_id, lamps=False)
-            sky = occlusion_image(canvas, depth, scene.height_field(), options.occlusion_azimuths,
-                                  seam_xy=scene.truth.centreline_m[:, :2])
+            sky = _sky(scene, canvas, depth)
             rgb = _occlude_ambient(rgb, ambient, sky)
 
     rgb_clean = lens.apply(rgb)
@@ -384,7 +391,8 @@ def capture(
     labels = lens.apply(labels, nearest=True)
 
     cam = scene_camera.at(*pose)
-    coverage = gap_coverage(cam, scene.truth, depth)
+    # A copy: the labels below and the frame's own array must not change the kept one.
+    coverage = scene.kept_for_view("gap_coverage", cam, depth, lambda: gap_coverage(cam, scene.truth, depth)).copy()
     seen_through = np.isin(labels, (LABELS["table"], LABELS["core"], LABELS["platband"]))
     labels[(coverage > COVERAGE_EPSILON) & seen_through] = LABELS["gap"]
     coverage[~seen_through] = 0.0

@@ -125,6 +125,7 @@ class Scene:
     # by bogie_sim.world.render and freed by close().
     _renderers: dict = field(default_factory=dict, repr=False)
     _height_field: object = field(default=None, repr=False)
+    height_field_key: tuple = field(default=(), repr=False)  # what the height field is made from (set by height_field)
 
     def height_field(self):
         """The workpiece as a height field for ambient occlusion (:mod:`bogie_sim.world.occlusion`), made once.
@@ -150,7 +151,26 @@ class Scene:
             cell = max(cell, float(np.sqrt(area / MAX_FIELD_CELLS)))
             key = ("field", _plates_key(self.workpiece.plates), tuple(map(float, extent)), float(cell))
             self._height_field = _last_of(key, lambda: occlusion.height_field(self.workpiece.plates, extent, cell))
+            self.height_field_key = key
         return self._height_field
+
+    def kept_for_view(self, kind: str, camera, depth: np.ndarray, make, *key):
+        """``make()``, or its value kept from the last scene with the same geometry and view.
+
+        For what depends on the workpiece and the view alone (the camera, the
+        depth it sees), not on the light or the finish: the sky view factor,
+        the gap coverage. The trials of an appearance sweep compute it once per
+        workpiece, seed and camera. The depth's digest is in the key, so a
+        robot parked elsewhere in the view is a new computation; ``key`` adds
+        whatever else ``make`` reads.
+        """
+        import hashlib
+
+        digest = hashlib.sha256()
+        for array in (camera.K, camera.R, camera.t, getattr(camera, "dist", np.zeros(0)), depth):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        view = (int(camera.width), int(camera.height), depth.shape, digest.hexdigest())
+        return _last_of((kind, self.config.workpiece.model_dump_json(), self.seed, view, *key), make)
 
     def new_data(self) -> mujoco.MjData:
         """Fresh ``MjData`` with the robot parked (:attr:`park_qpos`) and kinematics computed."""
