@@ -31,8 +31,9 @@ mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test,mutation]'
 	$(BIN)/python tools/mutation.py $(TARGETS)
 
+# Every speed goal's figure (issue 14) into bench/results.json: about 5 minutes on a quiet machine.
 bench: $(STAMP)
-	$(BIN)/bogie-sim bench
+	$(BIN)/bogie-sim bench --startup --throughput
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -29,3 +29,15 @@ def test_the_timed_sweep_has_the_trials_asked_for_at_the_size_asked_for(tmp_path
     assert {(t.config.camera.width, t.config.camera.height) for t in trials} == {(640, 480)}
     # Appearance only: one workpiece geometry per seed.
     assert len({t.config.workpiece.model_dump_json() for t in trials}) == 1
+
+
+def test_every_figure_carries_its_median_wall_and_cpu_seconds_and_the_load_around_it():
+    from bogie_sim.bench.results import Runs
+
+    runs = Runs()
+    for wall, cpu in ((3.0, 1.0), (1.0, 0.4), (2.0, 0.5)):
+        runs.add(wall, cpu)
+    per_item = runs.summary(scale=0.5)
+    assert per_item["wall_s"] == per_item["value"] == 1.0 and per_item["cpu_s"] == 0.25 and per_item["runs"] == 3
+    before, after = per_item["load_1min"]
+    assert before >= 0.0 and after >= 0.0

@@ -14,14 +14,46 @@ import os
 import time
 from pathlib import Path
 
-__all__ = ["DEFAULT_PATH", "record_section", "machine"]
+__all__ = ["DEFAULT_PATH", "record_section", "machine", "load_1min", "Runs"]
 
 DEFAULT_PATH = Path("bench") / "results.json"
 
 
 def machine() -> dict:
     """CPU count and the 1-minute load average now."""
-    return {"cpus": os.cpu_count(), "load_1min": round(os.getloadavg()[0], 2)}
+    return {"cpus": os.cpu_count(), "load_1min": load_1min()}
+
+
+def load_1min() -> float:
+    """The 1-minute load average now (how many processes wanted the CPUs)."""
+    return round(os.getloadavg()[0], 2)
+
+
+class Runs:
+    """Wall and CPU seconds of repeated runs of one figure, with the load average before and after them.
+
+    ``add(wall, cpu)`` per run; :meth:`summary` gives their medians and the
+    load, the fields every figure of the benchmark file carries, so that a
+    reader can tell a slow machine from slow code: on a loaded machine the
+    wall time grows with the load, the CPU seconds far less.
+    """
+
+    def __init__(self) -> None:
+        self.walls: list[float] = []
+        self.cpus: list[float] = []
+        self.load_before = load_1min()
+
+    def add(self, wall: float, cpu: float) -> None:
+        self.walls.append(float(wall))
+        self.cpus.append(float(cpu))
+
+    def summary(self, scale: float = 1.0) -> dict:
+        """Medians (times ``scale``, e.g. per image), the number of runs and the load around them."""
+        import statistics
+
+        return {"value": statistics.median(self.walls) * scale, "wall_s": statistics.median(self.walls) * scale,
+                "cpu_s": statistics.median(self.cpus) * scale, "runs": len(self.walls),
+                "load_1min": [self.load_before, load_1min()]}
 
 
 def record_section(path: str | Path, section: str, figures: dict, before: dict, repeats: int) -> Path:

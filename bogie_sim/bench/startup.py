@@ -1,24 +1,27 @@
 """Whole-process start-up figures of the commands a user runs once (``bogie-sim bench --startup``).
 
-Every figure is the median wall time of ``repeats`` runs of the real
-command in a fresh process, as a user pays it, beside the parts it is made
-of, so that the rest (interpreter, imports, numba's cached kernels, file
-writing) is visible as a ratio:
+Every figure is the median of ``repeats`` runs of the real command in a
+fresh process, as a user pays it, wall and CPU seconds (user + system of
+the process and its children, :func:`run_timed`) with the load average
+around them (:class:`bogie_sim.bench.results.Runs`), beside the parts it
+is made of, so that the rest is visible as a ratio:
 
 - ``help_s``: ``bogie-sim --help``, against a bare ``python -c pass``;
 - ``detect_image_s``: ``bogie-sim detect IMAGE`` on a rendered 1280x960
-  frame, against the detection itself (``timings_ms.total`` of its OUT.json);
-  ``first_detect_overhead_s`` is what the first detection in a process costs
-  beyond the second (numba loading its cached kernels, lazy imports);
+  frame, against its parts, measured in a child of their own
+  (:data:`_PARTS`): the interpreter, importing the default detector
+  (its modules and libraries: OpenCV, SciPy, scikit-image, numba), the first
+  detection's extra cost over the second (numba loading its cached kernels)
+  and the detection itself (the second); ``rest_s`` is what is left (the
+  command's own code, reading the image, writing OUT.json);
 - ``detect_dir_per_image_s``: ``bogie-sim detect DIR`` over 100 images,
-  per image, against the mean detection.
+  per image, against the mean detection (``runs`` runs: each is 100 images).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -26,34 +29,39 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["GOALS", "startup_figures", "render_frame", "run_timed"]
+__all__ = ["GOALS", "startup_figures", "render_frame", "run_timed", "cli_command"]
 
 #: issue 14's goals for these figures (seconds).
 GOALS = {"help_s": 0.3, "detect_image_s": 1.0, "detect_dir_per_image_s": 0.15}
 DIR_IMAGES = 100
 
-# What one process pays for its first detection beyond its second: run in a child.
-_FIRST_CALL = """
+# The parts of one `detect IMAGE` process, in a child: import, first and second detection (seconds).
+_PARTS = """
 import sys, time
+t0 = time.perf_counter()
 import pipeline
+from pipeline.methods import DEFAULT_METHOD, get_method
+get_method(DEFAULT_METHOD)
+t1 = time.perf_counter()
 rgb = pipeline.read_image(sys.argv[1])
-t0 = time.perf_counter(); pipeline.detect(rgb); t1 = time.perf_counter(); pipeline.detect(rgb)
-print(2 * t1 - t0 - time.perf_counter())
+t2 = time.perf_counter(); pipeline.detect(rgb); t3 = time.perf_counter(); pipeline.detect(rgb)
+t4 = time.perf_counter()
+print(t1 - t0, (t3 - t2) - (t4 - t3), t4 - t3)
 """
 
 
-def _cli() -> list[str]:
+def cli_command() -> list[str]:
     """The installed ``bogie-sim`` beside this interpreter, else ``python -m bogie_sim.cli.main``."""
     script = Path(sys.executable).with_name("bogie-sim")
     return [str(script)] if script.is_file() else [sys.executable, "-m", "bogie_sim.cli.main"]
 
 
-def run_timed(command: list[str], cwd: str | Path | None = None, cpu: list | None = None) -> float:
-    """Wall seconds of one run of ``command`` (which must succeed), output discarded.
+def run_timed(command: list[str], cwd: str | Path | None = None) -> tuple[float, float]:
+    """Wall and CPU seconds of one run of ``command`` (which must succeed), output discarded.
 
-    The CPU seconds it and its children used (user + system) are appended to
-    ``cpu`` when given: on a shared machine they move far less than the wall
-    time with the load.
+    The CPU seconds are the user + system time of the process and of every
+    child it waited for (a sweep's workers): on a shared machine they move
+    far less than the wall time with the load.
     """
     import resource
 
@@ -64,10 +72,7 @@ def run_timed(command: list[str], cwd: str | Path | None = None, cpu: list | Non
     start, tic = used(), time.perf_counter()
     subprocess.run(command, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                    env={**os.environ, "TQDM_DISABLE": "1"})
-    wall = time.perf_counter() - tic
-    if cpu is not None:
-        cpu.append(used() - start)
-    return wall
+    return time.perf_counter() - tic, used() - start
 
 
 def render_frame(folder: Path, width: int = 1280, height: int = 960) -> Path:
@@ -96,52 +101,61 @@ def _image_folder(frame: Path, folder: Path, count: int) -> Path:
     return folder
 
 
-def _median(samples: list[float]) -> float:
-    return float(statistics.median(samples))
+def startup_figures(workdir: Path, repeats: int = 5, runs: int = 1, progress=print) -> dict:
+    """Every start-up figure with its parts and ratio (see the module docstring).
 
+    ``repeats`` runs of the one-shot commands, ``runs`` of ``detect DIR``
+    (each 100 detections).
+    """
+    from bogie_sim.bench.results import Runs
 
-def startup_figures(workdir: Path, repeats: int = 5, progress=print) -> dict:
-    """Every start-up figure with its parts and ratio (see the module docstring)."""
-    cli = _cli()
+    cli = cli_command()
     workdir = Path(workdir)
     frame = render_frame(workdir)
     figures: dict = {}
 
-    bare_cpu, help_cpu = [], []
-    bare = _median([run_timed([sys.executable, "-c", "pass"], cpu=bare_cpu) for _ in range(repeats)])
-    help_s = _median([run_timed(cli + ["--help"], cpu=help_cpu) for _ in range(repeats)])
-    figures["help_s"] = {"value": help_s, "goal": GOALS["help_s"], "parts": {"python_start_s": bare},
-                         "ratio": help_s / bare, "cpu_s": _median(help_cpu),
-                         "parts_cpu": {"python_start_s": _median(bare_cpu)}, "command": "bogie-sim --help"}
-    progress(f"bogie-sim --help: {help_s:.3f} s (bare python {bare:.3f} s)")
+    bare, helps = Runs(), Runs()
+    for _ in range(repeats):
+        bare.add(*run_timed([sys.executable, "-c", "pass"]))
+    for _ in range(repeats):
+        helps.add(*run_timed(cli + ["--help"]))
+    python = bare.summary()
+    figure = helps.summary()
+    figures["help_s"] = {**figure, "goal": GOALS["help_s"], "parts": {"python_start_s": python["wall_s"]},
+                         "parts_cpu": {"python_start_s": python["cpu_s"]}, "ratio": figure["wall_s"] / python["wall_s"],
+                         "command": "bogie-sim --help"}
+    progress(f"bogie-sim --help: {figure['wall_s']:.3f} s, {figure['cpu_s']:.3f} s CPU "
+             f"(bare python {python['wall_s']:.3f} s)")
 
-    walls, detects, cpu = [], [], []
+    whole = Runs()
     for i in range(repeats):
-        out = workdir / f"one_{i}.json"
-        walls.append(run_timed(cli + ["detect", str(frame), "--out", str(out)], cpu=cpu))
-        detects.append(json.loads(out.read_text())["timings_ms"]["total"] / 1000.0)
-    first = [float(subprocess.run([sys.executable, "-c", _FIRST_CALL, str(frame)], check=True, text=True,
-                                  capture_output=True).stdout.split()[-1]) for _ in range(repeats)]
-    whole, detect = _median(walls), _median(detects)
+        whole.add(*run_timed(cli + ["detect", str(frame), "--out", str(workdir / f"one_{i}.json")]))
+    samples = [[float(x) for x in subprocess.run([sys.executable, "-c", _PARTS, str(frame)], check=True, text=True,
+                                                capture_output=True).stdout.split()[-3:]] for _ in range(repeats)]
+    imports, first, detect = (float(np.median(column)) for column in zip(*samples))
+    figure = whole.summary()
+    parts = {"python_start_s": python["wall_s"], "imports_s": imports, "first_detect_extra_s": first,
+             "detect_s": detect}
     figures["detect_image_s"] = {
-        "value": whole, "goal": GOALS["detect_image_s"],
-        "parts": {"detect_s": detect, "first_detect_overhead_s": _median(first), "python_start_s": bare},
-        "ratio": whole / detect, "cpu_s": _median(cpu),
+        **figure, "goal": GOALS["detect_image_s"],
+        "parts": {**parts, "rest_s": figure["wall_s"] - sum(parts.values())},
+        "ratio": figure["wall_s"] / detect,
         "command": "bogie-sim detect frame.png --out OUT.json (1280x960)"}
-    progress(f"bogie-sim detect IMAGE: {whole:.3f} s (detection {detect:.3f} s, first-call overhead "
-             f"{_median(first):.3f} s)")
+    progress(f"bogie-sim detect IMAGE: {figure['wall_s']:.3f} s, {figure['cpu_s']:.3f} s CPU (imports {imports:.3f} s, "
+             f"first detection's extra {first:.3f} s, detection {detect:.3f} s)")
 
     images = _image_folder(frame, workdir / "images", DIR_IMAGES)
-    walls, detects, cpu = [], [], []
-    for i in range(repeats):
+    folder, detects = Runs(), []
+    for i in range(runs):
         out = workdir / f"dir_{i}"
-        walls.append(run_timed(cli + ["detect", str(images), "--out", str(out)], cpu=cpu) / DIR_IMAGES)
+        folder.add(*run_timed(cli + ["detect", str(images), "--out", str(out)]))
         totals = [json.loads(p.read_text())["timings_ms"]["total"] for p in out.glob("img_*.json")]
         detects.append(float(np.mean(totals)) / 1000.0)
-    per_image, detect = _median(walls), _median(detects)
+    figure, detect = folder.summary(scale=1.0 / DIR_IMAGES), float(np.median(detects))
     figures["detect_dir_per_image_s"] = {
-        "value": per_image, "goal": GOALS["detect_dir_per_image_s"], "parts": {"detect_s": detect},
-        "ratio": per_image / detect, "cpu_s": _median(cpu) / DIR_IMAGES,
+        **figure, "goal": GOALS["detect_dir_per_image_s"], "parts": {"detect_s": detect},
+        "ratio": figure["wall_s"] / detect,
         "command": f"bogie-sim detect DIR --out OUT (DIR: {DIR_IMAGES} images of 1280x960)"}
-    progress(f"bogie-sim detect DIR: {per_image:.3f} s per image (detection {detect:.3f} s)")
+    progress(f"bogie-sim detect DIR: {figure['wall_s']:.3f} s per image, {figure['cpu_s']:.3f} s CPU "
+             f"(detection {detect:.3f} s)")
     return figures

@@ -1,15 +1,20 @@
 """Trials per hour (``bogie-sim bench --throughput``): sweeps on local workers and ``make demo``.
 
-Each figure is a whole run in a fresh process, as a user pays it, beside
-the parts the trials themselves timed (render, detect, physics; summed over
-the trials): ``ratio`` is the run's worker-seconds (wall x workers) over
-those parts, so what start-up, scene building, metrics and file writing add
-stays visible.
+Each figure is a whole run in a fresh process, as a user pays it, its wall
+and CPU seconds (user + system of the process and its workers) with the load
+average around it (:class:`bogie_sim.bench.results.Runs`), beside the parts
+the trials themselves timed (render, detect, physics; summed over the
+trials): ``ratio`` is the run's worker-seconds (wall x workers) over those
+parts, so what start-up, scene building, metrics and file writing add stays
+visible.
 
 - ``sweep_640x480`` / ``sweep_1280x960``: a sweep of ``trials`` trials
   (the paper's parabolic test 2 under every lighting preset and several
   contrasts, one method, no report), trials per hour on ``workers`` local
   processes, and the peak resident memory of the largest worker;
+  ``cpu_bound_per_hour`` is what the CPU seconds would allow on ``workers``
+  otherwise idle cores (3600 x workers / CPU seconds per trial): on a shared
+  machine, the figure to set beside the goal;
 - ``demo_s``: ``bogie-sim reproduce`` (what ``make demo`` runs: both
   methods' 8 tests at 1280x960 with figures and the report).
 """
@@ -18,7 +23,6 @@ from __future__ import annotations
 
 import json
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -63,75 +67,83 @@ def sweep_probe(sweep_path: str, out_dir: str, workers: int, trials: int) -> dic
     tic = time.perf_counter()
     run_sweep(sweep, base, out_dir, workers=workers, progress=False, limit=trials)
     wall = time.perf_counter() - tic
-    multiprocessing.active_children()  # reap the finished workers so that their peak counts
+    multiprocessing.active_children()  # reap the finished workers so that their peak and CPU time count
     deadline = time.monotonic() + 30.0
     while multiprocessing.active_children() and time.monotonic() < deadline:
         time.sleep(0.1)
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    peak_mb, cpu = children.ru_maxrss / 1024.0, children.ru_utime + children.ru_stime
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     with ResultStore(Path(out_dir) / "results.sqlite") as store:
         rows = store.rows()
     parts = {name: sum(r["metrics"].get(f"time_{key}", 0.0) or 0.0 for r in rows) for name, key in PARTS.items()}
     errors = sum(bool(r["record"].get("error")) for r in rows)
-    return {"wall_s": wall, "trials": len(rows), "errors": errors, "worker_peak_mb": peak_mb, "parts_s": parts,
-            "workers_cpu_s": cpu}
+    return {"wall_s": wall, "trials": len(rows), "errors": errors, "worker_peak_mb": peak_mb, "parts_s": parts}
 
 
-def _probe(sweep: Path, out: Path, workers: int, trials: int) -> dict:
-    code = ("import json, sys; from bogie_sim.bench.throughput import sweep_probe; "
-            "print(json.dumps(sweep_probe(sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))))")
-    done = subprocess.run([sys.executable, "-c", code, str(sweep), str(out), str(workers), str(trials)],
-                          check=True, capture_output=True, text=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+_PROBE = ("import json, sys; from bogie_sim.bench.throughput import sweep_probe; "
+          "r = sweep_probe(sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])); "
+          "open(sys.argv[5], 'w').write(json.dumps(r))")
+
+
+def _probe(sweep: Path, out: Path, workers: int, trials: int, runs) -> dict:
+    """One sweep in a fresh process: its figures, and its wall and CPU time (workers included) added to ``runs``."""
+    from bogie_sim.bench.startup import run_timed
+
+    report = out.with_suffix(".json")
+    runs.add(*run_timed([sys.executable, "-c", _PROBE, str(sweep), str(out), str(workers), str(trials), str(report)]))
+    return json.loads(report.read_text())
 
 
 def _median_of(runs: list[dict], key) -> float:
     return float(statistics.median(key(r) for r in runs))
 
 
-def throughput_figures(workdir: Path, repeats: int = 5, trials: int = 20, workers: int = 2,
+def throughput_figures(workdir: Path, runs: int = 1, trials: int = 20, workers: int = 2,
                        sizes=((640, 480), (1280, 960)), demo: bool = True, progress=print) -> dict:
-    """Every throughput figure with its parts and ratio (see the module docstring)."""
-    from bogie_sim.bench.startup import _cli, run_timed
+    """Every throughput figure with its parts and ratio (see the module docstring); ``runs`` runs of each."""
+    from bogie_sim.bench.results import Runs
+    from bogie_sim.bench.startup import cli_command, run_timed
 
     workdir = Path(workdir)
     figures: dict = {}
     peaks = []
     for width, height in sizes:
         sweep = _sweep_toml(workdir, width, height, trials)
-        runs = [_probe(sweep, workdir / f"sweep_{width}x{height}_{i}", workers, trials) for i in range(repeats)]
-        per_hour = _median_of(runs, lambda r: 3600.0 * r["trials"] / r["wall_s"])
-        parts = {k: _median_of(runs, lambda r, k=k: r["parts_s"][k] / r["trials"]) for k in PARTS}
-        worker_s = _median_of(runs, lambda r: r["wall_s"] * workers / r["trials"])
-        peak = max(r["worker_peak_mb"] for r in runs)
+        timed = Runs()
+        done = [_probe(sweep, workdir / f"sweep_{width}x{height}_{i}", workers, trials, timed) for i in range(runs)]
+        count = done[0]["trials"]
+        whole = timed.summary(scale=1.0 / count)  # per trial
+        per_hour = 3600.0 / whole["wall_s"]
+        parts = {k: _median_of(done, lambda r, k=k: r["parts_s"][k] / r["trials"]) for k in PARTS}
+        worker_s = whole["wall_s"] * workers
+        peak = max(r["worker_peak_mb"] for r in done)
         peaks.append(peak)
         key = f"sweep_{width}x{height}"
         figures[key] = {
-            "value": per_hour, "unit": "trials/h", "goal": GOALS[key], "workers": workers, "trials": trials,
-            "worker_s_per_trial": worker_s, "cpu_s_per_trial": _median_of(runs, lambda r: r["workers_cpu_s"] / r["trials"]),
-            "parts": parts, "ratio": worker_s / sum(parts.values()),
-            "worker_peak_mb": peak, "errors": max(r["errors"] for r in runs),
-            "command": f"bogie-sim bench --throughput ({trials}-trial sweep of {sweep.name}, {workers} workers)"}
-        progress(f"sweep {width}x{height}: {per_hour:.0f} trials/h on {workers} workers ({worker_s:.2f} worker-s "
-                 f"per trial; render {parts['render_s']:.2f}, detect {parts['detect_s']:.2f}, physics "
-                 f"{parts['physics_s']:.2f} s); peak worker {peak:.0f} MB")
+            "value": per_hour, "unit": "trials/h", "goal": GOALS[key], "workers": workers, "trials": count,
+            "runs": whole["runs"], "wall_s_per_trial": whole["wall_s"], "worker_s_per_trial": worker_s,
+            "cpu_s_per_trial": whole["cpu_s"], "cpu_bound_per_hour": 3600.0 * workers / whole["cpu_s"],
+            "load_1min": whole["load_1min"], "parts": parts, "ratio": worker_s / sum(parts.values()),
+            "worker_peak_mb": peak, "errors": max(r["errors"] for r in done),
+            "command": f"bogie-sim bench --throughput ({count}-trial sweep of {sweep.name}, {workers} workers)"}
+        progress(f"sweep {width}x{height}: {per_hour:.0f} trials/h on {workers} workers ({worker_s:.2f} worker-s, "
+                 f"{whole['cpu_s']:.2f} CPU-s per trial, so {3600.0 * workers / whole['cpu_s']:.0f}/h on idle cores; "
+                 f"render {parts['render_s']:.2f}, detect {parts['detect_s']:.2f}, physics {parts['physics_s']:.2f} s); "
+                 f"peak worker {peak:.0f} MB")
     figures["worker_peak_mb"] = {"value": max(peaks), "unit": "MB", "goal": GOALS["worker_peak_mb"],
                                  "command": "the largest sweep worker's peak RSS in the sweeps above"}
     if demo:
-        walls, parts, cpu = [], [], []
-        for i in range(repeats):
+        timed, parts = Runs(), []
+        for i in range(runs):
             out = workdir / f"demo_{i}"
-            walls.append(run_timed(_cli() + ["reproduce", "--out", str(out)], cpu=cpu))
+            timed.add(*run_timed(cli_command() + ["reproduce", "--out", str(out)]))
             records = json.loads((out / "summary.json").read_text())["trials"]
             parts.append({k: sum(r["metrics"].get(f"time_{v}", 0.0) or 0.0 for r in records)
                           for k, v in PARTS.items()})
-        whole = float(statistics.median(walls))
+        whole = timed.summary()
         part = {k: float(statistics.median(p[k] for p in parts)) for k in PARTS}
-        figures["demo_s"] = {"value": whole, "unit": "s", "goal": GOALS["demo_s"], "parts": part,
-                             "cpu_s": float(statistics.median(cpu)),
-                             "ratio": whole / sum(part.values()),
+        figures["demo_s"] = {**whole, "unit": "s", "goal": GOALS["demo_s"], "parts": part,
+                             "ratio": whole["wall_s"] / sum(part.values()),
                              "command": "bogie-sim reproduce --out DIR (make demo: 2 methods x 8 tests, 1280x960)"}
-        progress(f"demo (bogie-sim reproduce): {whole:.1f} s (render {part['render_s']:.1f}, detect "
-                 f"{part['detect_s']:.1f}, physics {part['physics_s']:.1f} s in all)")
+        progress(f"demo (bogie-sim reproduce): {whole['wall_s']:.1f} s, {whole['cpu_s']:.1f} s CPU (render "
+                 f"{part['render_s']:.1f}, detect {part['detect_s']:.1f}, physics {part['physics_s']:.1f} s in all)")
     return figures
-

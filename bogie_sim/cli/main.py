@@ -433,6 +433,7 @@ def cmd_bench(args) -> int:
     from bogie_sim.bench import stages as bench
 
     _check_count(args.repeats, "--repeats", 1)
+    _check_count(args.runs, "--runs", 1)
     _check_count(args.width, "--width", 32)
     _check_count(args.height, "--height", 32)
 
@@ -497,13 +498,12 @@ def _bench_goals(args) -> int:
             if section == "startup":
                 from bogie_sim.bench.startup import startup_figures
 
-                figures = startup_figures(Path(tmp), repeats=args.repeats)
+                figures = startup_figures(Path(tmp), repeats=args.repeats, runs=args.runs)
             else:
                 from bogie_sim.bench.throughput import throughput_figures
 
                 _check_count(args.trials, "--trials", 2)
-                figures = throughput_figures(Path(tmp), repeats=args.repeats, trials=args.trials,
-                                             demo=not args.no_demo)
+                figures = throughput_figures(Path(tmp), runs=args.runs, trials=args.trials, demo=not args.no_demo)
         print(f"{section}: {record_section(out, section, figures, before, args.repeats)}")
     return 0
 
@@ -662,6 +662,10 @@ def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--throughput", action="store_true",
                    help="sweep trials per hour at 640x480 and 1280x960 on 2 workers, and make demo's run")
     p.add_argument("--trials", type=int, default=20, help="with --throughput: trials per sweep (default 20)")
+    p.add_argument("--runs", type=int, default=1,
+                   help="with --startup / --throughput: runs of each long figure (detect DIR, each sweep, the demo; "
+                        "default 1, so that both take about 5 minutes on a quiet machine); --repeats is the one-shot "
+                        "commands'")
     p.add_argument("--no-demo", action="store_true", help="with --throughput: skip timing `bogie-sim reproduce`")
     p.add_argument("--out", help="with --testbed: write the figures to this JSON file; with --startup or "
                                  "--throughput: the benchmark file (default bench/results.json)")
