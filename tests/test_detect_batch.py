@@ -55,3 +55,16 @@ def test_batch_mistakes_are_one_line_and_exit_2(photos, tmp_path, capsys, extra,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "seams").exists()
+
+
+def test_worker_processes_give_each_image_the_result_of_one_process(photos, tmp_path):
+    # Forked workers share the images; every OUT.json but its timings is the single process's, in input order.
+    assert main(["detect", str(photos), "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
+    assert main(["detect", str(photos), "--out", str(tmp_path / "two"), "--workers", "2"]) == 0
+    for name in ("a", "b", "summary"):
+        one, two = (json.loads((tmp_path / run / f"{name}.json").read_text()) for run in ("one", "two"))
+        one.pop("timings_ms", None), two.pop("timings_ms", None)
+        if name == "summary":
+            for record in one["images"] + two["images"]:
+                record["out"] = record["out"].rsplit("/", 1)[-1]
+        assert one == two, name

@@ -83,6 +83,24 @@ def detect_image(image_path: Path, out_path: Path, camera_path: Path | None = No
                            warn)[1]
 
 
+def _method_params(method: str, params: dict | None):
+    """The parameters of ``method`` with ``params`` applied; a wrong name or value is one ``UserError`` line."""
+    import pipeline
+    from pipeline.methods import get_method, make_params
+
+    from bogie_sim.cli.errors import UserError
+
+    try:
+        # Only the module of this method loads (the registry loads the others to list them on a typo).
+        info = get_method(method)
+    except ValueError:
+        raise UserError(f"--method {method!r}: expected one of {', '.join(pipeline.available_methods())}") from None
+    try:
+        return make_params(info, params or None)
+    except ValueError as err:
+        raise UserError(f"--param for method {method!r}: {err}") from None
+
+
 def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None = None, method: str | None = None,
                     params: dict | None = None, debug_dir: Path | None = None, truth_path: Path | None = None,
                     plane_z_mm: float | None = None, warn=None) -> tuple[dict, str]:
@@ -102,21 +120,13 @@ def _detect_to_file(image_path: Path, out_path: Path, camera_path: Path | None =
     from pipeline.detect import MIN_IMAGE_SIDE
     from pipeline.plane import SeamPlane, detection_record
 
-    from pipeline.methods import DEFAULT_METHOD, get_method, make_params
+    from pipeline.methods import DEFAULT_METHOD
 
     from bogie_sim.cli.errors import UserError
 
     warn = warn or (lambda line: print(line, file=sys.stderr))
     method = method or DEFAULT_METHOD
-    try:
-        # Only the module of this method loads (the registry loads the others to list them on a typo).
-        info = get_method(method)
-    except ValueError:
-        raise UserError(f"--method {method!r}: expected one of {', '.join(pipeline.available_methods())}") from None
-    try:
-        parameters = make_params(info, params or None)
-    except ValueError as err:
-        raise UserError(f"--param for method {method!r}: {err}") from None
+    parameters = _method_params(method, params)
     if plane_z_mm is not None and not np.isfinite(plane_z_mm):
         raise UserError(f"--plane-z-mm {plane_z_mm}: expected a finite height in mm")
     output_file(out_path, "--out")
@@ -235,44 +245,94 @@ def image_inputs(items: list[str]) -> list[Path]:
     return list(dict.fromkeys(found))
 
 
+#: Images a worker process of ``detect DIR`` should get at least: a forked worker loads numba's cached
+#: kernels again (about two detections' time), which fewer images would not repay.
+IMAGES_PER_WORKER = 10
+
+
+def default_workers(images: int) -> int:
+    """Worker processes for ``images`` images: one per CPU, each with at least :data:`IMAGES_PER_WORKER` images."""
+    import os
+
+    return max(1, min(os.cpu_count() or 1, images // IMAGES_PER_WORKER))
+
+
+def _detect_one(job: tuple) -> tuple[dict, list[str]]:
+    """One image of :func:`detect_images` (in a worker or not): its summary record and its warning lines."""
+    from bogie_sim.cli.errors import UserError
+
+    image, out_path, camera_path, method, params, debug_dir, plane_z_mm = job
+    lines: list[str] = []
+    try:
+        result, _ = _detect_to_file(image, out_path, camera_path, method, params, debug_dir, None, plane_z_mm,
+                                    lines.append)
+    except (UserError, ValueError, OSError) as err:
+        # One bad file is that file's result, not the end of a folder of photographs.
+        lines.append(f"skipped: {err}")
+        return {"image": str(image), "out": None, "found": False, "error": str(err)}, lines
+    return {"image": str(image), "out": str(out_path), "found": bool(result["found"]),
+            "seams": len(result["seams"]), "reason": result.get("reason", "")}, lines
+
+
+def _pool(workers: int):
+    """``workers`` processes that share this one's imported detector (forked where the OS can), or None for 1.
+
+    Forked before any detection ran in this process: no OpenCV or numba
+    thread exists yet whose state a child would inherit half-way.
+    """
+    if workers <= 1:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method))
+
+
 def detect_images(images: list[Path], out_dir: Path, camera_path: Path | None = None, method: str | None = None,
                   params: dict | None = None, debug_dir: Path | None = None, plane_z_mm: float | None = None,
-                  progress: bool = True, warn=None) -> tuple[int, str]:
-    """Detect seams in many images in one process: ``out_dir/NAME.json`` each, and ``out_dir/summary.json``.
+                  progress: bool = True, warn=None, workers: int | None = None) -> tuple[int, str]:
+    """Detect seams in many images: ``out_dir/NAME.json`` each, and ``out_dir/summary.json``.
 
-    The inputs common to all (method, parameters, camera, folders) are checked
+    The inputs common to all (method, parameters, folders) are checked
     once, before any image is read. An image that cannot be read, or that the
     camera does not fit, is skipped with one line and listed in the summary
-    with its reason; the others are detected. Returns ``(exit code, summary
-    line)``: 0 when every image was read, 2 when some were skipped.
+    with its reason; the others are detected. ``workers`` processes share the
+    images (default :func:`default_workers`); each image's result is the one
+    a single process gives, and the summary lists them in the input order.
+    Returns ``(exit code, summary line)``: 0 when every image was read, 2
+    when some were skipped.
     """
     import sys
 
     from tqdm import tqdm
 
-    from bogie_sim.cli.errors import UserError
+    from pipeline.methods import DEFAULT_METHOD
 
     warn = warn or (lambda line: print(line, file=sys.stderr))
+    method = method or DEFAULT_METHOD
+    # Here, once: a forked worker inherits the detector's modules instead of importing them.
+    _method_params(method, params)
     out_dir = output_dir(out_dir, "--out")
     if debug_dir is not None:
         output_dir(debug_dir, "--debug")
-    records, skipped = [], 0
-    bar = tqdm(images, desc="detect", unit="image", disable=not progress, dynamic_ncols=True)
-    for image in bar:
-        bar.set_postfix_str(image.name)
-        out_path = out_dir / f"{image.stem}.json"
-        try:
-            result, _ = _detect_to_file(image, out_path, camera_path, method, params,
-                                        debug_dir / image.stem if debug_dir is not None else None, None,
-                                        plane_z_mm, warn)
-        except (UserError, ValueError, OSError) as err:
-            # One bad file is that file's result, not the end of a folder of photographs.
-            skipped += 1
-            warn(f"skipped: {err}")
-            records.append({"image": str(image), "out": None, "found": False, "error": str(err)})
-            continue
-        records.append({"image": str(image), "out": str(out_path), "found": bool(result["found"]),
-                        "seams": len(result["seams"]), "reason": result.get("reason", "")})
+    jobs = [(image, out_dir / f"{image.stem}.json", camera_path, method, params,
+             debug_dir / image.stem if debug_dir is not None else None, plane_z_mm) for image in images]
+    pool = _pool(default_workers(len(images)) if workers is None else workers)
+    try:
+        done = pool.map(_detect_one, jobs) if pool is not None else map(_detect_one, jobs)
+        records, skipped = [], 0
+        bar = tqdm(zip(images, done), total=len(images), desc="detect", unit="image", disable=not progress,
+                   dynamic_ncols=True)
+        for image, (record, lines) in bar:
+            bar.set_postfix_str(image.name)
+            for line in lines:
+                warn(line)
+            skipped += record["out"] is None
+            records.append(record)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     write_json_atomic(out_dir / "summary.json", {"images": records})
     with_seam = sum(r["found"] for r in records)
     line = (f"{len(records)} image(s): {with_seam} with a seam, {len(records) - with_seam - skipped} without, "

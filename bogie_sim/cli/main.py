@@ -146,6 +146,8 @@ def cmd_detect(args) -> int:
     from bogie_sim.cli.detect_images import detect_image, detect_images, image_inputs
     from pipeline.methods import DEFAULT_METHOD
 
+    if args.workers is not None:
+        _check_workers(args.workers)
     images = image_inputs(args.image)
     single = len(args.image) == 1 and len(images) == 1 and not Path(args.image[0]).is_dir()
     if not single:
@@ -155,7 +157,7 @@ def cmd_detect(args) -> int:
         code, line = detect_images(images, Path(args.out), Path(args.camera) if args.camera else None,
                                    args.method or DEFAULT_METHOD, _parse_params(args.param),
                                    Path(args.debug) if args.debug else None, args.plane_z_mm,
-                                   progress=not getattr(args, "quiet", False))
+                                   progress=not getattr(args, "quiet", False), workers=args.workers)
         print(line)
         return code
     summary = detect_image(
@@ -572,6 +574,8 @@ def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--truth", help="truth.json from `bogie-sim render`: print the vision error")
     p.add_argument("--plane-z-mm", type=float, default=None,
                    help="height of the seam plane above the table (default: truth's, else 0)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="several images: processes sharing them (default: one per CPU, at least 10 images each)")
     p.set_defaults(func=cmd_detect)
 
     p = sub.add_parser("contrast", help="seam and plate contrast of a photograph, against the shop sweep's scenes")
