@@ -132,6 +132,10 @@ def _render_pass(scene: Scene, renderer, data, cam_id: int, lamps: bool = True,
         model.vis.headlight.ambient[:] = saved_ambient
 
 
+#: Points shaded at a time (:func:`_deferred`).
+SHADE_CHUNK = 1 << 17
+
+
 def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_ids) -> np.ndarray:
     """The ``deferred`` backend: MuJoCo's albedo, lit per pixel by :func:`bogie_sim.world.shading.shade`."""
     model = scene.model
@@ -154,9 +158,16 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
     shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
     camera_pos = -canvas.R.T @ canvas.t
-    rgb[surface] = shade(albedo[surface].astype(np.float32) / 255.0, points, normals, sky,
-                         model.vis.headlight.ambient, scene_lamps(model, data), camera_pos, specular, shininess,
-                         field)
+    lamps = scene_lamps(model, data)
+    colour = albedo[surface].astype(np.float32) / 255.0
+    lit = np.empty_like(colour)
+    # A chunk of points at a time: each point is lit alone, and a whole 1280x960 frame's
+    # temporaries at once (a dozen (N, 3) float64 arrays per lamp) would double a worker's peak memory.
+    for chunk in range(0, len(points), SHADE_CHUNK):
+        part = slice(chunk, chunk + SHADE_CHUNK)
+        lit[part] = shade(colour[part], points[part], normals[part], sky[part], model.vis.headlight.ambient, lamps,
+                          camera_pos, specular[part], shininess[part], field)
+    rgb[surface] = lit
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
