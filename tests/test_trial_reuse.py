@@ -29,25 +29,30 @@ def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
     # The same geometry under another light and finish: the height field and parking pose are kept too.
     third = second.model_copy(update={"lighting": second.lighting.model_copy(update={"preset": "diffuse"}),
                                       "surface": first.surface})
+    # ... and under yet another light, the finish the same: its textures are kept as well.
+    fourth = third.model_copy(update={"lighting": second.lighting})
     _forget_everything()
     with scene_mod.build(first, seed=1) as scene:
         render.capture(scene)
         context = next(iter(scene._renderers.values()))
         uploaded = (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist())
     reused = {}
-    for name, config in (("second", second), ("third", third)):
+    for name, config in (("second", second), ("third", third), ("fourth", fourth)):
         with scene_mod.build(config) as scene:
+            if name == "fourth":
+                assert all(scene_mod._LAST[kind] is textures[kind] for kind in textures), "a texture was drawn again"
+            textures = {kind: scene_mod._LAST[kind] for kind in ("table_texture", "plate_textures")}
             if name == "second":
                 assert (scene.model.tex_width.tolist(), scene.model.mesh_vertnum.tolist()) != uploaded
             reused[name] = render.capture(scene)
             assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
-            if name == "third":
+            if name != "second":
                 assert scene.height_field() is field, "the same geometry's height field was made again"
                 # ... and what depends on the geometry and the view alone (sky view factor, gap coverage).
                 assert all(scene_mod._LAST[kind] is kept[kind] for kind in kept), "a view's sky or coverage was made again"
             field = scene.height_field()
             kept = {kind: scene_mod._LAST[kind] for kind in ("sky", "gap_coverage")}
-    for name, config in (("second", second), ("third", third)):
+    for name, config in (("second", second), ("third", third), ("fourth", fourth)):
         _forget_everything()
         with scene_mod.build(config) as scene:
             fresh = render.capture(scene)

@@ -180,9 +180,14 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
 
 
 def _geometry_order(group: list[SweepTrial]) -> tuple:
-    """What decides a scene's geometry (the workpiece, its seed, the camera and robot): equal tuples, one geometry."""
+    """What decides a scene's geometry (the workpiece, its seed, the camera and robot): equal tuples, one geometry.
+
+    The finish comes last: within one geometry, the scenes of one finish
+    (other light) follow each other, and keep the plates' textures too.
+    """
     config = group[0].config
-    return (config.workpiece.model_dump_json(), group[0].seed, config.camera.model_dump_json(), config.robot.model)
+    return (config.workpiece.model_dump_json(), group[0].seed, config.camera.model_dump_json(), config.robot.model,
+            config.surface.model_dump_json())
 
 
 def _by_scene(todo: list[SweepTrial]) -> list[list[SweepTrial]]:
@@ -316,9 +321,10 @@ def run_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path, w
     executor, submit, as_completed = _submit_dask(scheduler) if scheduler else _submit_local(workers)
     try:
         futures = {}
-        # Scenes of one geometry one after the other: a worker keeps the last height
-        # field and parking pose (bogie_sim.world.scene), so an appearance sweep
-        # computes them once per workpiece and seed, not once per trial.
+        # Scenes of one geometry one after the other, those of one finish together: a worker
+        # keeps the last height field, parking pose, sky view factor and textures
+        # (bogie_sim.world.scene), so an appearance sweep computes them once per workpiece,
+        # seed (and finish), not once per trial.
         for group in sorted(_by_scene(todo), key=_geometry_order):
             future = submit(trial_records, [(t.trial_id, t.method, t.config.model_dump(mode="json")) for t in group])
             futures[future] = group

@@ -232,6 +232,13 @@ def clear_kept() -> None:
     _LAST.clear()
 
 
+def _rng_key(rng: np.random.Generator) -> str:
+    """A generator's state as a key: equal keys, equal draws."""
+    import json
+
+    return json.dumps(rng.bit_generator.state, sort_keys=True)
+
+
 def _last_of(key: tuple, make):
     """``make()``, or the value kept from the last call with the same key (one value per kind, ``key[0]``)."""
     kept = _LAST.get(key[0])
@@ -458,11 +465,18 @@ def _add_plates(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCon
     """Core and platband: one texture each (drawn in plate order), material, visual-only mesh geom."""
     texel = config.surface.texel_mm * MM
     body = spec.worldbody.add_body(name="workpiece")
-    for plate in workpiece.plates:
-        vertices, faces, unfolded = plate_render_mesh(plate)
-        extent = _snap((*(unfolded.min(axis=0) - texel), *(unfolded.max(axis=0) + texel)), texel)
-        # Each plate its own finish (surface.core / surface.platband, else surface.plate).
-        rgb = make_texture(config.surface, plate.name, extent, rng)
+    meshes = [plate_render_mesh(plate) for plate in workpiece.plates]
+    extents = [_snap((*(unfolded.min(axis=0) - texel), *(unfolded.max(axis=0) + texel)), texel)
+               for _, _, unfolded in meshes]
+
+    def textures():
+        # Each plate its own finish (surface.core / surface.platband, else surface.plate), drawn in plate order.
+        return [make_texture(config.surface, plate.name, extent, rng) for plate, extent in zip(workpiece.plates, extents)]
+
+    # Kept for the next scene of the same plates, finish and seed (a sweep of the light).
+    drawn = _last_of(("plate_textures", config.surface.model_dump_json(), tuple(p.name for p in workpiece.plates),
+                      tuple(extents), _rng_key(rng)), textures)
+    for plate, (vertices, faces, unfolded), extent, rgb in zip(workpiece.plates, meshes, extents, drawn):
         _add_texture(spec, f"{plate.name}_texture", rgb)
         _add_material(spec, f"{plate.name}_steel", part_finish(config.surface, plate.name),
                       texture=f"{plate.name}_texture")
@@ -517,7 +531,10 @@ def _dress_table(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCo
     region = (min(view[0], wx0 - reach), min(view[1], wy0 - reach), max(view[2], wx1 + reach), max(view[3], wy1 + reach))
     region = _snap(region, texel)
     region = (max(region[0], table[0]), max(region[1], table[1]), min(region[2], table[2]), min(region[3], table[3]))
-    rgb = make_texture(config.surface, "table", region, rng)
+    # The table's texture ignores the plates' contrast: kept across a sweep of contrast and light.
+    table_surface = config.surface.model_copy(update={"contrast": 0.0}).model_dump_json()
+    rgb = _last_of(("table_texture", table_surface, region, _rng_key(rng)),
+                   lambda: make_texture(config.surface, "table", region, rng))
     rows, cols = rgb.shape[:2]
     region = (region[0], region[1], region[0] + cols * texel, region[1] + rows * texel)
     region = (region[0], region[1], min(region[2], table[2]), min(region[3], table[3]))
