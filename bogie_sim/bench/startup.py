@@ -15,7 +15,8 @@ is made of, so that the rest is visible as a ratio:
   and the detection itself (the second); ``rest_s`` is what is left (the
   command's own code, reading the image, writing OUT.json);
 - ``detect_dir_per_image_s``: ``bogie-sim detect DIR`` over 100 images,
-  per image, against the mean detection (``runs`` runs: each is 100 images).
+  per image, against the mean detection (``runs`` runs: each is 100 images,
+  on the command's default ``workers``).
 """
 
 from __future__ import annotations
@@ -152,9 +153,12 @@ def startup_figures(workdir: Path, repeats: int = 5, runs: int = 1, progress=pri
         totals = [json.loads(p.read_text())["timings_ms"]["total"] for p in out.glob("img_*.json")]
         detects.append(float(np.mean(totals)) / 1000.0)
     figure, detect = folder.summary(scale=1.0 / DIR_IMAGES), float(np.median(detects))
+    from bogie_sim.cli.detect_images import default_workers
+
+    # With several workers the wall time per image is below one detection's: the ratio is below 1.
     figures["detect_dir_per_image_s"] = {
         **figure, "goal": GOALS["detect_dir_per_image_s"], "parts": {"detect_s": detect},
-        "ratio": figure["wall_s"] / detect,
+        "workers": default_workers(DIR_IMAGES), "ratio": figure["wall_s"] / detect,
         "command": f"bogie-sim detect DIR --out OUT (DIR: {DIR_IMAGES} images of 1280x960)"}
     progress(f"bogie-sim detect DIR: {figure['wall_s']:.3f} s per image, {figure['cpu_s']:.3f} s CPU "
              f"(detection {detect:.3f} s)")
