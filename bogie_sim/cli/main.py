@@ -146,6 +146,8 @@ def cmd_detect(args) -> int:
     from bogie_sim.cli.detect_images import detect_image, detect_images, image_inputs
     from pipeline.methods import DEFAULT_METHOD
 
+    if args.workers is not None:
+        _check_workers(args.workers)
     images = image_inputs(args.image)
     single = len(args.image) == 1 and len(images) == 1 and not Path(args.image[0]).is_dir()
     if not single:
@@ -155,7 +157,7 @@ def cmd_detect(args) -> int:
         code, line = detect_images(images, Path(args.out), Path(args.camera) if args.camera else None,
                                    args.method or DEFAULT_METHOD, _parse_params(args.param),
                                    Path(args.debug) if args.debug else None, args.plane_z_mm,
-                                   progress=not getattr(args, "quiet", False))
+                                   progress=not getattr(args, "quiet", False), workers=args.workers)
         print(line)
         return code
     summary = detect_image(
@@ -433,6 +435,7 @@ def cmd_bench(args) -> int:
     from bogie_sim.bench import stages as bench
 
     _check_count(args.repeats, "--repeats", 1)
+    _check_count(args.runs, "--runs", 1)
     _check_count(args.width, "--width", 32)
     _check_count(args.height, "--height", 32)
 
@@ -497,13 +500,12 @@ def _bench_goals(args) -> int:
             if section == "startup":
                 from bogie_sim.bench.startup import startup_figures
 
-                figures = startup_figures(Path(tmp), repeats=args.repeats)
+                figures = startup_figures(Path(tmp), repeats=args.repeats, runs=args.runs)
             else:
                 from bogie_sim.bench.throughput import throughput_figures
 
                 _check_count(args.trials, "--trials", 2)
-                figures = throughput_figures(Path(tmp), repeats=args.repeats, trials=args.trials,
-                                             demo=not args.no_demo)
+                figures = throughput_figures(Path(tmp), runs=args.runs, trials=args.trials, demo=not args.no_demo)
         print(f"{section}: {record_section(out, section, figures, before, args.repeats)}")
     return 0
 
@@ -543,7 +545,8 @@ def _add_param_option(p) -> None:
                    help="a parameter of the detector (repeat; VALUE as JSON, e.g. 0.5 or [0.3,0.3,0.4])")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
+    """The whole command line; ``detailed_export=False`` leaves out ``export``'s options (see :func:`main`)."""
     parser = argparse.ArgumentParser(
         prog="bogie-sim",
         description="Find weld seams on steel with a camera, and test the detector in a MuJoCo welding testbed.",
@@ -571,6 +574,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth", help="truth.json from `bogie-sim render`: print the vision error")
     p.add_argument("--plane-z-mm", type=float, default=None,
                    help="height of the seam plane above the table (default: truth's, else 0)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="several images: processes sharing them (default: one per CPU, at least 10 images each)")
     p.set_defaults(func=cmd_detect)
 
     p = sub.add_parser("contrast", help="seam and plate contrast of a photograph, against the shop sweep's scenes")
@@ -595,7 +600,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from bogie_sim.cli.export_program import add_export_parser
 
-    add_export_parser(sub)
+    add_export_parser(sub, detailed=detailed_export)
 
     p = sub.add_parser("reproduce", help="the paper's 4 straight and 4 parabolic tests")
     p.add_argument("--method", action="append", help="detector; repeat to compare (default: paper and robust)")
@@ -661,6 +666,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--throughput", action="store_true",
                    help="sweep trials per hour at 640x480 and 1280x960 on 2 workers, and make demo's run")
     p.add_argument("--trials", type=int, default=20, help="with --throughput: trials per sweep (default 20)")
+    p.add_argument("--runs", type=int, default=1,
+                   help="with --startup / --throughput: runs of each long figure (detect DIR, each sweep, the demo; "
+                        "default 1, so that both take about 5 minutes on a quiet machine); --repeats is the one-shot "
+                        "commands'")
     p.add_argument("--no-demo", action="store_true", help="with --throughput: skip timing `bogie-sim reproduce`")
     p.add_argument("--out", help="with --testbed: write the figures to this JSON file; with --startup or "
                                  "--throughput: the benchmark file (default bench/results.json)")
@@ -676,9 +685,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_word(argv: list[str]) -> str | None:
+    """The command ``argv`` names (the first word that is not an option: the global options take no value)."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
 def main(argv: list[str] | None = None) -> int:
     use_offscreen_gl()
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # Only `export` itself needs its --format choices, which load pipeline.export (NumPy, OpenCV).
+    parser = build_parser(detailed_export=_command_word(argv) == "export")
     args = parser.parse_args(argv)
     apply_global_options(args)
     try:

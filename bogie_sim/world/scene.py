@@ -125,6 +125,7 @@ class Scene:
     # by bogie_sim.world.render and freed by close().
     _renderers: dict = field(default_factory=dict, repr=False)
     _height_field: object = field(default=None, repr=False)
+    height_field_key: tuple = field(default=(), repr=False)  # what the height field is made from (set by height_field)
 
     def height_field(self):
         """The workpiece as a height field for ambient occlusion (:mod:`bogie_sim.world.occlusion`), made once.
@@ -150,7 +151,26 @@ class Scene:
             cell = max(cell, float(np.sqrt(area / MAX_FIELD_CELLS)))
             key = ("field", _plates_key(self.workpiece.plates), tuple(map(float, extent)), float(cell))
             self._height_field = _last_of(key, lambda: occlusion.height_field(self.workpiece.plates, extent, cell))
+            self.height_field_key = key
         return self._height_field
+
+    def kept_for_view(self, kind: str, camera, depth: np.ndarray, make, *key):
+        """``make()``, or its value kept from the last scene with the same geometry and view.
+
+        For what depends on the workpiece and the view alone (the camera, the
+        depth it sees), not on the light or the finish: the sky view factor,
+        the gap coverage. The trials of an appearance sweep compute it once per
+        workpiece, seed and camera. The depth's digest is in the key, so a
+        robot parked elsewhere in the view is a new computation; ``key`` adds
+        whatever else ``make`` reads.
+        """
+        import hashlib
+
+        digest = hashlib.sha256()
+        for array in (camera.K, camera.R, camera.t, getattr(camera, "dist", np.zeros(0)), depth):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        view = (int(camera.width), int(camera.height), depth.shape, digest.hexdigest())
+        return _last_of((kind, self.config.workpiece.model_dump_json(), self.seed, view, *key), make)
 
     def new_data(self) -> mujoco.MjData:
         """Fresh ``MjData`` with the robot parked (:attr:`park_qpos`) and kinematics computed."""
@@ -210,6 +230,13 @@ def _plates_key(plates) -> str:
 def clear_kept() -> None:
     """Forget the kept height field and parking pose (the next scene computes its own)."""
     _LAST.clear()
+
+
+def _rng_key(rng: np.random.Generator) -> str:
+    """A generator's state as a key: equal keys, equal draws."""
+    import json
+
+    return json.dumps(rng.bit_generator.state, sort_keys=True)
 
 
 def _last_of(key: tuple, make):
@@ -438,11 +465,18 @@ def _add_plates(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCon
     """Core and platband: one texture each (drawn in plate order), material, visual-only mesh geom."""
     texel = config.surface.texel_mm * MM
     body = spec.worldbody.add_body(name="workpiece")
-    for plate in workpiece.plates:
-        vertices, faces, unfolded = plate_render_mesh(plate)
-        extent = _snap((*(unfolded.min(axis=0) - texel), *(unfolded.max(axis=0) + texel)), texel)
-        # Each plate its own finish (surface.core / surface.platband, else surface.plate).
-        rgb = make_texture(config.surface, plate.name, extent, rng)
+    meshes = [plate_render_mesh(plate) for plate in workpiece.plates]
+    extents = [_snap((*(unfolded.min(axis=0) - texel), *(unfolded.max(axis=0) + texel)), texel)
+               for _, _, unfolded in meshes]
+
+    def textures():
+        # Each plate its own finish (surface.core / surface.platband, else surface.plate), drawn in plate order.
+        return [make_texture(config.surface, plate.name, extent, rng) for plate, extent in zip(workpiece.plates, extents)]
+
+    # Kept for the next scene of the same plates, finish and seed (a sweep of the light).
+    drawn = _last_of(("plate_textures", config.surface.model_dump_json(), tuple(p.name for p in workpiece.plates),
+                      tuple(extents), _rng_key(rng)), textures)
+    for plate, (vertices, faces, unfolded), extent, rgb in zip(workpiece.plates, meshes, extents, drawn):
         _add_texture(spec, f"{plate.name}_texture", rgb)
         _add_material(spec, f"{plate.name}_steel", part_finish(config.surface, plate.name),
                       texture=f"{plate.name}_texture")
@@ -497,7 +531,10 @@ def _dress_table(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCo
     region = (min(view[0], wx0 - reach), min(view[1], wy0 - reach), max(view[2], wx1 + reach), max(view[3], wy1 + reach))
     region = _snap(region, texel)
     region = (max(region[0], table[0]), max(region[1], table[1]), min(region[2], table[2]), min(region[3], table[3]))
-    rgb = make_texture(config.surface, "table", region, rng)
+    # The table's texture ignores the plates' contrast: kept across a sweep of contrast and light.
+    table_surface = config.surface.model_copy(update={"contrast": 0.0}).model_dump_json()
+    rgb = _last_of(("table_texture", table_surface, region, _rng_key(rng)),
+                   lambda: make_texture(config.surface, "table", region, rng))
     rows, cols = rgb.shape[:2]
     region = (region[0], region[1], region[0] + cols * texel, region[1] + rows * texel)
     region = (region[0], region[1], min(region[2], table[2]), min(region[3], table[3]))
