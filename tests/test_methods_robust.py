@@ -13,6 +13,7 @@ import pytest
 
 import pipeline
 import pipeline.methods.robust  # noqa: F401  (registers "robust")
+import pipeline.evaluate  # noqa: F401  (used as pipeline.evaluate below; not imported by pipeline itself)
 from bogie_sim.world import render
 from bogie_sim.world import scene
 from bogie_sim.config import load_experiment, with_overrides
