@@ -413,3 +413,184 @@ def test_spline_gives_outliers_and_zero_prior_points_no_weight():
         fit_spline_curve(points, weights=prior[:-1])
     with pytest.raises(ValueError, match="smoothing_px"):
         fit_spline_curve(points, smoothing_px=0.0)
+
+
+# ------------------------------------------------------------------ more stages against references
+def test_sobel_magnitude_is_scipys_sobel_with_the_edge_pixel_repeated():
+    from pipeline.stages.edges import sobel_magnitude
+
+    rng = np.random.default_rng(6)
+    image = rng.integers(0, 256, (23, 31), dtype=np.uint8)
+    # SciPy mode "reflect" repeats the edge pixel (OpenCV BORDER_REFLECT), borders included.
+    gx = ndimage.sobel(image.astype(np.float64), axis=1, mode="reflect")
+    gy = ndimage.sobel(image.astype(np.float64), axis=0, mode="reflect")
+    np.testing.assert_allclose(sobel_magnitude(image), np.hypot(gx, gy), rtol=1e-5, atol=1e-3)
+    with pytest.raises(ValueError, match="uint8"):
+        sobel_magnitude(image.astype(np.float32))
+
+
+def test_line_support_is_the_longest_run_and_nothing_off_the_image():
+    from pipeline.stages.background import line_support
+
+    binary = np.zeros((60, 80), np.uint8)
+    binary[5:20, 30] = 255   # 15 px
+    binary[23:50, 30] = 255  # a 3 px break, then 27 px
+    run = line_support(binary, 30.0, 0.0, max_break_px=2)
+    np.testing.assert_allclose(run[[0, -1]], [[30.0, 23.0], [30.0, 49.0]])
+    bridged = line_support(binary, 30.0, 0.0, max_break_px=3)
+    np.testing.assert_allclose(bridged[[0, -1]], [[30.0, 5.0], [30.0, 49.0]])
+    assert len(bridged) == 45 and np.all(np.diff(bridged[:, 1]) == 1.0)
+    # A vertical or horizontal line outside the image, or no edge on it: no run.
+    for rho, theta in ((-5.0, 0.0), (100.0, 0.0), (-3.0, np.pi / 2), (70.0, np.pi / 2), (60.0, 0.0)):
+        assert line_support(binary, rho, theta, 3).shape == (0, 2)
+
+
+def test_side_line_test_reports_the_supported_run_as_the_segment():
+    from pipeline.stages.background import side_line_test
+    from pipeline.stages.hough import HoughLines
+
+    image = np.full((120, 160), 100, np.uint8)
+    image[:, 80:] = 130
+    binary = np.zeros(image.shape, np.uint8)
+    binary[10:101, 79:81] = 255
+    lines = HoughLines(np.array([79.5]), np.array([0.0]), np.array([91]), 91, 30.0)
+    (test,) = side_line_test(image, binary, lines, offset_px=8, t2=0.05, min_support_px=50, max_break_px=5)
+    assert test.boundary and test.rule == "eq6"
+    np.testing.assert_allclose(test.segment, [[79.5, 10.0], [79.5, 100.0]], atol=0.5)
+    assert test.segment[1, 1] - test.segment[0, 1] == pytest.approx(90.0)
+
+
+def test_fit_seam_of_three_points_and_a_parametric_fit_keeps_its_residual():
+    fit = fit_seam(np.array([[0.0, 0.0], [5.0, 1.0], [10.0, 0.0]]))
+    np.testing.assert_allclose(fit.evaluate(fit.t_range), [[0.0, 0.0], [10.0, 0.0]], atol=1e-9)
+    assert fit.n_points == 3 and fit.residual_rms_px < 1e-9
+    # A folded chain (three quarters of a circle): the rms is the distance of the points from the
+    # degree-5 curve (measured 0.23 px; bound 3x).
+    a = np.linspace(0.0, 1.5 * np.pi, 300)
+    points = np.column_stack([200 + 60 * np.cos(a), 150 + 60 * np.sin(a)])
+    fit = fit_seam(points)
+    assert fit.kind == "parametric" and fit.n_points == 300
+    assert fit.residual_rms_px < 0.7
+    curve = fit.evaluate(np.linspace(0.0, 1.0, 300))
+    assert np.sqrt(np.mean(np.sum((curve - points) ** 2, axis=1))) < 0.7
+
+
+def test_gap_edges_find_the_floor_the_plates_and_the_blur_of_each_edge():
+    from pipeline.stages.gap_edges import locate_gap_edges
+
+    # Plates 110 and 100, floor 20, steps at -2.6 and +3.4 px blurred by sigma 0.8 px.
+    sigma, a, b = 0.8, -2.6, 3.4
+    offsets = np.arange(-20.0, 20.0 + 1e-9, 0.5)
+
+    def step(x):
+        return 0.5 * (1.0 + erf(x / (np.sqrt(2.0) * sigma)))
+
+    profile = 110.0 + (20.0 - 110.0) * step(offsets - a) + (100.0 - 20.0) * step(offsets - b)
+    edges = locate_gap_edges(offsets, np.tile(profile, (3, 1)), search_px=5.0, max_half_width_px=6.0)
+    assert edges.valid.all()
+    np.testing.assert_allclose(edges.left, a, atol=0.02)
+    np.testing.assert_allclose(edges.right, b, atol=0.02)
+    np.testing.assert_allclose(edges.centre, (a + b) / 2, atol=0.02)
+    np.testing.assert_allclose(edges.floor, 20.0, atol=0.5)
+    np.testing.assert_allclose(edges.left_level, 110.0, atol=0.5)
+    np.testing.assert_allclose(edges.right_level, 100.0, atol=0.5)
+    np.testing.assert_allclose(edges.depth, 80.0, atol=1.0)
+    # Each edge's spread: its height over its steepest slope, the slope a central difference over
+    # 1 px. The steepest sample is 0.1 px from each step (-2.5 beside -2.6, 3.5 beside 3.4): the
+    # difference is height (Phi(0.6 / sigma) - Phi(-0.4 / sigma)), so the spread 1 / that (2.15 px;
+    # sqrt(2 pi) sigma = 2.01 px would be the continuous slope's).
+    from scipy.stats import norm
+
+    spread = 1.0 / (norm.cdf(0.6 / sigma) - norm.cdf(-0.4 / sigma))
+    np.testing.assert_allclose(edges.left_spread, spread, rtol=0.01)
+    np.testing.assert_allclose(edges.right_spread, spread, rtol=0.01)
+
+
+def test_oriented_hough_peaks_stop_at_empty_cells_and_wrap_with_rho_mirrored():
+    from pipeline.stages.lines import hough_peaks as oriented_peaks
+
+    acc = np.zeros((180, 101))
+    acc[10, 50], acc[12, 53], acc[90, 20] = 9.0, 8.0, 5.0
+    acc[179, 49] = 7.0  # theta 179 next to theta 10? no: next to theta 0's mirror, 1 bin from bin 0
+    # Three separate peaks; the neighbour (2 bins, 3 rho bins) of the first is suppressed; asked for
+    # more than there are, the positive cells are all it returns.
+    assert oriented_peaks(acc, 10) == [(10, 50), (179, 49), (90, 20)]
+    assert oriented_peaks(acc, 2) == [(10, 50), (179, 49)]
+    # Wrap: bin 179 and bin 1 are 2 bins apart, rho mirrored (n_rho - 1 - r).
+    acc2 = np.zeros((180, 101))
+    acc2[1, 40], acc2[179, 100 - 41] = 9.0, 8.0
+    assert oriented_peaks(acc2, 5) == [(1, 40)]
+    acc2[179, 100 - 41], acc2[179, 41] = 0.0, 8.0  # not mirrored: another line
+    assert oriented_peaks(acc2, 5) == [(1, 40), (179, 41)]
+
+
+def test_gap_width_of_no_profiles_is_empty():
+    offsets = np.arange(-4.0, 4.0 + 1e-9, 0.5)
+    width, info = gap_width(offsets, np.zeros((0, len(offsets))), (2.0, 4.0))
+    assert width.shape == (0,) and info["fwhm_px"].shape == (0,) and info["floor_depth"] == 0.0
+
+
+def test_skeleton_chains_is_skimages_skeleton_of_the_large_pieces():
+    from skimage.morphology import skeletonize
+
+    from pipeline.stages.skeleton import skeleton, skeleton_chains
+
+    binary = np.zeros((120, 160), np.uint8)
+    binary[20:26, 10:150] = 255    # a long band
+    binary[30:110, 60:66] = 255    # another, its bounding box overlapping the first's
+    binary[90:94, 100:104] = 255   # a speck: dropped
+    skel, chains = skeleton_chains(binary, min_extent_px=30.0, min_length_px=20.0)
+    large = binary.copy()
+    large[90:94, 100:104] = 0
+    expected = skeletonize(np.pad(large > 0, 1))[1:-1, 1:-1]
+    np.testing.assert_array_equal(skel, expected)
+    np.testing.assert_array_equal(skeleton(binary, 30.0), expected)
+    assert len(chains) == 2 and len(chains[0]) >= len(chains[1]) > 60
+    for chain in chains:
+        assert skel[chain[:, 1].astype(int), chain[:, 0].astype(int)].all()
+
+
+def test_skeleton_paths_finds_both_seams_of_a_tee_beside_a_short_spur():
+    from pipeline.stages.skeleton import skeleton_paths
+
+    skel = np.zeros((160, 220), bool)
+    skel[40, 10:210] = True     # the through seam
+    skel[41:150, 110] = True    # the other, meeting it in a tee
+    skel[30:40, 40] = True      # a 10 px spur above (raster order: the first piece left over)
+    chains = skeleton_paths(skel, min_length_px=50)
+    # Every pixel of both seams but those at the junctions is in a chain; the spur (shorter than
+    # min_length_px) in none.
+    covered = np.zeros_like(skel)
+    for chain in chains:
+        covered[chain[:, 1].astype(int), chain[:, 0].astype(int)] = True
+    seams = skel.copy()
+    seams[30:40, 40] = False
+    vv, uu = np.nonzero(seams)
+    far = (np.hypot(uu - 110, vv - 40) > 3) & (np.hypot(uu - 40, vv - 40) > 1)  # a path may cut a junction's corner
+    assert covered[vv[far], uu[far]].all()
+    assert not covered[30:38, 40].any()
+
+
+def test_split_at_corners_gives_each_pixel_to_one_part():
+    from pipeline.stages.skeleton import split_at_corners
+
+    a = np.column_stack([np.arange(0.0, 100.0), np.full(100, 50.0)])
+    b = np.column_stack([np.full(60, 100.0), np.arange(50.0, 110.0)])
+    chain = np.vstack([a, b])
+    parts = split_at_corners(chain)
+    assert len(parts) == 2
+    seen = [tuple(p) for part in parts for p in part]
+    assert len(seen) == len(set(seen)) and len(seen) >= len(chain) - 1
+    # The corner is where they part: one on the horizontal leg, one on the vertical.
+    assert np.ptp(parts[0][:, 1]) <= 1.0 and np.ptp(parts[1][:, 0]) <= 1.0
+
+
+@pytest.mark.parametrize("n", [4, 5, 6, 7])
+def test_spline_through_a_handful_of_points_on_a_line(n):
+    t = np.linspace(0.0, 30.0, n)
+    points = np.column_stack([5.0 + t, 2.0 + 0.5 * t])
+    curve = fit_spline_curve(points, smoothing_px=10.0)
+    assert curve.params.shape == (n,)
+    np.testing.assert_allclose(curve.residuals, 0.0, atol=1e-6)
+    sampled, _ = curve.sample(1.0)
+    np.testing.assert_allclose(sampled[:, 1], 2.0 + 0.5 * (sampled[:, 0] - 5.0), atol=1e-6)

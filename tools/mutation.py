@@ -38,7 +38,8 @@ REPO = Path(__file__).resolve().parent.parent
 # Target: the tests that exercise it and run in seconds (the rendered, end-to-end ones
 # would make every mutant cost minutes; what they add over these is the simulator).
 TARGETS = {
-    "pipeline/stages": ["tests/test_pipeline_stages.py", "tests/test_impulse.py", "tests/test_methods_paper_plus.py",
+    "pipeline/stages": ["tests/test_pipeline_stages.py", "tests/test_stages_reference.py", "tests/test_impulse.py",
+                        "tests/test_methods_paper_plus.py",
                         *[f"tests/test_methods_robust.py::{name}" for name in (
                             "test_subpixel_localiser_recovers_a_known_offset", "test_gap_width_from_the_two_edges",
                             "test_gap_edges_reject_a_step_and_check_inputs",
