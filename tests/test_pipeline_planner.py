@@ -8,6 +8,7 @@ import pytest
 import pipeline
 from pipeline.camera import CameraModel
 from pipeline.evaluate import project_to_polyline
+from pipeline.planner import plan_polyline
 from bogie_sim.bench.synthetic import make_scene
 
 
@@ -141,3 +142,98 @@ def test_starting_at_the_far_end_reverses_the_gap_with_the_points():
     # The same width at the same place whichever way the path runs (the widths interpolate
     # linearly along x here, so within a step's share of the 3 px change).
     np.testing.assert_allclose(np.interp(b_xy[::-1, 0], f_xy[:, 0], f_gap), b_gap[::-1], atol=0.05)
+
+
+# ---------------------------------------------------------------- plan_polyline on the plane (issue 18)
+STRAIGHT_3 = [[0.0, 0.0], [40.0, 0.0], [100.0, 0.0]]
+FOLDED_3 = [[0.0, 0.0], [50.0, 0.0], [20.0, 10.0]]
+
+
+@pytest.mark.parametrize("xy, start, first", [(STRAIGHT_3, (100.0, 10.0), (100.0, 0.0)),
+                                              (STRAIGHT_3, (30.0, 0.0), (0.0, 0.0)),
+                                              (FOLDED_3, (5.0, 0.0), (0.0, 0.0)),
+                                              (FOLDED_3, (25.0, 12.0), (20.0, 10.0))])
+def test_plan_polyline_begins_at_the_end_nearest_the_start(xy, start, first):
+    # Nearest of the two *ends* (not of any point): distances to the first and last point only.
+    path = plan_polyline(np.array(xy), np.ones(3), 0.0, lead_in_mm=0, lead_out_mm=0, start_near_mm=start)
+    np.testing.assert_allclose(path.points_mm[0], first, atol=1e-9)
+
+
+def test_plan_polyline_two_points_step_leads_and_speed():
+    path = plan_polyline(np.array([[10.0, 5.0], [10.0, 25.0]]), np.array([1.0, 3.0]), 0.004,
+                                  step_mm=2.0, lead_in_mm=4.0, lead_out_mm=6.0, travel_speed_mm_s=5.0)
+    # Lead-in 2 steps before the start along -y, the seam every 2 mm, lead-out 3 steps past its end.
+    expected_y = np.concatenate([[1.0, 3.0], np.arange(5.0, 25.0 + 1e-9, 2.0), [27.0, 29.0, 31.0]])
+    np.testing.assert_allclose(path.points_mm, np.column_stack([np.full(len(expected_y), 10.0), expected_y]),
+                               atol=1e-9)
+    np.testing.assert_array_equal(path.welding, [False] * 2 + [True] * 11 + [False] * 3)
+    assert path.welding.dtype == bool and path.step_mm == 2.0 and path.z_mm == pytest.approx(4.0)
+    # Gap widths interpolated along the seam, the ends' carried onto the leads.
+    np.testing.assert_allclose(path.gap_width_mm, np.concatenate([[1.0, 1.0], np.linspace(1.0, 3.0, 11),
+                                                                  [3.0, 3.0, 3.0]]), atol=1e-9)
+    assert path.travel_speed_mm_s == 5.0 and np.all(path.speeds() == 5.0)
+
+
+def test_plan_polyline_fills_unmeasured_gap_widths():
+    xy = np.column_stack([np.arange(0.0, 5.0), np.zeros(5)])
+    some = plan_polyline(xy, np.array([1.0, np.nan, 2.0, np.nan, 4.0]), 0.0, lead_in_mm=0, lead_out_mm=0)
+    np.testing.assert_allclose(some.gap_width_mm, [1.0, 2.0, 2.0, 2.0, 4.0])  # NaN: the median of the others
+    none = plan_polyline(xy, np.full(5, np.nan), 0.0, lead_in_mm=0, lead_out_mm=0)
+    np.testing.assert_array_equal(none.gap_width_mm, 0.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [({"lead_in_mm": -1.0}, "lead_in_mm and lead_out_mm must be >= 0"),
+                                             ({"lead_out_mm": -1.0}, "lead_in_mm and lead_out_mm must be >= 0"),
+                                             ({"travel_speed_mm_s": 0.0}, "travel_speed_mm_s must be > 0"),
+                                             ({"step_mm": -1.0}, "step_mm must be > 0")])
+def test_plan_polyline_refuses_bad_settings_naming_them(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        plan_polyline(np.array(STRAIGHT_3), np.ones(3), 0.0, **kwargs)
+
+
+@pytest.mark.parametrize("xy, gap", [([[0.0, 0.0]], [1.0]), (STRAIGHT_3, [1.0, 1.0])])
+def test_plan_polyline_needs_two_points_and_a_width_each(xy, gap):
+    with pytest.raises(ValueError, match="at least 2 points and one gap width each"):
+        plan_polyline(np.array(xy), np.array(gap), 0.0)
+
+
+def test_plan_errors_name_the_cause():
+    camera = _tilted_camera_with_distortion()
+    with pytest.raises(TypeError, match="got list"):
+        pipeline.plan([[0, 0], [1, 1]], camera, 0.0)
+    with pytest.raises(TypeError, match="CameraModel, got dict"):
+        pipeline.plan(pipeline.Seam([[600.0, 400.0], [700.0, 410.0]], [2.0, 2.0]), {}, 0.0)
+    # Pixels above the horizon of a camera looking down at 20 degrees: their rays go up, never
+    # reaching a plane below the camera... and a plane above the camera is behind every ray.
+    seam = pipeline.Seam([[600.0, 400.0], [700.0, 410.0]], [2.0, 2.0])
+    with pytest.raises(ValueError, match="viewing rays miss the plane"):
+        pipeline.plan(seam, camera, plane_z_m=5.0)
+
+
+def test_weld_path_round_trips_its_speeds_and_step_and_defaults_them(tmp_path):
+    path = pipeline.WeldPath(points_mm=[[0, 0], [2, 0], [4, 0]], z_mm=3, gap_width_mm=[1, 2, 3],
+                             welding=[1, 1, 0], travel_speed_mm_s=6, step_mm=2.0, speed_mm_s=[5.0, 5.0, 7.0])
+    assert path.gap_width_mm.dtype == np.float64 and path.welding.dtype == bool
+    path.save_json(tmp_path / "p.json")
+    back = pipeline.WeldPath.load_json(tmp_path / "p.json")
+    assert back.step_mm == 2.0
+    np.testing.assert_array_equal(back.speed_mm_s, [5.0, 5.0, 7.0])
+    np.testing.assert_array_equal(back.speeds(), [5.0, 5.0, 7.0])
+    # Integer input writes the same file as the same numbers in floats.
+    same = pipeline.WeldPath(points_mm=[[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]], z_mm=3.0, gap_width_mm=[1.0, 2.0, 3.0],
+                             welding=[True, True, False], travel_speed_mm_s=6.0, step_mm=2.0,
+                             speed_mm_s=[5.0, 5.0, 7.0])
+    same.save_json(tmp_path / "q.json")
+    assert (tmp_path / "p.json").read_bytes() == (tmp_path / "q.json").read_bytes()
+    # A file without the optional fields: step 1 mm, one speed everywhere.
+    data = json.loads((tmp_path / "p.json").read_text())
+    del data["step_mm"], data["speed_mm_s"]
+    (tmp_path / "r.json").write_text(json.dumps(data))
+    plain = pipeline.WeldPath.load_json(tmp_path / "r.json")
+    assert plain.step_mm == 1.0 and plain.speed_mm_s is None and np.all(plain.speeds() == 6.0)
+    with pytest.raises(ValueError, match="3 points but 2 speeds"):
+        pipeline.WeldPath(points_mm=[[0, 0], [1, 0], [2, 0]], z_mm=0, gap_width_mm=[1, 1, 1], welding=[1, 1, 1],
+                          travel_speed_mm_s=1, speed_mm_s=[1.0, 1.0])
+    with pytest.raises(ValueError, match="finite and > 0"):
+        pipeline.WeldPath(points_mm=[[0, 0], [1, 0]], z_mm=0, gap_width_mm=[1, 1], welding=[1, 1],
+                          travel_speed_mm_s=1, speed_mm_s=[1.0, 0.0])

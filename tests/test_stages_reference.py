@@ -346,9 +346,10 @@ def test_fit_seam_of_a_chain_that_folds_back_is_parametric():
     np.testing.assert_allclose(radius[5:-5], 60.0, atol=0.3)
     np.testing.assert_allclose(radius, 60.0, atol=0.6)
     np.testing.assert_allclose(curve[[0, -1]], points[[0, -1]], atol=1.0)
-    # Tangent: perpendicular to the radius, in the direction of travel.
-    mid = fit.tangent(np.array([0.5]))[0]
-    np.testing.assert_allclose(mid, [-np.sin(0.75 * np.pi), np.cos(0.75 * np.pi)], atol=0.02)
+    # Tangent: perpendicular to the radius, in the direction of travel (t is the normalised arc length).
+    t = np.array([0.25, 0.5, 0.8])
+    angle = 1.5 * np.pi * t
+    np.testing.assert_allclose(fit.tangent(t), np.column_stack([-np.sin(angle), np.cos(angle)]), atol=0.02)
 
 
 # ---------------------------------------------------------------------------------- smoothing spline
@@ -536,16 +537,19 @@ def test_skeleton_chains_is_skimages_skeleton_of_the_large_pieces():
     from pipeline.stages.skeleton import skeleton, skeleton_chains
 
     binary = np.zeros((120, 160), np.uint8)
-    binary[20:26, 10:150] = 255    # a long band
-    binary[30:110, 60:66] = 255    # another, its bounding box overlapping the first's
-    binary[90:94, 100:104] = 255   # a speck: dropped
+    binary[10:16, 40:120] = 255    # a band (the first piece in raster order) ...
+    binary[12:110, 20:26] = 255    # ... inside the bounding box of a U round it
+    binary[104:110, 20:140] = 255
+    binary[12:110, 134:140] = 255
+    binary[60:64, 70:74] = 255     # a speck: dropped
     skel, chains = skeleton_chains(binary, min_extent_px=30.0, min_length_px=20.0)
     large = binary.copy()
-    large[90:94, 100:104] = 0
+    large[60:64, 70:74] = 0
     expected = skeletonize(np.pad(large > 0, 1))[1:-1, 1:-1]
     np.testing.assert_array_equal(skel, expected)
     np.testing.assert_array_equal(skeleton(binary, 30.0), expected)
-    assert len(chains) == 2 and len(chains[0]) >= len(chains[1]) > 60
+    assert skel[12:14, 45:115].any(axis=0).all()  # the band's skeleton is there, whole
+    assert len(chains) >= 2 and len(chains[0]) >= len(chains[1]) > 60
     for chain in chains:
         assert skel[chain[:, 1].astype(int), chain[:, 0].astype(int)].all()
 
@@ -594,3 +598,58 @@ def test_spline_through_a_handful_of_points_on_a_line(n):
     np.testing.assert_allclose(curve.residuals, 0.0, atol=1e-6)
     sampled, _ = curve.sample(1.0)
     np.testing.assert_allclose(sampled[:, 1], 2.0 + 0.5 * (sampled[:, 0] - 5.0), atol=1e-6)
+
+
+def test_skeleton_paths_keep_a_chain_of_exactly_the_minimum_length():
+    from pipeline.stages.skeleton import skeleton_paths
+
+    skel = np.zeros((40, 120), bool)
+    skel[20, 30:80] = True  # 50 pixels
+    (chain,) = skeleton_paths(skel, min_length_px=50)
+    assert len(chain) == 50
+    assert skeleton_paths(skel, min_length_px=51) == []
+
+
+def _gap_image(curved, extend_px=0.0):
+    """Two plates (150) with a 3 px dark (40) gap between them along v = 100 + sag (u - 150)^2 (u 40..260)."""
+    vv, uu = np.mgrid[0:200, 0:300].astype(float)
+    sag = 0.0012 if curved else 0.0
+    centre = 100.0 + sag * (uu - 150.0) ** 2
+    image = np.full((200, 300), 150.0)
+    image[(np.abs(vv - centre) <= 1.5) & (uu >= 40 - extend_px) & (uu <= 260 + extend_px)] = 40.0
+    return ndimage.gaussian_filter(image, 0.8).astype(np.uint8)
+
+
+def test_valley_curves_away_tells_a_curved_gaps_chord_from_a_straight_line():
+    from pipeline.stages.background import valley_curves_away
+
+    run = np.column_stack([np.arange(110.0, 191.0), np.full(81, 100.0)])  # the middle 80 px, along u
+    normal = np.array([0.0, 1.0])
+    # The curved gap goes on past the run's ends, bending away from it: 0.0012 (120 px)^2 = 17 px
+    # off the line at the ends of the search, a parabola through the valley's offsets.
+    assert valley_curves_away(_gap_image(True), run, normal, reach_px=24.0)
+    # A straight gap goes on without bending; a straight shadow ending at the run's ends does not go on.
+    assert not valley_curves_away(_gap_image(False), run, normal, reach_px=24.0)
+    short = np.full((200, 300), 150.0)
+    short[99:102, 110:191] = 40.0
+    assert not valley_curves_away(ndimage.gaussian_filter(short, 0.8).astype(np.uint8), run, normal, 24.0)
+    # A run too short to say.
+    assert not valley_curves_away(_gap_image(True), run[:7], normal, reach_px=24.0)
+
+
+@pytest.mark.parametrize("true_v", [100.0, 100.4, 99.3])
+def test_recentre_moves_the_fit_onto_the_gaps_centre(true_v):
+    from scipy.stats import norm
+
+    from pipeline.stages.band import Band, recentre
+
+    # A straight 4 px gap (plates 150, floor 40) blurred by sigma 1 px, centred on v = true_v;
+    # the fit starts 0.8 px off it.
+    vv = np.arange(200.0)[:, None] * np.ones((1, 300))
+    image = 150.0 - 110.0 * (norm.cdf((vv - true_v + 2.0) / 1.0) - norm.cdf((vv - true_v - 2.0) / 1.0))
+    start = fit_seam(np.column_stack([np.arange(40.0, 261.0), np.full(221, true_v + 0.8)]))
+    moved = recentre(start, image.astype(np.float32), Band(4.0, (6.0, 14.0), 4.0), None, 3)
+    curve = moved.sample(4.0)
+    # The darkness-weighted centre of a symmetric band is its centre, to the discretisation of the
+    # weights on the 0.5 px samples (measured 0.033 px at worst; bound 3x).
+    np.testing.assert_allclose(curve[:, 1], true_v, atol=0.1)
