@@ -120,6 +120,8 @@ def test_side_line_test_rejects_a_dark_gap_between_two_plates():
                              min_support_px=50, max_break_px=5, mode="relative")
     assert not test.boundary
     assert "dark line" in test.reason
+    # No other edge, and neither plate (20 and 26 above it) like the table: taken for a gap, and said so.
+    assert test.rule == "dark_line_no_evidence" and "no other edges" in test.reason
 
 
 def test_side_line_test_keeps_a_shadowed_outer_edge():
