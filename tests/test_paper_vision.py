@@ -25,9 +25,11 @@ from pipeline.methods import DEFAULT_METHOD
 # camera sees the lit far wall of the gap's wide end) agrees. Coverage measured 0.967-0.996.
 MEASURED_VISION_MAX_MM = {"straight_1": 0.082, "straight_2": 0.060, "straight_3": 0.025, "straight_4": 0.034,
                           "parabolic_1": 0.017, "parabolic_2": 1.037, "parabolic_3": 0.254, "parabolic_4": 0.140}
-# The bound: 3x the measured error, but never below one pixel's footprint on the plate (~0.26 mm at
-# 1280x960: a sub-pixel shift of a rendered edge can move a 0.02 mm result by a fraction of it), and
-# never above the paper's own bound (3 mm straight, 2 mm parabolic), the accuracy it promises.
+# The bound: 3x the measured error, but never below half a pixel's footprint on the plate (~0.13 mm
+# at 1280x960: a renderer or library that moves a rendered edge by a fraction of a pixel moves a
+# 0.02 mm result by as much), and never above the paper's own bound (3 mm straight, 2 mm parabolic),
+# the accuracy it promises. (The regress catalogue's `robust` degradation, a spline ten times stiffer,
+# moves these clean scenes little: parabolic_1 0.017 -> 0.066 mm, straight_4 0.034 -> 0.028 mm.)
 MARGIN = 3.0
 
 SUITE = paper_suite()  # as shipped: 1280x960
@@ -51,7 +53,7 @@ def test_default_method_meets_its_measured_accuracy_on_each_paper_test(name, con
     error, coverage = scores["vision_cte_max_mm"], scores["vision_coverage"]
     paper = PAPER_BOUND_MM[config.workpiece.profile]
     assert 0.2 < footprint_mm < 0.3, footprint_mm  # the ~0.26 mm the scenes are laid out for
-    bound = min(paper, max(MARGIN * MEASURED_VISION_MAX_MM[name], footprint_mm))
+    bound = min(paper, max(MARGIN * MEASURED_VISION_MAX_MM[name], 0.5 * footprint_mm))
     assert error <= bound, f"{name}: vision max CTE {error:.3f} mm > {bound:.3f} mm (measured {MEASURED_VISION_MAX_MM[name]})"
     # The reproduce report's test: found, coverage >= 95 % of the seam in view, within the paper's bound.
     assert meets_bound(detection.found, error, coverage, paper), f"{name}: coverage {coverage:.3f}"
