@@ -206,13 +206,13 @@ def test_plan_errors_name_the_cause():
     # Pixels above the horizon of a camera looking down at 20 degrees: their rays go up, never
     # reaching a plane below the camera... and a plane above the camera is behind every ray.
     seam = pipeline.Seam([[600.0, 400.0], [700.0, 410.0]], [2.0, 2.0])
-    with pytest.raises(ValueError, match="viewing rays miss the plane"):
+    with pytest.raises(ValueError, match=r"^plan: the seam's viewing rays miss the plane Z = plane_z_m \(check"):
         pipeline.plan(seam, camera, plane_z_m=5.0)
 
 
 def test_weld_path_round_trips_its_speeds_and_step_and_defaults_them(tmp_path):
     path = pipeline.WeldPath(points_mm=[[0, 0], [2, 0], [4, 0]], z_mm=3, gap_width_mm=[1, 2, 3],
-                             welding=[1, 1, 0], travel_speed_mm_s=6, step_mm=2.0, speed_mm_s=[5.0, 5.0, 7.0])
+                             welding=[1, 1, 0], travel_speed_mm_s=6, step_mm=2.0, speed_mm_s=[5, 5, 7])
     assert path.gap_width_mm.dtype == np.float64 and path.welding.dtype == bool
     path.save_json(tmp_path / "p.json")
     back = pipeline.WeldPath.load_json(tmp_path / "p.json")
@@ -234,6 +234,74 @@ def test_weld_path_round_trips_its_speeds_and_step_and_defaults_them(tmp_path):
     with pytest.raises(ValueError, match="3 points but 2 speeds"):
         pipeline.WeldPath(points_mm=[[0, 0], [1, 0], [2, 0]], z_mm=0, gap_width_mm=[1, 1, 1], welding=[1, 1, 1],
                           travel_speed_mm_s=1, speed_mm_s=[1.0, 1.0])
-    with pytest.raises(ValueError, match="finite and > 0"):
+    with pytest.raises(ValueError, match="^WeldPath: speed_mm_s must be finite and > 0"):
         pipeline.WeldPath(points_mm=[[0, 0], [1, 0]], z_mm=0, gap_width_mm=[1, 1], welding=[1, 1],
                           travel_speed_mm_s=1, speed_mm_s=[1.0, 0.0])
+
+
+
+def _circle_polygon(radius_mm, step_mm, count):
+    """Vertices on a circle, consecutive ones exactly ``step_mm`` apart (so resampling at the step keeps them)."""
+    angle = 2 * np.arcsin(step_mm / (2 * radius_mm)) * np.arange(count)
+    return np.column_stack([radius_mm * np.sin(angle), radius_mm * (1 - np.cos(angle))])
+
+
+@pytest.mark.parametrize("step", [1.0, 2.0])
+def test_leads_leave_along_the_end_tangent_fitted_over_max_5mm_3_steps(step):
+    # The points within `reach` of an end of a circular arc are symmetric about the bisector of
+    # their chord, so their least-squares direction is that chord: from the end to the point
+    # max(5 mm, 3 steps) along (1 mm: the 6th point; 2 mm: the 4th).
+    xy = _circle_polygon(20.0, step, 30)
+    path = plan_polyline(xy, np.ones(len(xy)), 0.0, step_mm=step, lead_in_mm=3 * step, lead_out_mm=2 * step)
+    welding = path.points_mm[path.welding]
+    np.testing.assert_allclose(welding, xy, atol=1e-9)
+    k = int(round(max(5.0, 3 * step) / step))
+    out_start = (xy[0] - xy[k]) / np.linalg.norm(xy[0] - xy[k])
+    out_end = (xy[-1] - xy[-1 - k]) / np.linalg.norm(xy[-1] - xy[-1 - k])
+    np.testing.assert_allclose(path.points_mm[:3], xy[0] + np.outer([3 * step, 2 * step, step], out_start), atol=1e-9)
+    np.testing.assert_allclose(path.points_mm[-2:], xy[-1] + np.outer([step, 2 * step], out_end), atol=1e-9)
+
+
+def test_plan_and_plan_polyline_defaults_and_speed():
+    xy = np.column_stack([np.arange(0.0, 21.0), np.zeros(21)])
+    path = plan_polyline(xy, np.ones(21), 0.0)
+    # 5 mm leads at 1 mm steps, 8 mm/s (the documented defaults); a slow 0.5 mm/s is allowed.
+    np.testing.assert_array_equal(path.welding, [False] * 5 + [True] * 21 + [False] * 5)
+    assert path.travel_speed_mm_s == 8.0 and path.step_mm == 1.0
+    assert plan_polyline(xy, np.ones(21), 0.0, travel_speed_mm_s=0.5).travel_speed_mm_s == 0.5
+    camera = _tilted_camera_with_distortion()
+    world = np.column_stack([np.linspace(-0.01, 0.01, 21), np.zeros(21), np.zeros(21)])
+    seam = pipeline.Seam(camera.project(world), np.full(21, 3.0))
+    planned = pipeline.plan(seam, camera, 0.0)
+    assert planned.welding[:5].sum() == 0 and planned.welding[-5:].sum() == 0 and planned.welding[5:-5].all()
+    assert pipeline.plan(seam, camera, 0.0, travel_speed_mm_s=5.0).travel_speed_mm_s == 5.0
+
+
+def test_resample_keeps_no_sliver_step_and_a_point_polyline():
+    from pipeline.planner import resample_polyline
+
+    # A length of 3 mm (to float rounding): 0, 1, 2, 3; no fifth point a hair beyond the fourth.
+    out, _ = resample_polyline(np.array([[0.0, 0.0], [3.0 + 1e-9, 0.0]]), 1.0)
+    np.testing.assert_allclose(out[:, 0], [0.0, 1.0, 2.0, 3.0], atol=1e-6)
+    # 3.5 mm: the last step is the short one.
+    out, vals = resample_polyline(np.array([[0.0, 0.0], [3.5, 0.0]]), 1.0, np.array([1.0, 8.0]))
+    np.testing.assert_allclose(out[:, 0], [0.0, 1.0, 2.0, 3.0, 3.5])
+    np.testing.assert_allclose(vals, [1.0, 3.0, 5.0, 7.0, 8.0])
+    # Zero length: the one point.
+    out, _ = resample_polyline(np.array([[1.0, 2.0], [1.0, 2.0]]), 1.0)
+    np.testing.assert_allclose(out, [[1.0, 2.0]])
+
+
+def test_weld_path_flattens_columns_and_names_a_length_mismatch(tmp_path):
+    path = pipeline.WeldPath(points_mm=[0, 0, 1, 0, 2, 0], z_mm=0, gap_width_mm=[[1], [2], [3]],
+                             welding=[[1], [1], [0]], travel_speed_mm_s=1)
+    assert path.points_mm.shape == (3, 2) and path.gap_width_mm.shape == (3,) and path.welding.shape == (3,)
+    with pytest.raises(ValueError, match="^WeldPath: 3 points but 2 gap widths and 3 welding flags"):
+        pipeline.WeldPath(points_mm=[[0, 0], [1, 0], [2, 0]], z_mm=0, gap_width_mm=[1, 1], welding=[1, 1, 1],
+                          travel_speed_mm_s=1)
+    with pytest.raises(ValueError, match="3 points but 3 gap widths and 2 welding flags"):
+        pipeline.WeldPath(points_mm=[[0, 0], [1, 0], [2, 0]], z_mm=0, gap_width_mm=[1, 1, 1], welding=[1, 1],
+                          travel_speed_mm_s=1)
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"bad.json: not a readable JSON weld path file"):
+        pipeline.WeldPath.load_json(tmp_path / "bad.json")

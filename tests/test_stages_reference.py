@@ -653,3 +653,270 @@ def test_recentre_moves_the_fit_onto_the_gaps_centre(true_v):
     # The darkness-weighted centre of a symmetric band is its centre, to the discretisation of the
     # weights on the 0.5 px samples (measured 0.033 px at worst; bound 3x).
     np.testing.assert_allclose(curve[:, 1], true_v, atol=0.1)
+
+
+# ---------------------------------------------------------- background removal, stage 5 (eqs. 4-6)
+def _lines(*rho_theta_votes):
+    from pipeline.stages.hough import HoughLines
+
+    rho, theta, votes = (np.array(x, float) for x in zip(*rho_theta_votes))
+    return HoughLines(rho, theta, votes.astype(np.int64), int(votes.max()), 0.0)
+
+
+def test_boundary_polygon_without_boundaries_is_the_image_rectangle():
+    from pipeline.stages.background import boundary_polygon, polygon_mask
+
+    poly = boundary_polygon([], (40, 60))
+    np.testing.assert_array_equal(poly, [[0.0, 0.0], [59.0, 0.0], [59.0, 39.0], [0.0, 39.0]])
+    assert polygon_mask(poly, (40, 60)).all()
+
+
+def test_line_support_and_side_profile_use_the_first_column():
+    from pipeline.stages.background import line_support, side_profile
+
+    binary = np.zeros((50, 40), np.uint8)
+    binary[10, 0:30] = 255  # a horizontal edge starting at u = 0
+    run = line_support(binary, 10.0, np.pi / 2, max_break_px=2, band_px=0)
+    np.testing.assert_allclose(np.sort(run[:, 0]), np.arange(30.0), atol=1e-9)
+    np.testing.assert_allclose(run[:, 1], 10.0)
+    # Virtual lines parallel to a vertical segment at u = 3: offset -3 is column 0, beyond it nothing.
+    rng = np.random.default_rng(9)
+    image = rng.integers(0, 256, (50, 40)).astype(np.uint8)
+    points = np.column_stack([np.full(30, 3.0), np.arange(10.0, 40.0)])
+    offsets, means = side_profile(image, points, np.array([1.0, 0.0]), 5.0)
+    np.testing.assert_array_equal(offsets, np.arange(-5.0, 6.0))
+    expected = [image[10:40, 3 + int(o)].mean() if 3 + o >= 0 else np.nan for o in offsets]
+    np.testing.assert_allclose(means, expected)
+
+
+def test_prune_inconsistent_drops_the_weaker_of_two_conflicting_boundaries():
+    from pipeline.stages.background import LineTest, prune_inconsistent
+
+    def boundary(rho, votes, segment, inside):
+        return LineTest(rho, 0.0, votes, np.array(segment, float), 0.5, 0.6, 0.1, True, inside)
+
+    # Two vertical boundaries, both with the workpiece on +u: the one at u = 100 has the other's
+    # run (u = 20) on its outer side, and the other has it on its inner side only... a conflict.
+    strong = boundary(20.0, 200, [[20.0, 0.0], [20.0, 100.0]], 1)
+    weak = boundary(100.0, 50, [[100.0, 0.0], [100.0, 100.0]], 1)
+    pruned = prune_inconsistent([strong, weak], tolerance_px=3.0)
+    assert pruned[0].boundary and not pruned[1].boundary
+    assert pruned[1].rule == "convex_conflict" and pruned[1].inside_sign == 0
+    # Facing each other (a plate between u = 20 and u = 100): no conflict.
+    facing = [boundary(20.0, 200, [[20.0, 0.0], [20.0, 100.0]], 1), boundary(100.0, 50, [[100.0, 0.0], [100.0, 100.0]], -1)]
+    assert all(t.boundary for t in prune_inconsistent(facing, tolerance_px=3.0))
+
+
+def test_side_line_test_records_what_it_measured_for_every_line():
+    from pipeline.stages.background import side_line_test
+
+    # A plate (130) on the table (100) from u = 80; a line on its edge, one across flat plate, one
+    # with no edge pixels under it, and a parallel duplicate exactly duplicate_px from the first; the
+    # table's level given (the border here is half table, half plate).
+    image = np.full((120, 160), 100, np.uint8)
+    image[:, 80:] = 130
+    binary = np.zeros(image.shape, np.uint8)
+    binary[10:110, 80] = 255
+    binary[10:110, 83] = 255
+    binary[10:110, 120] = 255
+    lines = _lines((80.0, 0.0, 100), (83.0, 0.0, 90), (120.0, 0.0, 80), (40.0, 0.0, 70))
+    edge, dup, flat, bare = side_line_test(image, binary, lines, offset_px=6, t2=0.05, min_support_px=50,
+                                           max_break_px=5, duplicate_px=3.0, table=100 / 255, side_bands=False,
+                                           dark_lines=False)
+    assert edge.boundary and edge.rule == "eq6" and edge.inside_sign == 1
+    assert edge.i1n == pytest.approx(100 / 255) and edge.i2n == pytest.approx(130 / 255)
+    assert edge.d == pytest.approx(30 / 255)
+    assert edge.d_relative == pytest.approx(edge.d / ((edge.i1n + edge.i2n) / 2))
+    assert dup.rule == "duplicate" and not dup.boundary  # "within" duplicate_px: at it, too
+    assert flat.rule == "eq6_below_t2" and not flat.boundary
+    assert flat.i1n == pytest.approx(130 / 255) and flat.i2n == pytest.approx(130 / 255) and flat.d == 0.0
+    assert bare.rule == "no_run" and "no run" in bare.reason and not bare.boundary
+
+
+def test_a_dark_line_between_two_boundaries_is_a_gap_not_an_edge():
+    from pipeline.stages.background import side_line_test
+
+    # Table 100; two plates (130, 134) from u = 30 to 150 with a dark 4 px gap (50) at u = 88..91.
+    image = np.full((160, 180), 100, np.uint8)
+    image[10:150, 30:88] = 130
+    image[10:150, 92:150] = 134
+    image[10:150, 88:92] = 50
+    binary = np.zeros(image.shape, np.uint8)
+    for u in (30, 89, 90, 149):
+        binary[10:150, u] = 255
+    lines = _lines((89.5, 0.0, 140), (30.0, 0.0, 130), (149.0, 0.0, 120))
+    gap, left, right = side_line_test(image, binary, lines, offset_px=6, t2=0.05, min_support_px=50,
+                                      max_break_px=5, mode="relative")
+    assert left.boundary and right.boundary and left.inside_sign == 1 and right.inside_sign == -1
+    assert not gap.boundary and gap.rule == "dark_line_gap" and "edges on both sides" in gap.reason
+
+
+# -------------------------------------------------------------------------------- band, edges, Hough
+def test_band_geometry_measures_the_gaps_full_width_at_half_depth():
+    from pipeline.stages.band import band_geometry
+
+    line = fit_seam(np.column_stack([np.arange(20.0, 181.0), np.full(161, 60.0)]))
+    image = np.full((120, 200), 140.0, np.float32)
+    image[57:63] = 40.0  # 6 px, rows 57..62: the fit at v = 60 is half a pixel off its centre
+    band = band_geometry(line, image, core_px=2.0, side_px=(4.0, 10.0), reach=16.0)
+    # Sampled every 0.5 px along the normal, bilinear: depth 100, below half of it from 56.5 to 62.5.
+    assert band.width == pytest.approx(6.5, abs=0.5)
+    assert band.core == pytest.approx(0.5 * band.width + 1.5)
+    assert band.side == (pytest.approx(band.core + 2.0), pytest.approx(band.core + 2.0 + 2.0 * band.width))
+    # No band: width 0 and the least windows.
+    flat = band_geometry(line, np.full((120, 200), 140.0, np.float32), 2.0, (4.0, 10.0), 16.0)
+    assert flat.width == 0.0 and flat.core == 2.0 and flat.side == (4.0, 12.0)
+
+
+def test_adaptive_binary_is_the_local_mean_test_and_the_floor():
+    from pipeline.stages.edges import adaptive_binary
+
+    rng = np.random.default_rng(12)
+    magnitude = rng.integers(0, 11, (40, 50)).astype(np.float32)
+    out = adaptive_binary(magnitude, 7, -2.0, floor=5.0)
+    mean = ndimage.uniform_filter(magnitude.astype(np.float64), 7, mode="reflect")
+    expected = (magnitude > mean - 2.0) & (magnitude > 5.0)
+    clear = np.abs(magnitude - mean + 2.0) > 1e-3  # away from float ties with the box mean
+    np.testing.assert_array_equal((out > 0)[clear], expected[clear])
+    assert not (out > 0)[magnitude == 5.0].any()  # "above the floor": at it is not an edge
+    with pytest.raises(ValueError, match="odd"):
+        adaptive_binary(magnitude, 6, 1.0)
+
+
+def test_oriented_hough_resolution_by_default_and_the_wrap_at_its_radius():
+    from pipeline.stages.lines import hough_peaks as oriented_peaks
+    from pipeline.stages.lines import oriented_hough
+
+    ridges = np.zeros((30, 40), np.float32)
+    acc, thetas, rhos = oriented_hough(ridges, ridges, ridges, weight_cap=1.0)
+    # 1 degree and 1 px by default, theta over a half turn, rho over +- the diagonal.
+    np.testing.assert_allclose(np.degrees(thetas), np.arange(180.0))
+    assert rhos[0] == pytest.approx(-50.0) and rhos[1] - rhos[0] == 1.0 and acc.shape == (180, len(rhos))
+    # Across the wrap, rho mirrored: a cell exactly min_rho_bins from the mirror of a stronger one
+    # is suppressed, one bin further is not.
+    acc = np.zeros((180, 101))
+    acc[1, 40], acc[179, 100 - 32] = 9.0, 8.0
+    assert oriented_peaks(acc, 5, min_theta_bins=3, min_rho_bins=8) == [(1, 40)]
+    acc[179, 100 - 32], acc[179, 100 - 31] = 0.0, 8.0
+    assert oriented_peaks(acc, 5, min_theta_bins=3, min_rho_bins=8) == [(1, 40), (179, 69)]
+
+
+def test_median_refuses_what_it_cannot_filter():
+    from pipeline.stages.median import median_fast, median_reference
+
+    for bad in (np.zeros((5, 5), np.float32), np.zeros((5, 5, 3), np.uint8)):
+        for median in (median_fast, median_reference):
+            with pytest.raises(ValueError, match="2-D uint8"):
+                median(bad, 3)
+
+
+def test_impulses_are_replaced_by_their_3x3_median_in_one_pass():
+    from pipeline.stages.impulse import remove_impulses
+
+    rng = np.random.default_rng(4)
+    clean = rng.integers(100, 140, (60, 80)).astype(np.uint8)
+    noisy = clean.copy()
+    spots = [(5, 7), (30, 40), (59, 79), (0, 20), (44, 3)]
+    for r, c in spots:
+        noisy[r, c] = 255 if (r + c) % 2 else 0
+    out, report = remove_impulses(noisy)
+    # np.pad "reflect" borders (the edge pixel not repeated): SciPy's "mirror".
+    reference = ndimage.median_filter(noisy, 3, mode="mirror")
+    for r, c in spots:
+        assert out[r, c] == reference[r, c]
+    changed = out != noisy
+    assert changed.sum() == len(spots) and report.passes == 1
+    assert report.fraction == pytest.approx(len(spots) / noisy.size)
+    assert remove_impulses(clean)[1].passes == 0
+
+
+# --------------------------------------------------------------------- skeleton, chains, seam binary
+def test_join_chains_joins_end_to_end_whichever_way_each_runs_and_sorts_longest_first():
+    from pipeline.stages.skeleton import join_chains
+
+    a = np.column_stack([np.arange(0.0, 45.0), np.full(45, 50.0)])           # 0 -> 44
+    b = np.column_stack([np.arange(99.0, 54.0, -1.0), np.full(45, 50.0)])    # 99 -> 55: runs back at a
+    (joined,) = join_chains([a, b], max_gap_px=15)
+    np.testing.assert_array_equal(joined[:, 0], np.concatenate([np.arange(0.0, 45.0), np.arange(55.0, 100.0)]))
+    # Too far apart: both kept, longest first.
+    short = np.column_stack([np.arange(0.0, 20.0), np.full(20, 10.0)])
+    long = np.column_stack([np.arange(0.0, 60.0), np.full(60, 90.0)])
+    out = join_chains([short, long], max_gap_px=5)
+    assert [len(c) for c in out] == [60, 20]
+
+
+def test_seam_binary_thresholds_at_the_mad_and_closes_across_the_gap():
+    from pipeline.stages.skeleton import seam_binary
+
+    magnitude = np.zeros((80, 100), np.float32)
+    magnitude[40, 10:90] = 100.0  # the gap's two edge ridges, 4 px apart
+    magnitude[44, 10:90] = 100.0
+    mask = np.full(magnitude.shape, 255, np.uint8)
+    binary, threshold = seam_binary(magnitude, mask, threshold_k=5.0, closing_size=7)
+    assert threshold == pytest.approx(5.0)  # median 0 + 5 x max(1.4826 MAD, 1)
+    # A 7x7 closing joins the ridges into one band (rows 40..44); a 3x3 one would not.
+    assert (binary[40:45, 20:80] == 255).all() and not binary[:38].any() and not binary[47:].any()
+    empty, inf = seam_binary(magnitude, np.zeros_like(mask))
+    assert empty.shape == mask.shape and empty.dtype == np.uint8 and not empty.any() and inf == np.inf
+
+
+def test_skeleton_keeps_large_pieces_after_a_small_one():
+    from skimage.morphology import skeletonize
+
+    from pipeline.stages.skeleton import skeleton
+
+    binary = np.zeros((60, 120), np.uint8)
+    binary[2:5, 2:5] = 255        # a speck first in raster order
+    binary[30:36, 10:110] = 255   # the band
+    band = binary.copy()
+    band[:10] = 0
+    np.testing.assert_array_equal(skeleton(binary, 20.0), skeletonize(np.pad(band > 0, 1))[1:-1, 1:-1])
+    assert skeleton(binary, 20.0)[30:36].any()
+
+
+# ------------------------------------------------------------------------------ fits and their API
+def test_seam_fit_takes_integer_parameters_like_floats():
+    fit = fit_seam(np.column_stack([np.arange(0.0, 101.0), 0.01 * (np.arange(0.0, 101.0) - 50.0) ** 2]))
+    np.testing.assert_allclose(fit.tangent(np.array([0, 1])), fit.tangent(np.array([0.0, 1.0])))
+    np.testing.assert_allclose(fit.evaluate(np.array([0, 1])), fit.evaluate(np.array([0.0, 1.0])))
+
+
+def test_gap_edges_with_a_one_pixel_search():
+    from pipeline.stages.gap_edges import locate_gap_edges
+
+    offsets = np.arange(-10.0, 10.0 + 1e-9, 0.5)
+    profile = np.where(np.abs(offsets) <= 2.0, 30.0, 120.0)
+    edges = locate_gap_edges(offsets, profile[None], search_px=1.0, max_half_width_px=4.0)
+    assert edges.valid.all() and edges.centre[0] == pytest.approx(0.0, abs=0.05)
+    with pytest.raises(ValueError, match="must be > 0"):
+        locate_gap_edges(offsets, profile[None], search_px=0.0, max_half_width_px=4.0)
+
+
+def test_spline_api_refuses_bad_shapes_and_fits_plainly_without_iterations():
+    with pytest.raises(ValueError, match=r"\(N, 2\)"):
+        fit_spline_curve(np.zeros((10, 3)))
+    x = np.arange(0.0, 100.0)
+    points = np.column_stack([x, 0.5 * x])
+    points[50, 1] += 20.0
+    plain = fit_spline_curve(points, smoothing_px=30.0, iterations=0)
+    assert np.all(plain.weights == 1.0)  # no reweighting: the outlier keeps its weight
+    robust = fit_spline_curve(points, smoothing_px=30.0)
+    assert robust.weights[50] == 0.0
+
+
+def test_spline_samples_evenly_over_the_range_asked():
+    x = np.arange(0.0, 400.0, 2.0)
+    curve = fit_spline_curve(np.column_stack([x, 50.0 + 0.002 * (x - 120.0) ** 2]), smoothing_px=20.0)
+    sampled, t = curve.sample(1.0)
+    steps = np.linalg.norm(np.diff(sampled, axis=0), axis=1)
+    assert np.ptp(steps) < 1e-3  # equal arc-length steps on the curve
+    lo, hi = curve.params[20], curve.params[150]
+    part, t_part = curve.sample(1.0, (lo, hi))
+    np.testing.assert_allclose(t_part[[0, -1]], [lo, hi])
+    np.testing.assert_allclose(part[[0, -1]], curve.evaluate([lo, hi]), atol=1e-9)
+
+
+def test_valley_map_is_float32_throughout():
+    valley = valley_response(np.full((20, 20), 100, np.uint8))
+    for name in ("response", "nx", "ny", "sigma"):
+        assert getattr(valley, name).dtype == np.float32, name
