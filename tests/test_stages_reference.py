@@ -920,3 +920,209 @@ def test_valley_map_is_float32_throughout():
     valley = valley_response(np.full((20, 20), 100, np.uint8))
     for name in ("response", "nx", "ny", "sigma"):
         assert getattr(valley, name).dtype == np.float32, name
+
+
+# ------------------------------------------------------------------------------- round 3 (issue 18)
+def test_line_support_on_a_tall_image_and_side_profile_subsamples_evenly():
+    from pipeline.stages.background import line_support, side_profile
+
+    tall = np.zeros((100, 20), np.uint8)
+    tall[:, 10] = 255
+    assert len(line_support(tall, 10.0, 0.0, 2)) == 100
+    # A long segment is subsampled to 400 points spread over all of it.
+    vv = np.arange(1000.0)[:, None] * np.ones((1, 20))
+    image = (vv / 4).astype(np.uint8)
+    points = np.column_stack([np.full(1000, 10.0), np.arange(1000.0)])
+    offsets, means = side_profile(image, points, np.array([1.0, 0.0]), 2.0)
+    rows = np.linspace(0, 999, 400).astype(int)
+    assert means[offsets == 0][0] == pytest.approx(image[rows, 10].mean())
+
+
+def test_clip_keeps_the_whole_rectangle_behind_a_boundary_outside_it():
+    from pipeline.stages.background import LineTest, boundary_polygon
+
+    outside = LineTest(-0.5, 0.0, 10, np.zeros((2, 2)), 0.5, 0.6, 0.1, True, 1)  # u >= -0.5: all of it
+    poly = boundary_polygon([outside], (40, 60))
+    assert len(poly) == 4 and {tuple(p) for p in poly} == {(0.0, 0.0), (59.0, 0.0), (59.0, 39.0), (0.0, 39.0)}
+    cut = LineTest(30.5, 0.0, 10, np.zeros((2, 2)), 0.5, 0.6, 0.1, True, -1)  # u <= 30.5
+    poly = boundary_polygon([cut], (40, 60))
+    assert poly[:, 0].max() == pytest.approx(30.5) and len(poly) == 4
+
+
+def test_prune_inconsistent_finds_the_best_conflict_free_set_of_three():
+    from pipeline.stages.background import LineTest, prune_inconsistent
+
+    a = LineTest(20.0, 0.0, 200, np.array([[20.0, 0.0], [20.0, 100.0]]), 0.5, 0.6, 0.1, True, 1)
+    b = LineTest(100.0, 0.0, 50, np.array([[100.0, 0.0], [100.0, 100.0]]), 0.5, 0.6, 0.1, True, 1)
+    c = LineTest(10.0, np.pi / 2, 100, np.array([[20.0, 10.0], [100.0, 10.0]]), 0.5, 0.6, 0.1, True, 1)
+    # a and c agree (a corner), b conflicts with both: {a, c} (300 votes) beats {a} and {b}.
+    kept = [t.boundary for t in prune_inconsistent([a, b, c], tolerance_px=3.0)]
+    assert kept == [True, False, True]
+
+
+def test_side_line_test_short_runs_and_outer_edges_facing_either_way():
+    from pipeline.stages.background import side_line_test
+
+    image = np.full((120, 160), 100, np.uint8)
+    image[:, 80:] = 130
+    binary = np.zeros(image.shape, np.uint8)
+    binary[10:40, 80] = 255
+    (short,) = side_line_test(image, binary, _lines((80.0, 0.0, 30)), offset_px=6, t2=0.05, min_support_px=50,
+                              max_break_px=5)
+    assert short.rule == "short_run" and not short.boundary
+    # A shadowed outer edge (test_pipeline_stages' case) mirrored: the plate on the -u side.
+    image = np.full((160, 200), 100, np.uint8)
+    image[:, :100] = 120
+    image[:, 100:108] = 40
+    image[:, :10] = 100
+    binary = np.zeros(image.shape, np.uint8)
+    binary[:, 99:101] = 255
+    (edge,) = side_line_test(image, binary, _lines((99.5, 0.0, 100)), offset_px=8, t2=0.05, min_support_px=50,
+                             max_break_px=5, mode="relative")
+    assert edge.boundary and edge.inside_sign == -1 and edge.rule == "dark_line_outer_edge"
+
+
+def test_extend_tracks_the_band_to_its_end_one_step_at_a_time():
+    from pipeline.stages.band import Band, extend, overlap
+
+    image = np.full((120, 200), 140.0, np.float32)
+    image[58:63, 20:181] = 40.0  # a straight gap from u = 20 to 180
+    points = np.column_stack([np.arange(80.0, 121.0), np.full(41, 60.0)])
+    region = np.zeros(image.shape, np.uint8)
+    region[5:115, 5:195] = 255
+    out, n_head, n_tail = extend(points, image, region, Band(3.0, (5.0, 10.0), 5.0), threshold=20.0, max_px=300)
+    assert len(out) == n_head + len(points) + n_tail
+    # In order, a step apart (each step may also move across, at most half a pixel, onto the band).
+    np.testing.assert_allclose(np.diff(out[:, 0]), 1.0, atol=0.1)
+    assert np.all(np.abs(out[:, 1] - 60.0) <= 2.5)  # within the 5 px gap (its floor is flat: no pull to its middle)
+    assert abs(out[0, 0] - 20.0) <= 2.0 and abs(out[-1, 0] - 180.0) <= 2.0
+    assert overlap(out, points, 0.5) == pytest.approx(41 / len(out))
+    assert overlap(points, out, 0.5) == 1.0 and overlap(points[:0], out, 1.0) == 0.0
+
+
+def test_valley_curves_away_needs_a_bend_of_min_sagitta():
+    from pipeline.stages.background import valley_curves_away
+
+    vv, uu = np.mgrid[0:200, 0:300].astype(float)
+    gentle = np.full((200, 300), 150.0)
+    # Sagitta over the 160 px searched (-0.5 to 1.5 run lengths): 0.0002 x 160^2 / 4 = 1.3 px < 3 px.
+    gentle[np.abs(vv - (100.0 + 0.0002 * (uu - 150.0) ** 2)) <= 1.5] = 40.0
+    run = np.column_stack([np.arange(110.0, 191.0), np.full(81, 100.0)])
+    image = ndimage.gaussian_filter(gentle, 0.8).astype(np.uint8)
+    assert not valley_curves_away(image, run, np.array([0.0, 1.0]), reach_px=24.0)
+    assert valley_curves_away(image, run, np.array([0.0, 1.0]), reach_px=24.0, min_sagitta_px=0.5)
+
+
+def test_small_helpers_odd_sizes_grey_weights_and_defaults():
+    from pipeline.stages.edges import adaptive_binary, odd_at_least
+    from pipeline.stages.grey import to_grey
+    from pipeline.stages.median import median_fast, median_filter, median_reference
+
+    assert [odd_at_least(v) for v in (1.2, 4.0, 5.0, 6.4, 6.6)] == [3, 5, 5, 7, 7]
+    assert odd_at_least(2, minimum=1) == 3 and odd_at_least(1, minimum=1) == 1
+    assert adaptive_binary(np.zeros((5, 5), np.float32), 3, 1.0).shape == (5, 5)
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (9, 11, 3), dtype=np.uint8)
+    weights = (0.299, 0.587, 0.114)
+    expected = np.clip(np.rint(rgb.astype(np.float64) @ np.array(weights)), 0, 255)
+    assert np.abs(to_grey(rgb, weights).astype(int) - expected).max() <= 1  # rounding of float32 weights
+    # The paper's 10x10 window by default.
+    image = rng.integers(0, 256, (30, 40), dtype=np.uint8)
+    np.testing.assert_array_equal(median_fast(image), median_reference(image, 10))
+    np.testing.assert_array_equal(median_filter(image), median_reference(image, 10))
+
+
+def test_hough_lines_keeps_twenty_by_default():
+    binary = np.zeros((160, 190), np.uint8)
+    for k in range(14):
+        binary[5:155, 8 + 12 * k] = 255
+    for k in range(12):
+        binary[8 + 12 * k, 5:185] = 255
+    assert len(hough_lines(binary, beta=0.5, theta_step_deg=1.0)) == 20
+    assert len(hough_lines(binary, beta=0.5, theta_step_deg=1.0, max_lines=30)) == 26
+
+
+def test_oriented_peaks_radius_is_inclusive_and_line_run_takes_the_longest_run():
+    from pipeline.stages.lines import hough_peaks as oriented_peaks
+    from pipeline.stages.lines import line_run, oriented_hough
+
+    acc = np.zeros((180, 101))
+    acc[10, 50], acc[12, 58] = 9.0, 8.0  # 2 bins and 8 rho bins apart: the same line
+    assert oriented_peaks(acc, 5, min_theta_bins=3, min_rho_bins=8) == [(10, 50)]
+    ridges = np.zeros((40, 140), np.float32)
+    ridges[20, 10:31] = 1.0
+    ridges[20, 50:121] = 1.0
+    nx, ny = np.zeros_like(ridges), np.where(ridges > 0, 1.0, 0.0).astype(np.float32)
+    run = line_run(ridges, nx, ny, np.pi / 2, 20.0, 1.0, 10.0, 5.0)
+    np.testing.assert_array_equal(np.sort(run[:, 0]), np.arange(50.0, 121.0))
+    assert np.all(np.diff(run[:, 0]) < 0) or np.all(np.diff(run[:, 0]) > 0)
+    _, _, rhos = oriented_hough(ridges, nx, ny, 1.0, rho_step_px=2.0)
+    assert rhos[1] - rhos[0] == 2.0
+
+
+def test_band_contrast_core_includes_its_edge_and_gap_width_follows_its_formula():
+    offsets = np.arange(-10.0, 10.0 + 1e-9, 0.5)
+    profile = np.full(len(offsets), 120.0)
+    profile[offsets == 2.0] = 40.0
+    assert band_contrast(offsets, profile[None], 2.0, (4.0, 9.0))[1][0] == 40.0  # |offset| <= core_px
+    # Plates that brighten away from the seam: the width is the area below the median plate level
+    # over [side_px] divided by the floor depth (the docstring's formula, written out).
+    offsets, profiles = _box_profiles(np.full(5, 4.0), reach=12.0)
+    profiles = profiles + 2.0 * np.abs(offsets)
+    width, _ = gap_width(offsets, profiles, (5.0, 10.0), along_px=1)
+    side = np.median(profiles[0][(np.abs(offsets) >= 5.0) & (np.abs(offsets) <= 10.0)])
+    depth = side - profiles[0][np.abs(offsets) < 5.0]
+    np.testing.assert_allclose(width, depth.sum() * 0.25 / depth.max(), rtol=1e-9)
+    assert normal_profiles(np.zeros((5, 5)), np.zeros((0, 2)), np.zeros((0, 2)), 2.0)[1].dtype == np.float32
+
+
+def test_join_chains_start_to_start_all_pieces_and_the_default_angle():
+    from pipeline.stages.skeleton import join_chains
+
+    a = np.column_stack([np.arange(44.0, -1.0, -1.0), np.full(45, 50.0)])  # starts at u = 44
+    b = np.column_stack([np.arange(55.0, 100.0), np.full(45, 50.0)])       # starts at u = 55
+    (joined,) = join_chains([a, b], max_gap_px=11.0)
+    assert len(joined) == 90 and {joined[0, 0], joined[-1, 0]} == {0.0, 99.0}
+    # Three pieces in a row become one.
+    pieces = [np.column_stack([np.arange(s, s + 30.0), np.full(30, 5.0)]) for s in (0.0, 40.0, 80.0)]
+    assert [len(c) for c in join_chains(pieces, max_gap_px=15.0)] == [90]
+
+    def bent(angle_deg):
+        t = np.arange(0.0, 40.0)
+        second = np.column_stack([42.0 + t * np.cos(np.radians(angle_deg)), t * np.sin(np.radians(angle_deg))])
+        return [np.column_stack([t, np.zeros(40)]), second]
+
+    assert len(join_chains(bent(10.0), max_gap_px=5.0)) == 1
+    assert len(join_chains(bent(21.0), max_gap_px=5.0)) == 2  # beyond the default 20 degrees
+    assert len(join_chains(bent(21.0), max_gap_px=5.0, max_angle_deg=22.0)) == 1
+
+
+def test_fit_records_its_frame_and_noise_and_samples_a_tiny_curve_by_its_ends():
+    rng = np.random.default_rng(10)
+    u = np.arange(0.0, 400.0)
+    points = np.column_stack([u, 30.0 + 0.2 * u + rng.normal(0.0, 0.5, 400)])
+    fit = fit_seam(points, degree=1)
+    assert fit.residual_rms_px == pytest.approx(0.5, rel=0.1)
+    a = np.linspace(0.0, 1.5 * np.pi, 300)
+    circle = np.column_stack([200 + 60 * np.cos(a), 150 + 60 * np.sin(a)])
+    np.testing.assert_array_equal(fit_seam(circle).origin, circle[0])
+    tiny = fit_seam(np.array([[0.0, 0.0], [0.4, 0.0], [0.8, 0.0]]))
+    np.testing.assert_allclose(tiny.sample(1.0), [[0.0, 0.0], [0.8, 0.0]], atol=1e-9)
+
+
+def test_spline_weights_are_tukeys_and_bad_priors_count_for_nothing():
+    x = np.arange(0.0, 200.0)
+    rng = np.random.default_rng(5)
+    points = np.column_stack([x, 20.0 + 0.3 * x + rng.normal(0.0, 0.3, 200)])
+    prior = np.ones(200)
+    prior[:10] = -1.0  # negative priors are clipped to 0
+    curve = fit_spline_curve(points, weights=prior, smoothing_px=0.5 * 60.0)
+    assert np.all(curve.weights[:10] == 0.0)
+    assert np.all((curve.weights >= 0.0) & (curve.weights <= 1.0))  # the biweight, (1 - u^2)^2 inside |u| < 1
+    farther = np.abs(curve.residuals[10:]).argsort()
+    assert curve.weights[10:][farther[0]] >= curve.weights[10:][farther[-1]]
+    assert fit_spline_curve(points, smoothing_px=0.5).residual_rms_px < 0.5  # half a pixel is a valid setting
+    none = fit_spline_curve(points, weights=np.zeros(200))
+    assert none.residual_rms_px == np.inf
+    sampled, _ = fit_spline_curve(points).sample(2.0)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(sampled, axis=0), axis=1), 2.0, rtol=1e-2)
