@@ -305,3 +305,17 @@ def test_weld_path_flattens_columns_and_names_a_length_mismatch(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"bad.json: not a readable JSON weld path file"):
         pipeline.WeldPath.load_json(tmp_path / "bad.json")
+
+
+def test_a_start_equally_far_from_both_ends_keeps_the_seams_order_and_files_name_a_missing_field(tmp_path):
+    path = plan_polyline(np.array(STRAIGHT_3), np.ones(3), 0.0, lead_in_mm=0, lead_out_mm=0, start_near_mm=(50.0, 30.0))
+    np.testing.assert_allclose(path.points_mm[0], [0.0, 0.0])  # reversed only when the far end is strictly nearer
+    speeds = pipeline.WeldPath(points_mm=[[0, 0], [1, 0]], z_mm=0, gap_width_mm=[1, 1], welding=[1, 1],
+                               travel_speed_mm_s=1, speed_mm_s=[[2.0], [3.0]])
+    assert speeds.speed_mm_s.shape == (2,)
+    data = pipeline.WeldPath(points_mm=[[0, 0], [1, 0]], z_mm=0, gap_width_mm=[1, 1], welding=[1, 1],
+                             travel_speed_mm_s=1).to_dict()
+    del data["z_mm"]
+    (tmp_path / "p.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="p.json: missing field 'z_mm'"):
+        pipeline.WeldPath.load_json(tmp_path / "p.json")

@@ -75,8 +75,9 @@ def test_hough_peaks_threshold_order_suppression_and_count():
     assert 90 in apart.votes.tolist()
     # A higher beta keeps fewer.
     np.testing.assert_array_equal(hough_peaks(acc, rhos, thetas, beta=0.65).votes, [100, 70])
-    with pytest.raises(ValueError, match="beta"):
-        hough_peaks(acc, rhos, thetas, beta=0.0)
+    for beta in (0.0, 1.5):  # eq. 3's fraction: 0 < beta <= 1
+        with pytest.raises(ValueError, match="beta"):
+            hough_peaks(acc, rhos, thetas, beta=beta)
     empty = hough_peaks(np.zeros((5, 5), np.int64), rhos[:5], thetas[:5])
     assert len(empty) == 0 and empty.h_max == 0
 
@@ -792,6 +793,8 @@ def test_oriented_hough_resolution_by_default_and_the_wrap_at_its_radius():
     # 1 degree and 1 px by default, theta over a half turn, rho over +- the diagonal.
     np.testing.assert_allclose(np.degrees(thetas), np.arange(180.0))
     assert rhos[0] == pytest.approx(-50.0) and rhos[1] - rhos[0] == 1.0 and acc.shape == (180, len(rhos))
+    with pytest.raises(ValueError, match="weight_cap, theta_step_deg and rho_step_px must be > 0"):
+        oriented_hough(ridges, ridges, ridges, weight_cap=0.0)
     # Across the wrap, rho mirrored: a cell exactly min_rho_bins from the mirror of a stronger one
     # is suppressed, one bin further is not.
     acc = np.zeros((180, 101))
@@ -1029,6 +1032,8 @@ def test_small_helpers_odd_sizes_grey_weights_and_defaults():
     # The paper's 10x10 window by default.
     image = rng.integers(0, 256, (30, 40), dtype=np.uint8)
     np.testing.assert_array_equal(median_fast(image), median_reference(image, 10))
+    with pytest.raises(ValueError, match=r"\(H, W, 3\)"):
+        to_grey(np.zeros((4, 4, 4), np.uint8))  # RGBA: not an R, G, B image
     np.testing.assert_array_equal(median_filter(image), median_reference(image, 10))
 
 
