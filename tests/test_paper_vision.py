@@ -4,7 +4,7 @@ Each test is rendered once, detected with ``pipeline.detect``'s default method a
 ``bogie-sim reproduce --ablation`` and ``tune`` score the vision: the welding points planned
 along the longest detected seam, on the plate plane, against the seam in view
 (:func:`bogie_sim.trials.ablation.vision_scores`, :func:`~bogie_sim.trials.ablation.meets_bound`).
-No physics. A 1280x960 render costs 10-35 s on this 2-core machine, so the 8 are behind the marker
+No physics. A 1280x960 render costs 5-35 s on this 2-core machine (quiet to busy), so the 8 are behind the marker
 ``regress`` (``make regress``, CI's second step), not in ``make test``; that the 8 shipped are the
 8 measured is checked in both.
 """
@@ -54,6 +54,7 @@ def test_default_method_meets_its_measured_accuracy_on_each_paper_test(name, con
     paper = PAPER_BOUND_MM[config.workpiece.profile]
     assert 0.2 < footprint_mm < 0.3, footprint_mm  # the ~0.26 mm the scenes are laid out for
     bound = min(paper, max(MARGIN * MEASURED_VISION_MAX_MM[name], 0.5 * footprint_mm))
-    assert error <= bound, f"{name}: vision max CTE {error:.3f} mm > {bound:.3f} mm (measured {MEASURED_VISION_MAX_MM[name]})"
+    assert error <= bound, (f"{name}: vision max CTE {error:.3f} mm > {bound:.3f} mm "
+                            f"(measured {MEASURED_VISION_MAX_MM[name]})")
     # The reproduce report's test: found, coverage >= 95 % of the seam in view, within the paper's bound.
     assert meets_bound(detection.found, error, coverage, paper), f"{name}: coverage {coverage:.3f}"

@@ -704,7 +704,8 @@ def test_prune_inconsistent_drops_the_weaker_of_two_conflicting_boundaries():
     assert pruned[0].boundary and not pruned[1].boundary
     assert pruned[1].rule == "convex_conflict" and pruned[1].inside_sign == 0
     # Facing each other (a plate between u = 20 and u = 100): no conflict.
-    facing = [boundary(20.0, 200, [[20.0, 0.0], [20.0, 100.0]], 1), boundary(100.0, 50, [[100.0, 0.0], [100.0, 100.0]], -1)]
+    facing = [boundary(20.0, 200, [[20.0, 0.0], [20.0, 100.0]], 1),
+              boundary(100.0, 50, [[100.0, 0.0], [100.0, 100.0]], -1)]
     assert all(t.boundary for t in prune_inconsistent(facing, tolerance_px=3.0))
 
 
@@ -734,7 +735,8 @@ def test_side_line_test_records_what_it_measured_for_every_line():
     assert bare.rule == "no_run" and "no run" in bare.reason and not bare.boundary
 
 
-def test_a_dark_line_between_two_boundaries_is_a_gap_not_an_edge():
+@pytest.mark.parametrize("order", [(0, 1, 2), (0, 2, 1)])
+def test_a_dark_line_between_two_boundaries_is_a_gap_not_an_edge(order):
     from pipeline.stages.background import side_line_test
 
     # Table 100; two plates (130, 134) from u = 30 to 150 with a dark 4 px gap (50) at u = 88..91.
@@ -745,9 +747,11 @@ def test_a_dark_line_between_two_boundaries_is_a_gap_not_an_edge():
     binary = np.zeros(image.shape, np.uint8)
     for u in (30, 89, 90, 149):
         binary[10:150, u] = 255
-    lines = _lines((89.5, 0.0, 140), (30.0, 0.0, 130), (149.0, 0.0, 120))
-    gap, left, right = side_line_test(image, binary, lines, offset_px=6, t2=0.05, min_support_px=50,
-                                      max_break_px=5, mode="relative")
+    # Whatever order the outer edges come in: the evidence on each side adds up.
+    candidates = [(89.5, 0.0, 140), (30.0, 0.0, 130), (149.0, 0.0, 120)]
+    tests = side_line_test(image, binary, _lines(*[candidates[k] for k in order]), offset_px=6, t2=0.05,
+                           min_support_px=50, max_break_px=5, mode="relative")
+    gap, left, right = (tests[order.index(k)] for k in range(3))
     assert left.boundary and right.boundary and left.inside_sign == 1 and right.inside_sign == -1
     assert not gap.boundary and gap.rule == "dark_line_gap" and "edges on both sides" in gap.reason
 
