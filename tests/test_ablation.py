@@ -56,7 +56,8 @@ def test_a_small_ablation_scores_every_variant_on_the_same_image(tmp_path):
         assert r["meets_bound"] == meets_bound(r["found"], r["cte_max_mm"], r["coverage"], 3.0)
         if r["found"]:
             assert r["seam_rule"] in ("skeleton_chain", "band_accepted")
-            assert "eq6" in r["line_rules"] or r["boundaries"] == 0
+            # Boundaries come from the rules that make them: eq. 6, or paper_plus's outer-edge shadow.
+            assert r["boundaries"] == 0 or any(f"{rule}=" in r["line_rules"] for rule in ("eq6", "dark_line_outer_edge"))
     report = write_ablation(rows, sens, tmp_path, "small")
     assert report.exists()
     with open(tmp_path / "ablation.csv") as fh:

@@ -31,3 +31,42 @@ def test_a_sweep_over_a_development_seed_is_caught(tmp_path, monkeypatch):
     real = devset.experiment_path
     monkeypatch.setattr(devset, "experiment_path", lambda folder: sweeps if folder == "sweeps" else real(folder))
     assert devset.shared_seeds() == {"sweeps/leak.toml": {first, first + 1}}
+
+
+def test_each_methods_defaults_are_what_the_development_search_chose():
+    # The record (experiments/dev/chosen.json) is of the search as it stands: every method of SEARCHES,
+    # its first grid the code's, each stage's best the criterion's pick among the recorded points.
+    from bogie_sim.trials.devset import FINE, SEARCHES, load_chosen, stale_defaults
+
+    record = load_chosen()
+    assert list(record["methods"]) == list(SEARCHES)
+    for method, entry in record["methods"].items():
+        assert len(entry["stages"]) == len(SEARCHES[method])
+        assert entry["stages"][0]["grid"] == {n: list(v) for n, v in SEARCHES[method][0].items()}
+        assert [s["fine"] for s in entry["stages"]] == [s == FINE for s in SEARCHES[method]]
+        for stage in entry["stages"]:
+            points = stage["points"]
+            chosen = next(p for p in points if p["params"] == stage["best"])
+            assert chosen["meets_bound"] == max(p["meets_bound"] for p in points)
+            tied = [p for p in points if p["meets_bound"] == chosen["meets_bound"]
+                     and p["median_vision_cte_max_mm"] is not None]
+            if chosen["median_vision_cte_max_mm"] is not None:
+                assert chosen["median_vision_cte_max_mm"] == min(p["median_vision_cte_max_mm"] for p in tied)
+            assert stage["best"].items() <= entry["chosen"].items()
+        assert entry["figures"]["meets_bound"] == sum(s["meets_bound"] for s in entry["scenes"])
+    # A later hand-tune of a default fails here.
+    assert stale_defaults(record) == {}
+
+
+def test_a_hand_tuned_default_is_caught():
+    import copy
+
+    from bogie_sim.trials.devset import load_chosen, stale_defaults
+
+    record = copy.deepcopy(load_chosen())
+    record["methods"]["paper_plus"]["chosen"]["hough_beta"] = 0.123
+    shipped = record["methods"]["paper"]["chosen"]["hough_beta"]
+    record["methods"]["paper"]["chosen"]["hough_beta"] = shipped + 0.1
+    stale = stale_defaults(record)
+    assert set(stale) == {"paper", "paper_plus"}
+    assert stale["paper_plus"]["hough_beta"][1] == 0.123 and stale["paper"]["hough_beta"] == (shipped, shipped + 0.1)

@@ -48,11 +48,11 @@ def test_both_are_registered_and_every_addition_is_a_switch_on_by_default():
     plus, published = PaperPlusParams(), PaperPlusParams.published()
     assert list(plus.switches()) == list(ADDITIONS)
     assert all(plus.switches().values()) and not any(published.switches().values())
-    # The published set takes the paper's parameter values; paper_plus's own
-    # defaults differ only where its additions were developed (the side lines).
+    # The published set takes the paper's parameter values; paper_plus's own defaults differ only
+    # where its search on the development scenes chose otherwise (experiments/dev/chosen.json).
     paper = pipeline.PaperParams().to_dict()
     assert {k: v for k, v in published.to_dict().items() if k in paper} == paper
-    assert {k for k, v in plus.to_dict().items() if k in paper and v != paper[k]} == {"side_offset_px"}
+    assert {k for k, v in plus.to_dict().items() if k in paper and v != paper[k]} == {"hough_beta"}
     with pytest.raises(ValueError, match="switches"):
         PaperPlusParams(recentre=1)
 

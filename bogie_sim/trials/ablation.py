@@ -9,7 +9,7 @@ on that same image, plans, welds in physics and is scored as a trial is
 Variants, in order: ``paper``; ``+<addition>`` for each switch of
 :data:`pipeline.methods.paper_plus.ADDITIONS` on alone (the rest off, the
 paper's parameter values); ``paper_plus`` (every switch on, its own
-defaults: the side lines at 8 px instead of the paper's 32).
+defaults, chosen on the development scenes as the published method's are).
 
 The sensitivity part runs the published method alone over ``hough_beta``
 (eq. 3), ``t2`` (eq. 6) and ``side_offset_px`` (the virtual lines of eqs.
@@ -194,14 +194,19 @@ def run_ablation(suite, sensitivity: bool = True, variants=None, progress: bool 
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    """Rows of dicts as CSV (floats to 6 significant digits), written atomically."""
+    """Rows of dicts as CSV (floats to 6 significant digits), written atomically.
+
+    The columns are every key of any row, in the order first seen; a row
+    without one leaves its cell empty.
+    """
     if not rows:
         write_text_atomic(path, "")
         return
     import io
 
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    columns = list(dict.fromkeys(k for row in rows for k in row))
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
     for row in rows:
         writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})

@@ -16,6 +16,9 @@ Both segment the dark pixels with one global threshold, keep the largest
 
 They are baselines: no shadow or texture reasoning, so an outer edge's
 shadow or a dark rust patch is taken for the seam as readily as the gap.
+Their thresholds are chosen on the development scenes (``experiments/dev/``:
+``python -m bogie_sim.trials.devset --method otsu --method roi_threshold
+--out DIR --record``), never the tests.
 """
 
 from __future__ import annotations
@@ -45,7 +48,10 @@ class OtsuParams(MethodParams):
     grey_weights : (float, float, float)
         R, G, B weights of the grey image (paper eq. 1).
     median_size : int
-        Side of the square median window (1: none).
+        Side of the square median window (1: none). Pixels, so not chosen
+        on the development scenes, all 1280x960 (9 there erases the 3-6 px
+        gap of a 640x480 view); ``min_seam_fraction`` and
+        ``max_width_fraction`` are (``experiments/dev/chosen.json``).
     opening_size : int
         Side of the square opening of the dark mask (1: none).
     min_seam_fraction : float
@@ -67,7 +73,7 @@ class OtsuParams(MethodParams):
     median_size: int = 5
     opening_size: int = 3
     min_seam_fraction: float = 0.15
-    max_width_fraction: float = 0.1
+    max_width_fraction: float = 0.2
     max_components: int = 5
     fit_degree: int | None = None
     fit_max_degree: int = 5
@@ -98,10 +104,13 @@ class RoiThresholdParams(OtsuParams):
         Side of the central region of interest, as a fraction of each image side.
     k : float
         Threshold ``mean - k * std`` of the grey levels in the region.
+
+    Both chosen on the development scenes, with ``otsu``'s choice for the
+    parameters it shares (``experiments/dev/chosen.json``).
     """
 
-    roi_fraction: float = 0.5
-    k: float = 1.5
+    roi_fraction: float = 0.3
+    k: float = 2.0
 
     def __post_init__(self):
         super().__post_init__()

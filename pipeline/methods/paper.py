@@ -41,11 +41,15 @@ open, it is decided once here, the quoted step beside the choice:
   normalised intensities against a fixed ``t2``.
 - *The values of beta, T2 and the offset*, which the paper does not give:
   chosen on the development scenes (``experiments/dev/``, never the tests:
-  ``python -m bogie_sim.trials.devset --out DIR``, a grid search and a finer
-  one around its best, most scenes within the paper's bound first):
-  ``hough_beta`` 0.3, ``t2`` 0.04, ``side_offset_px`` 32 (at the tests'
-  1280x960; 8 px, half the median window, lands in the shadow band along a
-  plate's outer edge, whose level is then taken for the plate's).
+  ``python -m bogie_sim.trials.devset --method paper --out DIR --record``,
+  a grid search and a finer one around its best, most scenes within the
+  paper's bound first; the choice and its figures in
+  ``experiments/dev/chosen.json``): ``hough_beta`` 0.7, ``t2`` 0.04,
+  ``side_offset_px`` 16 (at the tests' 1280x960; 8 px, half the median
+  window, lands in the shadow band along a plate's outer edge, whose level
+  is then taken for the plate's). On the renders before soft shadows the
+  same search chose 0.3, 0.04 and 32 px, which now meet the bound on as
+  many development scenes (3 of 8) but follow a plate's edge on more.
 - *Which side is removed* ("what lies outside the boundaries is removed"):
   the side whose level is nearer the table's, the table's level being the
   median along the image border; the workpiece is the intersection of the
@@ -167,13 +171,13 @@ class PaperParams(MethodParams):
     edge_block_fraction: float = 0.04
     edge_offset_k: float = 4.0
     dilate_erode_size: int = 3
-    hough_beta: float = 0.3
+    hough_beta: float = 0.7
     hough_theta_step_deg: float = 1.0
     hough_rho_step_px: float = 1.0
     hough_max_lines: int = 20
     hough_min_rho_fraction: float = 0.0075
     hough_min_theta_deg: float = 3.0
-    side_offset_px: float = 32.0
+    side_offset_px: float = 16.0
     t2: float = 0.04
     boundary_break_fraction: float = 0.02
     seam_smoothing_size: int = 3

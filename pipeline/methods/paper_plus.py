@@ -2,8 +2,17 @@
 
 None of the additions is in the paper. With every switch off this is the
 published method exactly (``tests/test_methods_paper_plus.py`` checks it);
-with every switch on (the default) it is what the ``paper`` method was
-before issue 17. ``bogie-sim reproduce --ablation`` measures each one alone.
+with every switch on (the default), ``hough_beta`` 0.3 and
+``side_offset_px`` 8 it is what the ``paper`` method was before issue 17.
+``bogie-sim reproduce --ablation`` measures each addition alone.
+
+The values that decide its results (``hough_beta``, ``t2_relative``,
+``side_offset_px``, ``min_dark_fraction``, ``min_relative_contrast``) are
+chosen on the development scenes (``experiments/dev/``), never the tests:
+``python -m bogie_sim.trials.devset --method paper_plus --out DIR
+--record``; the choice and its figures are in
+``experiments/dev/chosen.json``, and ``tests/test_devset.py`` fails when a
+default here differs from it.
 
 Switches of :class:`PaperPlusParams`, in pipeline order, and what each does:
 
@@ -87,10 +96,15 @@ class PaperPlusParams(PaperParams):
 
     Attributes
     ----------
+    hough_beta : float
+        Eq. 3's beta, 0.5 here (chosen on the development scenes, as are
+        ``side_offset_px``, ``t2_relative``, ``min_dark_fraction`` and
+        ``min_relative_contrast``); the published method's is 0.7
+        (:class:`pipeline.PaperParams`). :meth:`published` takes the paper's
+        values.
     side_offset_px : float
-        8 px here (half the 10x10 median's window), the value the additions
-        were developed with; the published method's is 32 px
-        (:class:`pipeline.PaperParams`). :meth:`published` takes the paper's.
+        16 px here, as the published method's (the additions were developed
+        with 8, half the 10x10 median's window).
     edge_cap, side_bands, relative_t2, min_boundary_run, line_duplicates, dark_line_rules, convex_subset, \
 mask_inset, join_chains, recentre, band_acceptance, end_trimming, tracker_extension, seam_duplicates : bool
         The additions (module docstring); all on by default.
@@ -116,9 +130,12 @@ mask_inset, join_chains, recentre, band_acceptance, end_trimming, tracker_extens
         ``end_trimming`` and ``tracker_extension``: the band counts as the
         seam's while its contrast is at least this fraction of the seam's
         median (a grain streak in line with the seam past the plates has less).
+        Not searched on the development scenes
+        (:data:`bogie_sim.trials.devset.SEARCHES` says why).
     """
 
-    side_offset_px: float = 8.0
+    hough_beta: float = 0.5
+    side_offset_px: float = 16.0
     edge_cap: bool = True
     side_bands: bool = True
     relative_t2: bool = True
