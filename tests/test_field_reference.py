@@ -79,7 +79,9 @@ def test_defaults_units_and_ranges_are_the_models():
     assert rows["pipeline.detector.method"].default == f'"{defaults.pipeline.detector.method}"'
     # Each method's parameters, with the dataclass's defaults.
     paper = {f.path.rsplit(".", 1)[1]: f for f in method_fields()["paper"]}
-    assert paper["hough_beta"].default == "0.3" and "beta" in paper["hough_beta"].meaning.lower()
+    from pipeline import PaperParams
+
+    assert paper["hough_beta"].default == f"{PaperParams().hough_beta:g}" and "beta" in paper["hough_beta"].meaning.lower()
 
 
 def test_docs_are_not_stale():

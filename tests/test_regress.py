@@ -138,7 +138,7 @@ def test_regress_passes_on_the_baseline(method, shared_frames):
 
 # The scene each degradation was caught on when it was chosen (bogie_sim/trials/regress.py): tried
 # first, so the test usually stops after one trial. Only the order: the others follow until one fails.
-CAUGHT_ON = {"paper": "noisy_camera", "paper_plus": "straight", "robust": "many_scratches", "otsu": "bare_noisy",
+CAUGHT_ON = {"paper": "noisy_camera", "paper_plus": "hard_light", "robust": "many_scratches", "otsu": "bare_noisy",
              "roi_threshold": "parabolic"}
 
 
