@@ -50,7 +50,8 @@ def test_each_methods_defaults_are_what_the_development_search_chose():
             assert chosen["meets_bound"] == max(p["meets_bound"] for p in points)
             tied = [p for p in points if p["meets_bound"] == chosen["meets_bound"]
                      and p["median_vision_cte_max_mm"] is not None]
-            if chosen["median_vision_cte_max_mm"] is not None:
+            # The median decides only where some point has a scene within the bound.
+            if chosen["meets_bound"] > 0:
                 assert chosen["median_vision_cte_max_mm"] == min(p["median_vision_cte_max_mm"] for p in tied)
             assert stage["best"].items() <= entry["chosen"].items()
         assert entry["figures"]["meets_bound"] == sum(s["meets_bound"] for s in entry["scenes"])

@@ -103,9 +103,9 @@ INHERITS = {"roi_threshold": "otsu"}
 CHOSEN_PATH = DEV_DIR / "chosen.json"
 
 CRITERION = ("most development scenes within the paper's bound (found, vision coverage >= 0.95, vision max CTE "
-             "<= 3 mm straight, 2 mm parabolic), then the smallest median vision max CTE over the scenes found, "
-             "then the point nearest the one before (the method's former defaults in the first stage; log ratio), "
-             "then the first in grid order")
+             "<= 3 mm straight, 2 mm parabolic), then the smallest median vision max CTE over the scenes found "
+             "(not used when no point has a scene within the bound), then the point nearest the one before (the "
+             "method's former defaults in the first stage; log ratio), then the first in grid order")
 
 
 @dataclass
@@ -157,8 +157,9 @@ def tune(method: str = "paper", grid: dict | None = None, width: int | None = No
     the ablation's sensitivity is (:func:`bogie_sim.trials.ablation.meets_bound`
     on the vision error). The best point by :data:`CRITERION`: the most
     scenes within the paper's bound, then the smallest median vision max CTE
-    over the scenes found, then (a tie) the one nearest ``prefer`` (in log
-    ratio), else the first in grid order.
+    over the scenes found (unless no point has a scene within the bound:
+    then the errors are of wrong seams and say nothing), then (a tie) the
+    one nearest ``prefer`` (in log ratio), else the first in grid order.
 
     Returns
     -------
@@ -191,13 +192,17 @@ def tune(method: str = "paper", grid: dict | None = None, width: int | None = No
                                              dev.bound_mm)
             rows.append(row)
 
-    def key(point):
-        s = score_point([r for r in rows if all(r[n] == point[n] for n in names)])
-        near = sum(abs(np.log(point[n] / prefer[n])) for n in names) if prefer else 0.0
-        median = s["median_vision_cte_max_mm"]
-        return (-s["meets_bound"], np.inf if median is None else median, near)
+    scores = [score_point([r for r in rows if all(r[n] == point[n] for n in names)]) for point in points]
+    # With no scene within the bound at any point the grid has no evidence (the errors are of wrong
+    # seams: a point that reports some would beat one that reports none), so the former point stays.
+    evidence = max(s["meets_bound"] for s in scores) > 0
 
-    return min(points, key=key), rows
+    def key(k):
+        near = sum(abs(np.log(points[k][n] / prefer[n])) for n in names) if prefer else 0.0
+        median = scores[k]["median_vision_cte_max_mm"]
+        return (-scores[k]["meets_bound"], (np.inf if median is None else median) if evidence else 0.0, near, k)
+
+    return points[min(range(len(points)), key=key)], rows
 
 
 def fine_grid(best: dict) -> dict:

@@ -73,7 +73,7 @@ class OtsuParams(MethodParams):
     median_size: int = 5
     opening_size: int = 3
     min_seam_fraction: float = 0.15
-    max_width_fraction: float = 0.2
+    max_width_fraction: float = 0.1
     max_components: int = 5
     fit_degree: int | None = None
     fit_max_degree: int = 5
@@ -109,8 +109,8 @@ class RoiThresholdParams(OtsuParams):
     parameters it shares (``experiments/dev/chosen.json``).
     """
 
-    roi_fraction: float = 0.3
-    k: float = 2.0
+    roi_fraction: float = 0.5
+    k: float = 1.5
 
     def __post_init__(self):
         super().__post_init__()
