@@ -232,11 +232,22 @@ def clear_kept() -> None:
     _LAST.clear()
 
 
-def _rng_key(rng: np.random.Generator) -> str:
-    """A generator's state as a key: equal keys, equal draws."""
+def _kept_draw(key: tuple, rng: np.random.Generator, draw):
+    """``draw()`` (which draws from ``rng``), or its value kept from the last call with the same key and state.
+
+    The generator's state is part of the key (equal states, equal draws), and
+    a kept value leaves ``rng`` where the draw left it: whatever the stream
+    draws next is the same whether this value was drawn or kept.
+    """
     import json
 
-    return json.dumps(rng.bit_generator.state, sort_keys=True)
+    def drawn():
+        value = draw()
+        return value, rng.bit_generator.state
+
+    value, after = _last_of((*key, json.dumps(rng.bit_generator.state, sort_keys=True)), drawn)
+    rng.bit_generator.state = after
+    return value
 
 
 def _last_of(key: tuple, make):
@@ -474,8 +485,8 @@ def _add_plates(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCon
         return [make_texture(config.surface, plate.name, extent, rng) for plate, extent in zip(workpiece.plates, extents)]
 
     # Kept for the next scene of the same plates, finish and seed (a sweep of the light).
-    drawn = _last_of(("plate_textures", config.surface.model_dump_json(), tuple(p.name for p in workpiece.plates),
-                      tuple(extents), _rng_key(rng)), textures)
+    drawn = _kept_draw(("plate_textures", config.surface.model_dump_json(), tuple(p.name for p in workpiece.plates),
+                        tuple(extents)), rng, textures)
     for plate, (vertices, faces, unfolded), extent, rgb in zip(workpiece.plates, meshes, extents, drawn):
         _add_texture(spec, f"{plate.name}_texture", rgb)
         _add_material(spec, f"{plate.name}_steel", part_finish(config.surface, plate.name),
@@ -533,8 +544,8 @@ def _dress_table(spec: mujoco.MjSpec, workpiece: Workpiece, config: ExperimentCo
     region = (max(region[0], table[0]), max(region[1], table[1]), min(region[2], table[2]), min(region[3], table[3]))
     # The table's texture ignores the plates' contrast: kept across a sweep of contrast and light.
     table_surface = config.surface.model_copy(update={"contrast": 0.0}).model_dump_json()
-    rgb = _last_of(("table_texture", table_surface, region, _rng_key(rng)),
-                   lambda: make_texture(config.surface, "table", region, rng))
+    rgb = _kept_draw(("table_texture", table_surface, region), rng,
+                     lambda: make_texture(config.surface, "table", region, rng))
     rows, cols = rgb.shape[:2]
     region = (region[0], region[1], region[0] + cols * texel, region[1] + rows * texel)
     region = (region[0], region[1], min(region[2], table[2]), min(region[3], table[3]))
