@@ -246,3 +246,29 @@ def test_a_curve_that_doubles_back_is_cut_at_the_cusp():
     assert np.all(np.diff(kept[:, 0]) > 0) and kept[-1, 0] - kept[0, 0] > 280
     smooth = np.column_stack([np.arange(0.0, 300.0), 0.002 * (np.arange(300.0) - 150) ** 2])
     assert smooth[_longest_without_cusp(smooth)].shape == smooth.shape
+
+
+def test_running_median_and_overlap_are_scipys():
+    # NumPy versions (no SciPy on the default method's path, for start-up) of ndimage's median
+    # filter with its ends repeated, and of "within tol of a k-d tree's nearest point".
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    from pipeline.methods.robust import _overlap, _running_median
+
+    rng = np.random.default_rng(4)
+    values = rng.normal(size=301).cumsum()
+    for window in (1, 2, 9, 15, 41, 301, 999):
+        expected = values if (window | 1) == 1 else ndimage.median_filter(values, size=window | 1, mode="nearest")
+        np.testing.assert_array_equal(_running_median(values, window), expected)
+    t = np.linspace(0.0, 1.0, 700)
+    b = np.column_stack([600 * t, 200 + 80 * np.sin(6 * t)])
+    for a, tol in [(b[::3] + rng.normal(0, 2.0, b[::3].shape), 2.0), (b[:200] + [0.0, 3.5], 3.0),
+                   (rng.uniform(0, 600, (500, 2)), 10.0), (b + [0.0, 500.0], 2.0)]:
+        d, _ = cKDTree(b).query(a, k=1)
+        assert _overlap(a, b, tol) == pytest.approx(float(np.mean(d <= tol)), abs=0.5 / len(a))
+    assert _overlap(np.zeros((0, 2)), b, 2.0) == 0.0
+    # Inside b's box but near none of its points (an L's inner corner).
+    corner = np.concatenate([np.column_stack([t * 100, 0 * t]), np.column_stack([0 * t, t * 100])])
+    assert _overlap(np.array([[90.0, 90.0]]), corner, 2.0) == 0.0
+

@@ -417,6 +417,34 @@ def test_spline_gives_outliers_and_zero_prior_points_no_weight():
         fit_spline_curve(points, smoothing_px=0.0)
 
 
+def test_spline_evaluates_and_solves_as_scipy_does():
+    # The curve is evaluated in closed form on its uniform knots and its normal equations solved
+    # without SciPy (start-up): the same B-spline as scipy's BSpline on those knots, extrapolated
+    # past both ends, its derivative, and the banded solve of solveh_banded.
+    from scipy.interpolate import BSpline
+    from scipy.linalg import solveh_banded
+
+    from pipeline.stages.spline import _solve_banded_spd
+
+    rng = np.random.default_rng(11)
+    x = np.linspace(0.0, 500.0, 400)
+    points = np.column_stack([x, 80.0 + 0.003 * (x - 200.0) ** 2 + rng.normal(0.0, 0.4, len(x))])
+    curve = fit_spline_curve(points, smoothing_px=30.0)
+    knots = curve.knot_spacing_px * np.arange(-3, curve.n_intervals + 4)
+    reference = BSpline(knots, curve.coef, 3, extrapolate=True)
+    t = np.linspace(-80.0, curve.params[-1] + 80.0, 997)
+    scale = np.abs(points).max()
+    np.testing.assert_allclose(curve.evaluate(t), reference(t), rtol=0, atol=1e-12 * scale)
+    d = reference.derivative()(t)
+    np.testing.assert_allclose(curve.tangent(t), d / np.linalg.norm(d, axis=1, keepdims=True), atol=1e-12)
+    # A random SPD band (diagonally dominant), several right-hand sides.
+    n, u = 37, 3
+    band = rng.normal(size=(u + 1, n))
+    band[u] = np.abs(band[:u]).sum(axis=0) * 2 + 1.0
+    rhs = rng.normal(size=(n, 2))
+    np.testing.assert_allclose(_solve_banded_spd(band, rhs), solveh_banded(band, rhs), rtol=1e-10, atol=1e-12)
+
+
 # ------------------------------------------------------------------ more stages against references
 def test_sobel_magnitude_is_scipys_sobel_with_the_edge_pixel_repeated():
     from pipeline.stages.edges import sobel_magnitude

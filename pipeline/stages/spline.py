@@ -16,7 +16,12 @@ across the gap). Here:
   with no data (a rust patch), and it extrapolates as the parabola of its
   end (what following a seam beyond its ends needs).
 - *Speed*: the 4 non-zero cubic B-splines of each point in closed form and
-  the normal equations in band storage, solved by banded Cholesky.
+  the normal equations in band storage, solved by banded Cholesky. The
+  uniform knots make evaluation closed form too, so the robust path needs
+  no SciPy (whose import alone costs about a second of a one-shot
+  ``bogie-sim detect``); ``tests/test_stages_reference.py`` checks the
+  evaluation against ``scipy.interpolate.BSpline`` and the solve against
+  ``scipy.linalg.solveh_banded``.
 - *Robustness*: iteratively reweighted, Tukey's biweight on the residual
   across the curve, its scale ``1.4826 MAD`` (at least ``min_scale_px``).
 """
@@ -25,22 +30,22 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
-from scipy.interpolate import BSpline
-from scipy.linalg import solveh_banded
 
 __all__ = ["SplineCurve", "fit_spline_curve"]
 
 
 @dataclass
 class SplineCurve:
-    """A fitted smooth curve.
+    """A fitted smooth curve: a cubic B-spline on uniform knots, vector valued.
 
     Attributes
     ----------
-    spline : scipy.interpolate.BSpline
-        ``t -> (u, v)``, vector valued.
+    coef : ndarray, shape (n_intervals + 3, 2)
+        B-spline coefficients ``(u, v)``; the knots are
+        ``knot_spacing_px * (-3 .. n_intervals + 3)``.
+    knot_spacing_px : float
+        Knot spacing (px of curve parameter).
     t_range : ndarray, shape (2,)
         Parameter range covered by the data (px of arc length).
     residual_rms_px : float
@@ -53,23 +58,36 @@ class SplineCurve:
         Curve parameter of each input point.
     """
 
-    spline: BSpline
+    coef: np.ndarray
+    knot_spacing_px: float
     t_range: np.ndarray
     residual_rms_px: float
     weights: np.ndarray
     residuals: np.ndarray
     params: np.ndarray
 
+    @property
+    def n_intervals(self) -> int:
+        """Knot intervals over the data, ``[0, n_intervals * knot_spacing_px]``."""
+        return len(self.coef) - 3
+
+    def _at(self, t, derivative: bool) -> np.ndarray:
+        # Beyond the knots the end intervals' cubics go on (extrapolation, as
+        # scipy's BSpline with extrapolate=True): clip the interval, not x.
+        u = np.asarray(t, dtype=np.float64).reshape(-1) / self.knot_spacing_px
+        first = np.clip(np.floor(u), 0, self.n_intervals - 1).astype(np.int64)
+        basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
+        if derivative:
+            basis = basis / self.knot_spacing_px
+        return _evaluate_design(first, basis, self.coef)
+
     def evaluate(self, t) -> np.ndarray:
         """Points ``(u, v)`` at parameters ``t``, shape (N, 2) (extrapolated outside the knots)."""
-        return np.asarray(self.spline(np.asarray(t, dtype=np.float64), extrapolate=True)).reshape(-1, 2)
-
-    def __post_init__(self):
-        self._derivative = self.spline.derivative()
+        return self._at(t, derivative=False)
 
     def tangent(self, t) -> np.ndarray:
         """Unit tangents at ``t``, shape (N, 2)."""
-        d = np.asarray(self._derivative(np.asarray(t, dtype=np.float64), extrapolate=True)).reshape(-1, 2)
+        d = self._at(t, derivative=True)
         return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
 
     def normal(self, t) -> np.ndarray:
@@ -118,50 +136,63 @@ def _chord_parameter(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(step)])
 
 
+def _cubic_basis(x: np.ndarray) -> np.ndarray:
+    """The 4 uniform cubic B-splines of an interval at local coordinate ``x`` (0..1 inside it), shape (N, 4).
+
+    ``(1-x)^3/6, (3x^3 - 6x^2 + 4)/6, (-3x^3 + 3x^2 + 3x + 1)/6, x^3/6``:
+    the weights of coefficients ``j .. j + 3`` in interval ``j``.
+    """
+    x2, x3 = x * x, x * x * x
+    return np.column_stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
+
+
+def _cubic_basis_derivative(x: np.ndarray) -> np.ndarray:
+    """``d/dx`` of :func:`_cubic_basis`, shape (N, 4)."""
+    x2 = x * x
+    return np.column_stack([-0.5 * (1 - x) ** 2, 1.5 * x2 - 2 * x, -1.5 * x2 + x + 0.5, 0.5 * x2])
+
+
 def _uniform_cubic_basis(t: np.ndarray, spacing: float, n_intervals: int) -> tuple[np.ndarray, np.ndarray]:
-    """The 4 non-zero uniform cubic B-splines at each ``t`` in ``[0, n_intervals * spacing]``.
+    """The interval and the 4 non-zero uniform cubic B-splines at each ``t`` in ``[0, n_intervals * spacing]``.
 
     With knots ``spacing * (-3 .. n_intervals + 3)``, the point in interval
     ``j`` (local coordinate ``x`` in [0, 1)) meets coefficients ``j .. j + 3``
-    with weights ``(1-x)^3/6, (3x^3 - 6x^2 + 4)/6, (-3x^3 + 3x^2 + 3x + 1)/6, x^3/6``.
+    with the weights of :func:`_cubic_basis`.
     """
     u = np.clip(t / spacing, 0.0, n_intervals - 1e-9)
     first = np.floor(u).astype(np.int64)
-    x = u - first
-    x2, x3 = x * x, x * x * x
-    values = np.column_stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
-    return first, np.ascontiguousarray(values)
+    return first, np.ascontiguousarray(_cubic_basis(u - first))
 
 
-@numba.njit(cache=True, nogil=True)
-def _assemble(first, values, weights, points, n_coef):
+def _assemble(first: np.ndarray, values: np.ndarray, weights: np.ndarray, points: np.ndarray,
+              n_coef: int) -> tuple[np.ndarray, np.ndarray]:
     """Upper band storage of ``B^T W B`` and ``B^T W P`` for a B-spline design (``values[i, a]`` at column ``first[i] + a``)."""
-    n, width = values.shape
+    width = values.shape[1]
+    weighted = values * weights[:, None]
     band = np.zeros((width, n_coef))
     rhs = np.zeros((n_coef, 2))
-    for i in range(n):
-        w = weights[i]
-        if w == 0.0:
-            continue
-        j0 = first[i]
-        for a in range(width):
-            va = w * values[i, a]
-            rhs[j0 + a, 0] += va * points[i, 0]
-            rhs[j0 + a, 1] += va * points[i, 1]
-            for c in range(a, width):
-                band[width - 1 - (c - a), j0 + c] += va * values[i, c]
+    for a in range(width):
+        for k in range(2):
+            rhs[:, k] += np.bincount(first + a, weighted[:, a] * points[:, k], minlength=n_coef)
+        for c in range(a, width):
+            band[width - 1 - (c - a)] += np.bincount(first + c, weighted[:, a] * values[:, c], minlength=n_coef)
     return band, rhs
 
 
-@numba.njit(cache=True, nogil=True)
-def _evaluate_design(first, values, coef):
-    n, width = values.shape
-    out = np.zeros((n, 2))
-    for i in range(n):
-        for a in range(width):
-            out[i, 0] += values[i, a] * coef[first[i] + a, 0]
-            out[i, 1] += values[i, a] * coef[first[i] + a, 1]
-    return out
+def _evaluate_design(first: np.ndarray, values: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """``sum_a values[i, a] * coef[first[i] + a]``, shape (N, 2)."""
+    return np.einsum("na,nak->nk", values, coef[first[:, None] + np.arange(values.shape[1])])
+
+
+def _solve_banded_spd(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve the symmetric positive definite system given in upper band storage (``band[u + i - j, j] = A[i, j]``)."""
+    u, n = band.shape[0] - 1, band.shape[1]
+    dense = np.zeros((n, n))
+    for d in range(u + 1):
+        idx = np.arange(n - d)
+        dense[idx, idx + d] = band[u - d, d:]
+        dense[idx + d, idx] = band[u - d, d:]
+    return np.linalg.solve(dense, rhs)
 
 
 def _band_penalty(n_coef: int, order: int, width: int) -> np.ndarray:
@@ -218,8 +249,7 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
     # coefficients of a polynomial are a polynomial in their index, and the
     # difference penalty leaves it alone right up to the ends.
     spacing = max(length, 1e-6) / n_intervals
-    knots = spacing * np.arange(-degree, n_intervals + degree + 1, dtype=np.float64)
-    n_coef = len(knots) - degree - 1
+    n_coef = n_intervals + degree  # knots spacing * (-degree .. n_intervals + degree)
     width = degree + 1
     first, values = _uniform_cubic_basis(t, spacing, n_intervals)
     # Third differences of the coefficients: a parabola (the paper's parabolic
@@ -241,7 +271,7 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
         if w.sum() <= 0:
             w = prior + 1e-12
         band, rhs = _assemble(first, values, w, points, n_coef)
-        coef = solveh_banded(band + penalty, rhs)
+        coef = _solve_banded_spd(band + penalty, rhs)
         fitted = _evaluate_design(first, values, coef)
         # The points are dense along a smooth curve: differences of the fit give its direction.
         tangent = np.gradient(fitted, axis=0)
@@ -259,6 +289,5 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
     kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
     rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
     kept_t = t[final > 0] if (final > 0).any() else t
-    return SplineCurve(spline=BSpline(knots, coef, degree, extrapolate=True),
-                       t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
+    return SplineCurve(coef=coef, knot_spacing_px=spacing, t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
                        weights=final, residuals=residuals, params=t)
