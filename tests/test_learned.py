@@ -60,6 +60,10 @@ def test_dataset_writes_images_masks_coco_and_resumes(tmp_path):
     again = build_dataset(sweep, config, out, sweep_path="tiny.toml")
     assert again["rendered"] == 0 and again["skipped"] == 1
     assert (out / "annotations.json").read_bytes() == before
+    # --split all scores every item whatever its split (a data set that judges a network trained on another).
+    assert main(["dataset-score", str(out), "--split", "all", "--methods", "robust", "--out", str(tmp_path / "s.json")]) == 0
+    scored = json.loads((tmp_path / "s.json").read_text())
+    assert [row["id"] for row in scored["rows"]] == [image["item"]] and scored["split"] == "all"
 
 
 def test_augmentations_are_seeded_and_change_the_photograph():

@@ -67,8 +67,11 @@ def cmd_dataset_score(args) -> int:
     for name in methods:
         if name not in known:
             raise UserError(f"--methods {name!r}: expected one of {', '.join(known)}")
-    if not (Path(args.data) / f"{args.split}.txt").is_file():
-        raise UserError(f"{args.data}: no {args.split}.txt (expected a folder written by `bogie-sim dataset`)")
+    from bogie_sim.trials.dataset import SPLITS
+
+    for split in [name for name, _ in SPLITS] if args.split == "all" else [args.split]:
+        if not (Path(args.data) / f"{split}.txt").is_file():
+            raise UserError(f"{args.data}: no {split}.txt (expected a folder written by `bogie-sim dataset`)")
     out = output_file(args.out, "--out") if args.out else None
     from bogie_sim.cli.main import _parse_params
 
@@ -109,7 +112,8 @@ def add_learned_parsers(sub) -> None:
 
     p = sub.add_parser("dataset-score", help="detectors on a data set's split, scored in mm against its labels")
     p.add_argument("data", help="data set folder written by `bogie-sim dataset`")
-    p.add_argument("--split", default="test", choices=["train", "val", "test"], help="split scored (default test)")
+    p.add_argument("--split", default="test", choices=["train", "val", "test", "all"],
+                   help="split scored (default test; all: every item, for a data set the network was not trained on)")
     p.add_argument("--methods", default="learned,robust", help="comma-separated detectors (default learned,robust)")
     p.add_argument("--max-cte-mm", type=float, default=1.0, help="success bound on the max cross-track error (default 1)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="parameter of the first method (VALUE as JSON)")

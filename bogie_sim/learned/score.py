@@ -15,6 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bogie_sim.trials.dataset import SPLITS
+
 __all__ = ["score_item", "score_split"]
 
 
@@ -50,10 +52,12 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
 
 def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: float = 1.0, progress=None,
                 params: dict | None = None) -> dict:
-    """Every item of ``split`` through every method: per-item rows and per-method summaries."""
+    """Every item of ``split`` (``"all"``: train, val and test) through every method: per-item rows and
+    per-method summaries. ``"all"`` scores a data set that judges a network trained on another one."""
     data = Path(data)
+    names = [name for name, _ in SPLITS] if split == "all" else [split]
     records = [json.loads((data / "items" / f"{line.strip()}.json").read_text())
-               for line in (data / f"{split}.txt").read_text().splitlines() if line.strip()]
+               for name in names for line in (data / f"{name}.txt").read_text().splitlines() if line.strip()]
     rows = []
     for record in records:
         for method in methods:
