@@ -132,3 +132,38 @@ def test_tee_root_corner_is_darkened():
     x = distances / MM + 1.0  # from the platband's face, across the 1 mm root gap
     expected = 0.5 * (1 + x / np.sqrt(x**2 + height**2))
     np.testing.assert_allclose(factor, expected, rtol=0.1)
+
+
+def _whole_grid_height_field(plates, extent_m, cell):
+    """The rasterisation on the whole grid, face level by face level (what the boxed one must equal)."""
+    import cv2
+
+    xmin, ymin, xmax, ymax = extent_m
+    heights = np.zeros((int(np.ceil((ymax - ymin) / cell)) + 1, int(np.ceil((xmax - xmin) / cell)) + 1), np.float32)
+    for plate in plates:
+        tri = np.asarray(plate.vertices_m, dtype=float)[np.asarray(plate.faces, dtype=np.int64)]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        up = normal[:, 2] > 0.2 * np.linalg.norm(normal, axis=1)
+        levels = np.round(tri[up, :, 2].mean(axis=1), 6)
+        for level in np.unique(levels):
+            pixels = np.rint(((tri[up][levels == level][:, :, :2] - (xmin, ymin)) / cell) * 16).astype(np.int32)
+            layer = np.zeros_like(heights)
+            cv2.fillPoly(layer, list(pixels), float(level), lineType=cv2.LINE_8, shift=4)
+            np.maximum(heights, cv2.morphologyEx(layer, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)), out=heights)
+    return heights
+
+
+@pytest.mark.parametrize("joint", ["butt", "tee"])
+def test_height_field_drawn_in_boxes_is_the_whole_grids(joint):
+    # Each face level is drawn and closed in its own box (speed): the same cells, and the same
+    # distinct levels as sorting the grid, including for an extent that cuts the plates.
+    config = validate_dict({"camera": {"width": 160, "height": 120}, "workpiece": {"joint": joint}})
+    with scene_mod.build(config) as scene:
+        plates = scene.workpiece.plates
+    corners = np.concatenate([np.asarray(p.vertices_m)[:, :2] for p in plates])
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    for extent in [(lo[0] - 0.01, lo[1] - 0.01, hi[0] + 0.01, hi[1] + 0.01),
+                   (0.5 * (lo[0] + hi[0]), lo[1] + 0.003, hi[0] - 0.02, hi[1] + 0.005)]:
+        field = occlusion.height_field(plates, extent, 4e-4)
+        np.testing.assert_array_equal(field.heights, _whole_grid_height_field(plates, extent, 4e-4))
+        np.testing.assert_array_equal(field.distinct_levels(), np.unique(field.heights))

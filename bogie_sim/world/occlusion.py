@@ -100,6 +100,13 @@ class HeightField:
         self._stack = None
         self._far = {}
         self._smooth = None
+        self._levels = None
+
+    def distinct_levels(self) -> np.ndarray:
+        """The distinct heights of the grid, ascending (``np.unique(heights)``), found once."""
+        if self._levels is None:
+            self._levels = np.unique(self.heights)
+        return self._levels
 
     def smoothed(self) -> np.ndarray:
         """The heights blurred over a few cells (sigma 2 cells), made once: walls' normals come from it."""
@@ -180,7 +187,7 @@ class HeightField:
         distances : ndarray, shape (L, rows, cols), float32, metres
         """
         if self._stack is None:
-            levels = np.unique(self.heights)
+            levels = self.distinct_levels()
             levels = levels[levels > 0].astype(np.float32)
             stack = np.stack([self.distance_to(level) for level in levels]) if len(levels) else \
                 np.zeros((0, *self.heights.shape), np.float32)
@@ -195,6 +202,10 @@ class HeightField:
         out = np.zeros(len(xy), np.float32)
         out[inside] = self.heights[rows[inside], cols[inside]]
         return out
+
+
+#: Cells around a level's faces that its 3-cell closing may touch (1), with room to spare.
+_BOX_MARGIN = 3
 
 
 def height_field(plates, extent_m: tuple[float, float, float, float], cell: float = CELL_M) -> HeightField:
@@ -220,6 +231,7 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
     rows = int(np.ceil((ymax - ymin) / cell)) + 1
     heights = np.zeros((rows, cols), np.float32)
     shift = 4  # sub-cell precision of cv2.fillPoly's vertices
+    drawn_levels = []
     for plate in plates:
         vertices = np.asarray(plate.vertices_m, dtype=float)
         faces = np.asarray(plate.faces, dtype=np.int64)
@@ -230,14 +242,27 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
         for level in np.unique(levels):
             chosen = tri[up][levels == level][:, :, :2]
             pixels = np.rint(((chosen - (xmin, ymin)) / cell) * (1 << shift)).astype(np.int32)
-            layer = np.zeros_like(heights)
-            cv2.fillPoly(layer, list(pixels), float(level), lineType=cv2.LINE_8, shift=shift)
+            # Only the faces' box (and a margin the 3-cell closing cannot cross) is drawn
+            # and closed: the same cells as on the whole grid, in a fraction of the time.
+            c0, r0 = np.maximum((pixels.reshape(-1, 2).min(axis=0) >> shift) - _BOX_MARGIN, 0)
+            c1, r1 = np.minimum((pixels.reshape(-1, 2).max(axis=0) >> shift) + _BOX_MARGIN + 1, (cols, rows))
+            if c1 <= c0 or r1 <= r0:
+                continue
+            box = heights[r0:r1, c0:c1]
+            layer = np.zeros_like(box)
+            cv2.fillPoly(layer, list(pixels - np.array([c0, r0], np.int32) * (1 << shift)), float(level),
+                         lineType=cv2.LINE_8, shift=shift)
             # Cell centres that fall exactly on a shared edge of two of the
             # top's triangles belong to neither: close those one-cell cracks
             # (a 3-cell closing; every gap is at least CELLS_ACROSS_GAP wide).
             layer = cv2.morphologyEx(layer, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-            np.maximum(heights, layer, out=heights)
-    return HeightField(heights, (xmin, ymin), cell)
+            np.maximum(box, layer, out=box)
+            drawn_levels.append(level)
+    field = HeightField(heights, (xmin, ymin), cell)
+    # The distinct heights are among those drawn (and 0): checking each is cheaper than sorting the grid.
+    drawn = {np.float32(0.0)} | {np.float32(level) for level in drawn_levels}
+    field._levels = np.array(sorted(v for v in drawn if (heights == v).any()), np.float32)
+    return field
 
 
 @njit(cache=True)
@@ -459,7 +484,7 @@ def occlusion_image(camera, depth: np.ndarray, field: HeightField, azimuths: int
     # nearest cell taller than the point's own height, from one distance
     # transform per distinct plate height.
     candidate = valid & (points[:, 2] < top - ON_SURFACE_M)
-    levels = np.unique(field.heights)
+    levels = field.distinct_levels()
     near = np.zeros(len(points), bool)
     clear = np.full(len(points), np.inf)
     cols = np.rint((xy[:, 0] - field.origin[0]) / field.cell).astype(np.int64)
