@@ -1,0 +1,918 @@
+/*
+ * pipeline._native: the robust detector's hand-written kernels in C.
+ *
+ * Ports of the numba kernels of pipeline/stages/{valley,gap_edges,lines,skeleton,grey}.py,
+ * scikit-image's 2-D skeleton and three spline kernels, with the same arithmetic: the
+ * same float32/float64 types at each step (numba promotes float32 with a float64 literal
+ * to float64), np.rint -> rint (round half to even), np.floor -> floor, Python int() ->
+ * a C cast (truncation toward zero). Built with -O3 -ffp-contract=off and no fast-math, so
+ * each result is deterministic. tests/test_native_kernels.py checks every function against
+ * the numba (or scikit-image, SciPy) original it replaces.
+ *
+ * Every function checks its arrays (dtype, C order, shape) and raises TypeError or
+ * ValueError; the loops run without the GIL.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------ argument checks */
+
+/* ``obj`` as an array of ``typenum``, C-contiguous, ``ndim`` dimensions; shape[k] >= 0
+ * must match, -1 is any. Borrowed reference, or NULL with TypeError/ValueError set. */
+static PyArrayObject *
+check_array(const char *func, const char *name, PyObject *obj, int typenum, int ndim, const npy_intp *shape,
+            int writable)
+{
+    if (!PyArray_Check(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be a numpy array, got %s", func, name, Py_TYPE(obj)->tp_name);
+        return NULL;
+    }
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (PyArray_TYPE(a) != typenum || !PyArray_ISNOTSWAPPED(a)) {
+        PyArray_Descr *want = PyArray_DescrFromType(typenum);
+        PyObject *want_s = PyObject_Str((PyObject *)want);
+        PyObject *got_s = PyObject_Str((PyObject *)PyArray_DESCR(a));
+        PyErr_Format(PyExc_TypeError, "%s: %s must have dtype %S (native byte order), got %S", func, name,
+                     want_s ? want_s : Py_None, got_s ? got_s : Py_None);
+        Py_XDECREF(want_s);
+        Py_XDECREF(got_s);
+        Py_DECREF(want);
+        return NULL;
+    }
+    if (!PyArray_IS_C_CONTIGUOUS(a)) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be C-contiguous (np.ascontiguousarray)", func, name);
+        return NULL;
+    }
+    if (writable && !PyArray_ISWRITEABLE(a)) {
+        PyErr_Format(PyExc_ValueError, "%s: %s must be writable (it is an output)", func, name);
+        return NULL;
+    }
+    if (PyArray_NDIM(a) != ndim) {
+        PyErr_Format(PyExc_ValueError, "%s: %s must be %d-D, got %d-D", func, name, ndim, PyArray_NDIM(a));
+        return NULL;
+    }
+    for (int k = 0; k < ndim; k++) {
+        if (shape[k] >= 0 && PyArray_DIM(a, k) != shape[k]) {
+            PyErr_Format(PyExc_ValueError, "%s: %s has size %zd along axis %d, expected %zd", func, name,
+                         (Py_ssize_t)PyArray_DIM(a, k), k, (Py_ssize_t)shape[k]);
+            return NULL;
+        }
+    }
+    return a;
+}
+
+#define DATA(a, type) ((type *)PyArray_DATA(a))
+
+/* ------------------------------------------------------------------ valley.py */
+
+/* _bilinear: x, y float64; the samples (float32) promoted to float64. */
+static inline double
+bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
+{
+    if (x < 0.0) x = 0.0;
+    if (y < 0.0) y = 0.0;
+    if (x > w - 1.0) x = w - 1.0;
+    if (y > h - 1.0) y = h - 1.0;
+    npy_intp x0 = (npy_intp)x;
+    npy_intp y0 = (npy_intp)y;
+    if (x0 > w - 2) x0 = w - 2;
+    if (y0 > h - 2) y0 = h - 2;
+    double fx = x - (double)x0;
+    double fy = y - (double)y0;
+    double top = (double)g[y0 * w + x0] * (1.0 - fx) + (double)g[y0 * w + x0 + 1] * fx;
+    double bottom = (double)g[(y0 + 1) * w + x0] * (1.0 - fx) + (double)g[(y0 + 1) * w + x0 + 1] * fx;
+    return top * (1.0 - fy) + bottom * fy;
+}
+
+static PyObject *
+valley_scale(PyObject *self, PyObject *args)
+{
+    PyObject *og, *oresp, *onx, *ony, *oscale;
+    float sigma, side;
+    if (!PyArg_ParseTuple(args, "OffOOOO:valley_scale", &og, &sigma, &side, &oresp, &onx, &ony, &oscale))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *g = check_array("valley_scale", "g", og, NPY_FLOAT32, 2, any2, 0);
+    if (!g) return NULL;
+    npy_intp h = PyArray_DIM(g, 0), w = PyArray_DIM(g, 1);
+    npy_intp shape[2] = {h, w};
+    PyArrayObject *resp = check_array("valley_scale", "response", oresp, NPY_FLOAT32, 2, shape, 1);
+    if (!resp) return NULL;
+    PyArrayObject *anx = check_array("valley_scale", "nx", onx, NPY_FLOAT32, 2, shape, 1);
+    if (!anx) return NULL;
+    PyArrayObject *any = check_array("valley_scale", "ny", ony, NPY_FLOAT32, 2, shape, 1);
+    if (!any) return NULL;
+    PyArrayObject *asc = check_array("valley_scale", "scale", oscale, NPY_FLOAT32, 2, shape, 1);
+    if (!asc) return NULL;
+    if (!(side >= 0.0f) || side > 1e6f) {
+        PyErr_Format(PyExc_ValueError, "valley_scale: side must be in [0, 1e6] px, got %g", (double)side);
+        return NULL;
+    }
+    const float *G = DATA(g, float);
+    float *R = DATA(resp, float), *NX = DATA(anx, float), *NY = DATA(any, float), *S = DATA(asc, float);
+    Py_BEGIN_ALLOW_THREADS
+    npy_intp m = (npy_intp)side + 2;
+    for (npy_intp i = m; i < h - m; i++) {
+        for (npy_intp j = m; j < w - m; j++) {
+            const float *row = G + i * w, *up = row - w, *down = row + w;
+            float c = row[j];
+            /* 2.0 is a float64 literal: the second differences are float64. */
+            double dxx = ((double)row[j + 1] - 2.0 * (double)c) + (double)row[j - 1];
+            double dyy = ((double)down[j] - 2.0 * (double)c) + (double)up[j];
+            /* The mixed difference sums float32 samples in float32, then scales in float64. */
+            float mixed = ((down[j + 1] - down[j - 1]) - up[j + 1]) + up[j - 1];
+            double dxy = 0.25 * (double)mixed;
+            double half = 0.5 * (dxx - dyy);
+            double root = sqrt(half * half + dxy * dxy);
+            double mean = 0.5 * (dxx + dyy);
+            double l1 = mean + root;
+            if (l1 <= 0.0 || mean <= 0.0)
+                continue;
+            double ax = l1 - dyy, ay = dxy, bx = dxy, by = l1 - dxx;
+            double vx, vy;
+            if (ax * ax + ay * ay >= bx * bx + by * by) {
+                vx = ax;
+                vy = ay;
+            } else {
+                vx = bx;
+                vy = by;
+            }
+            double norm = sqrt(vx * vx + vy * vy);
+            if (norm <= 1e-12)
+                continue;
+            vx /= norm;
+            vy /= norm;
+            npy_intp ox = (npy_intp)rint((double)side * vx);
+            npy_intp oy = (npy_intp)rint((double)side * vy);
+            float sa = G[(i + oy) * w + j + ox], sb = G[(i - oy) * w + j - ox];
+            float bar = (sa < sb ? sa : sb) - c;
+            npy_intp k = i * w + j;
+            if (bar > R[k]) {
+                R[k] = bar;
+                NX[k] = (float)vx;
+                NY[k] = (float)vy;
+                S[k] = sigma;
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+static PyObject *
+thin(PyObject *self, PyObject *args)
+{
+    PyObject *oresp, *onx, *ony, *oout;
+    if (!PyArg_ParseTuple(args, "OOOO:thin", &oresp, &onx, &ony, &oout))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *resp = check_array("thin", "response", oresp, NPY_FLOAT32, 2, any2, 0);
+    if (!resp) return NULL;
+    npy_intp h = PyArray_DIM(resp, 0), w = PyArray_DIM(resp, 1);
+    npy_intp shape[2] = {h, w};
+    PyArrayObject *anx = check_array("thin", "nx", onx, NPY_FLOAT32, 2, shape, 0);
+    if (!anx) return NULL;
+    PyArrayObject *any = check_array("thin", "ny", ony, NPY_FLOAT32, 2, shape, 0);
+    if (!any) return NULL;
+    PyArrayObject *out = check_array("thin", "out", oout, NPY_FLOAT32, 2, shape, 1);
+    if (!out) return NULL;
+    const float *R = DATA(resp, float), *NX = DATA(anx, float), *NY = DATA(any, float);
+    float *O = DATA(out, float);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 1; i < h - 1; i++) {
+        for (npy_intp j = 1; j < w - 1; j++) {
+            npy_intp k = i * w + j;
+            float r = R[k];
+            if (r <= 0.0f)
+                continue;
+            /* int + float32 is float64 in numba. */
+            double a = bilinear(R, h, w, (double)j + (double)NX[k], (double)i + (double)NY[k]);
+            double b = bilinear(R, h, w, (double)j - (double)NX[k], (double)i - (double)NY[k]);
+            if ((double)r >= a && (double)r >= b)
+                O[k] = r;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------ gap_edges.py */
+
+/* _peak: the parabola's sub-sample shift at the middle of three values. */
+static inline double
+peak3(const double *v)
+{
+    double a = v[0], b = v[1], c = v[2];
+    double den = (a - 2.0 * b) + c;
+    if (den == 0.0)
+        return 0.0;
+    double shift = 0.5 * (a - c) / den;
+    /* Python's max(shift, -0.5) / min(.., 0.5): the first argument unless the second is larger/smaller. */
+    if (-0.5 > shift) shift = -0.5;
+    if (0.5 < shift) shift = 0.5;
+    return shift;
+}
+
+static int
+cmp_double(const void *pa, const void *pb)
+{
+    double a = *(const double *)pa, b = *(const double *)pb;
+    return (a > b) - (a < b);
+}
+
+/* np.median of n values (copied into ``work``): NaN when empty, the mean of the middle two for even n. */
+static double
+median_of(const double *values, npy_intp n, double *work)
+{
+    if (n <= 0)
+        return NAN;
+    memcpy(work, values, (size_t)n * sizeof(double));
+    qsort(work, (size_t)n, sizeof(double), cmp_double);
+    if (n % 2)
+        return work[n / 2];
+    return (work[n / 2 - 1] + work[n / 2]) / 2.0;
+}
+
+static PyObject *
+median(PyObject *self, PyObject *args)
+{
+    PyObject *ov;
+    if (!PyArg_ParseTuple(args, "O:median", &ov))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *v = check_array("median", "values", ov, NPY_FLOAT64, 1, any1, 0);
+    if (!v) return NULL;
+    npy_intp n = PyArray_DIM(v, 0);
+    double *work = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (!work) return PyErr_NoMemory();
+    double result;
+    Py_BEGIN_ALLOW_THREADS
+    result = median_of(DATA(v, double), n, work);
+    Py_END_ALLOW_THREADS
+    free(work);
+    return PyFloat_FromDouble(result);
+}
+
+static PyObject *
+locate(PyObject *self, PyObject *args)
+{
+    PyObject *ooff, *oprof, *oout;
+    double search_px, max_half_width_px, side_px;
+    if (!PyArg_ParseTuple(args, "OOdddO:locate", &ooff, &oprof, &search_px, &max_half_width_px, &side_px, &oout))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *off = check_array("locate", "offsets", ooff, NPY_FLOAT64, 1, any1, 0);
+    if (!off) return NULL;
+    npy_intp K = PyArray_DIM(off, 0);
+    npy_intp pshape[2] = {-1, K};
+    PyArrayObject *prof = check_array("locate", "profiles", oprof, NPY_FLOAT64, 2, pshape, 0);
+    if (!prof) return NULL;
+    npy_intp n = PyArray_DIM(prof, 0);
+    npy_intp oshape[2] = {n, 7};
+    PyArrayObject *out = check_array("locate", "out", oout, NPY_FLOAT64, 2, oshape, 1);
+    if (!out) return NULL;
+    if (K < 5) {
+        PyErr_Format(PyExc_ValueError, "locate: needs at least 5 samples across, got %zd", (Py_ssize_t)K);
+        return NULL;
+    }
+    const double *offsets = DATA(off, double);
+    double o0 = offsets[0];
+    double step = offsets[1] - offsets[0];
+    if (!(step > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "locate: offsets must be increasing");
+        return NULL;
+    }
+    double fci = rint(-o0 / step), fsearch = search_px / step;
+    double freach = ceil(max_half_width_px / step), fside = ceil(side_px / step), fclear = ceil(1.0 / step);
+    if (!(fabs(fci) < 1e15 && fabs(fsearch) < 1e15 && fabs(freach) < 1e15 && fabs(fside) < 1e15 &&
+          fabs(fclear) < 1e15)) {
+        PyErr_SetString(PyExc_ValueError, "locate: the windows in samples must be finite");
+        return NULL;
+    }
+    npy_intp centre_index = (npy_intp)fci;
+    npy_intp search = (npy_intp)fsearch;
+    npy_intp reach = (npy_intp)freach;
+    if (reach < 2) reach = 2;
+    npy_intp side = (npy_intp)fside;
+    if (side < 2) side = 2;
+    npy_intp clear = (npy_intp)fclear;
+    if (clear < 1) clear = 1;
+    double *work = (double *)malloc((size_t)K * sizeof(double));
+    if (!work) return PyErr_NoMemory();
+    const double *P = DATA(prof, double);
+    double *O = DATA(out, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        const double *p = P + i * K;
+        npy_intp lo = centre_index - search;
+        if (lo < 1) lo = 1;
+        npy_intp hi = centre_index + search;
+        if (hi > K - 2) hi = K - 2;
+        if (lo > K - 1)
+            continue; /* no sample in the search window (numba would read past the profile) */
+        npy_intp k0 = lo;
+        double top = p[lo];
+        for (npy_intp k = lo; k <= hi; k++) {
+            if (p[k] < p[k0]) k0 = k;
+            if (p[k] > top) top = p[k]; /* max(top, p[k]) */
+        }
+        double flat = p[k0] + 0.1 * (top - p[k0]);
+        npy_intp ka0 = k0;
+        while (ka0 > 1 && p[ka0 - 1] <= flat) ka0--;
+        npy_intp kb0 = k0;
+        while (kb0 < K - 2 && p[kb0 + 1] <= flat) kb0++;
+        npy_intp kl0 = ka0 - reach;
+        if (kl0 < 1) kl0 = 1;
+        npy_intp kr1 = kb0 + reach;
+        if (kr1 > K - 2) kr1 = K - 2;
+        npy_intp kl = -1;
+        double slope_l = 0.0;
+        for (npy_intp k = kl0; k <= ka0; k++) {
+            double d = p[k + 1] - p[k - 1];
+            if (d < slope_l) {
+                slope_l = d;
+                kl = k;
+            }
+        }
+        npy_intp kr = -1;
+        double slope_r = 0.0;
+        for (npy_intp k = kb0; k <= kr1; k++) {
+            double d = p[k + 1] - p[k - 1];
+            if (d > slope_r) {
+                slope_r = d;
+                kr = k;
+            }
+        }
+        if (kl < 0 || kr < 0 || kr - kl < 1)
+            continue;
+        double deriv[3];
+        for (int m = 0; m < 3; m++)
+            deriv[m] = (kl + m - 2 >= 0 && kl + m < K) ? p[kl + m] - p[kl + m - 2] : 0.0;
+        double left0 = (double)kl + peak3(deriv);
+        for (int m = 0; m < 3; m++)
+            deriv[m] = (kr + m - 2 >= 0 && kr + m < K) ? p[kr + m] - p[kr + m - 2] : 0.0;
+        double right0 = (double)kr + peak3(deriv);
+        npy_intp a1 = (npy_intp)floor(left0) - clear;
+        npy_intp a0 = a1 - side;
+        if (a0 < 0) a0 = 0;
+        npy_intp b0 = (npy_intp)ceil(right0) + clear;
+        npy_intp b1 = b0 + side;
+        if (b1 > K - 1) b1 = K - 1;
+        if (a1 - a0 < 2 || b1 - b0 < 2)
+            continue;
+        /* p[a0:a1 + 1] and p[b0:b1 + 1], clipped to the profile as numpy slices are. */
+        npy_intp a_end = a1 + 1 < K ? a1 + 1 : K, b_end = b1 + 1 < K ? b1 + 1 : K;
+        double left_level = median_of(p + a0, a_end - a0, work);
+        double right_level = median_of(p + b0, b_end - b0, work);
+        npy_intp ka = (npy_intp)floor(left0);
+        npy_intp kb = (npy_intp)ceil(right0);
+        npy_intp kf = k0;
+        npy_intp f0 = ka > 0 ? ka : 0, f1 = kb < K - 1 ? kb : K - 1;
+        for (npy_intp k = f0; k <= f1; k++)
+            if (p[k] < p[kf]) kf = k;
+        double floor_level = p[kf];
+        double lower = right_level < left_level ? right_level : left_level; /* Python's min(left, right) */
+        double depth = lower - floor_level;
+        if (depth <= 0.0)
+            continue;
+        double half = 0.5 * (left_level + floor_level);
+        double left = NAN;
+        for (npy_intp k = kf; k > 0; k--) {
+            if (p[k - 1] >= half) {
+                left = (double)k - (half - p[k]) / (p[k - 1] - p[k]);
+                break;
+            }
+        }
+        half = 0.5 * (right_level + floor_level);
+        double right = NAN;
+        for (npy_intp k = kf; k < K - 1; k++) {
+            if (p[k + 1] >= half) {
+                right = (double)k + (half - p[k]) / (p[k + 1] - p[k]);
+                break;
+            }
+        }
+        if (isnan(left) || isnan(right))
+            continue;
+        if (fabs(left - left0) > 1.5 / step + 1 || fabs(right - right0) > 1.5 / step + 1)
+            continue;
+        double *o = O + i * 7;
+        o[0] = o0 + left * step;
+        o[1] = o0 + right * step;
+        o[2] = floor_level;
+        o[3] = left_level;
+        o[4] = right_level;
+        o[5] = (left_level - floor_level) / (-slope_l / (2.0 * step));
+        o[6] = (right_level - floor_level) / (slope_r / (2.0 * step));
+    }
+    Py_END_ALLOW_THREADS
+    free(work);
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------ lines.py */
+
+static PyObject *
+vote(PyObject *self, PyObject *args)
+{
+    PyObject *ous, *ovs, *ow, *obins, *ocos, *osin, *oacc;
+    Py_ssize_t spread, n_rho;
+    double rho_min, rho_step;
+    if (!PyArg_ParseTuple(args, "OOOOnOOddnO:vote", &ous, &ovs, &ow, &obins, &spread, &ocos, &osin, &rho_min,
+                          &rho_step, &n_rho, &oacc))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *aus = check_array("vote", "us", ous, NPY_FLOAT64, 1, any1, 0);
+    if (!aus) return NULL;
+    npy_intp n = PyArray_DIM(aus, 0);
+    npy_intp nshape[1] = {n};
+    PyArrayObject *avs = check_array("vote", "vs", ovs, NPY_FLOAT64, 1, nshape, 0);
+    if (!avs) return NULL;
+    PyArrayObject *aw = check_array("vote", "weights", ow, NPY_FLOAT64, 1, nshape, 0);
+    if (!aw) return NULL;
+    PyArrayObject *abins = check_array("vote", "angle_bins", obins, NPY_INT64, 1, nshape, 0);
+    if (!abins) return NULL;
+    PyArrayObject *acos = check_array("vote", "cos_t", ocos, NPY_FLOAT64, 1, any1, 0);
+    if (!acos) return NULL;
+    npy_intp n_theta = PyArray_DIM(acos, 0);
+    npy_intp tshape[1] = {n_theta};
+    PyArrayObject *asin = check_array("vote", "sin_t", osin, NPY_FLOAT64, 1, tshape, 0);
+    if (!asin) return NULL;
+    npy_intp ashape[2] = {n_theta, n_rho};
+    PyArrayObject *acc = check_array("vote", "acc", oacc, NPY_FLOAT64, 2, ashape, 1);
+    if (!acc) return NULL;
+    if (spread < 0 || spread > n_theta) {
+        PyErr_Format(PyExc_ValueError, "vote: spread must be in [0, n_theta=%zd] bins, got %zd",
+                     (Py_ssize_t)n_theta, spread);
+        return NULL;
+    }
+    const int64_t *bins = DATA(abins, int64_t);
+    for (npy_intp i = 0; i < n; i++) {
+        if (bins[i] < 0 || bins[i] >= n_theta) {
+            PyErr_Format(PyExc_ValueError, "vote: angle_bins[%zd] = %lld is outside [0, %zd)", (Py_ssize_t)i,
+                         (long long)bins[i], (Py_ssize_t)n_theta);
+            return NULL;
+        }
+    }
+    const double *us = DATA(aus, double), *vs = DATA(avs, double), *weights = DATA(aw, double);
+    const double *cos_t = DATA(acos, double), *sin_t = DATA(asin, double);
+    double *A = DATA(acc, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        for (npy_intp d = -spread; d <= spread; d++) {
+            npy_intp k = bins[i] + d;
+            double rho;
+            if (k < 0) {
+                k += n_theta;
+                /* Past a half turn the normal flips, and so does rho. */
+                rho = -(us[i] * cos_t[k] + vs[i] * sin_t[k]);
+            } else if (k >= n_theta) {
+                k -= n_theta;
+                rho = -(us[i] * cos_t[k] + vs[i] * sin_t[k]);
+            } else {
+                rho = us[i] * cos_t[k] + vs[i] * sin_t[k];
+            }
+            double r = floor((rho - rho_min) / rho_step + 0.5);
+            if (r >= 0.0 && r < (double)n_rho)
+                A[k * n_rho + (npy_intp)r] += weights[i];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------ skeleton.py */
+
+static PyObject *
+bfs(PyObject *self, PyObject *args)
+{
+    PyObject *oskel, *odist, *opred;
+    Py_ssize_t start_r, start_c;
+    if (!PyArg_ParseTuple(args, "OnnOO:bfs", &oskel, &start_r, &start_c, &odist, &opred))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *askel = check_array("bfs", "skel", oskel, NPY_BOOL, 2, any2, 0);
+    if (!askel) return NULL;
+    npy_intp h = PyArray_DIM(askel, 0), w = PyArray_DIM(askel, 1);
+    npy_intp shape[2] = {h, w};
+    PyArrayObject *adist = check_array("bfs", "dist", odist, NPY_INT64, 2, shape, 1);
+    if (!adist) return NULL;
+    PyArrayObject *apred = check_array("bfs", "pred", opred, NPY_INT64, 2, shape, 1);
+    if (!apred) return NULL;
+    if (start_r < 0 || start_r >= h || start_c < 0 || start_c >= w) {
+        PyErr_Format(PyExc_ValueError, "bfs: start (%zd, %zd) is outside the (%zd, %zd) image", start_r, start_c,
+                     (Py_ssize_t)h, (Py_ssize_t)w);
+        return NULL;
+    }
+    int64_t *queue = (int64_t *)malloc((size_t)(h * w) * sizeof(int64_t));
+    if (!queue) return PyErr_NoMemory();
+    const npy_bool *skel = DATA(askel, npy_bool);
+    int64_t *dist = DATA(adist, int64_t), *pred = DATA(apred, int64_t);
+    int64_t last;
+    Py_BEGIN_ALLOW_THREADS
+    npy_intp head = 0, tail = 0;
+    dist[start_r * w + start_c] = 0;
+    pred[start_r * w + start_c] = -1;
+    queue[tail++] = start_r * w + start_c;
+    last = queue[0];
+    while (head < tail) {
+        int64_t idx = queue[head++];
+        last = idx;
+        npy_intp r = idx / w, c = idx % w;
+        for (int dr = -1; dr <= 1; dr++) {
+            for (int dc = -1; dc <= 1; dc++) {
+                npy_intp rr = r + dr, cc = c + dc;
+                if ((dr != 0 || dc != 0) && rr >= 0 && rr < h && cc >= 0 && cc < w && skel[rr * w + cc] &&
+                    dist[rr * w + cc] < 0) {
+                    if (tail >= h * w) /* each pixel is queued once at most: never, kept as a guard */
+                        continue;
+                    dist[rr * w + cc] = dist[r * w + c] + 1;
+                    pred[rr * w + cc] = idx;
+                    queue[tail++] = rr * w + cc;
+                }
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    free(queue);
+    return PyLong_FromLongLong((long long)last);
+}
+
+/* scikit-image's 2-D skeleton (skimage.morphology.skeletonize, Zhang and Suen 1984 as
+ * scikit-image implements it, skimage/morphology/_skeletonize_various_cy.pyx, BSD-3-Clause):
+ * its lookup table over the 8 neighbours (weights 1 NW, 2 N, 4 NE, 8 E, 16 SE, 32 S, 64 SW,
+ * 128 W) gives 1 (removable in the first sub-iteration), 2 (in the second) or 3 (in both).
+ * Each sub-iteration tests every pixel on the image as it was before it, then removes. */
+static const unsigned char ZHANG_LUT[256] = {
+    0, 0, 0, 1, 0, 0, 1, 3, 0, 0, 3, 1, 1, 0, 1, 3, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 2, 0, 3, 0, 3, 3,
+    0, 0, 0, 0, 0, 0, 0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 3, 0, 2, 2,
+    0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+    2, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 3, 0, 0, 0, 3, 0, 2, 0,
+    0, 0, 3, 1, 0, 0, 1, 3, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1,
+    3, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+    2, 3, 1, 3, 0, 0, 1, 3, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+    2, 3, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 3, 3, 0, 1, 0, 0, 0, 0, 2, 2, 0, 0, 2, 0, 0, 0,
+};
+
+static PyObject *
+skeletonize(PyObject *self, PyObject *args)
+{
+    PyObject *oimage;
+    if (!PyArg_ParseTuple(args, "O:skeletonize", &oimage))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *image = check_array("skeletonize", "image", oimage, NPY_BOOL, 2, any2, 0);
+    if (!image) return NULL;
+    npy_intp h = PyArray_DIM(image, 0), w = PyArray_DIM(image, 1);
+    npy_intp dims[2] = {h, w};
+    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_BOOL);
+    if (!result) return NULL;
+    npy_intp H = h + 2, W = w + 2;
+    /* A one-pixel border of background, as scikit-image pads, and a list of the pixels a
+     * sub-iteration removes (removing them after the sweep is its copy-back). */
+    unsigned char *s = (unsigned char *)calloc((size_t)(H * W), 1);
+    npy_intp *removed = (npy_intp *)malloc((size_t)(h * w > 0 ? h * w : 1) * sizeof(npy_intp));
+    if (!s || !removed) {
+        free(s);
+        free(removed);
+        Py_DECREF(result);
+        return PyErr_NoMemory();
+    }
+    const npy_bool *in = DATA(image, npy_bool);
+    npy_bool *out = DATA(result, npy_bool);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < h; i++)
+        for (npy_intp j = 0; j < w; j++)
+            s[(i + 1) * W + j + 1] = in[i * w + j] != 0;
+    int pixel_removed = 1;
+    while (pixel_removed) {
+        pixel_removed = 0;
+        for (int pass = 0; pass < 2; pass++) {
+            npy_intp count = 0;
+            for (npy_intp row = 1; row < H - 1; row++) {
+                const unsigned char *up = s + (row - 1) * W, *mid = s + row * W, *down = s + (row + 1) * W;
+                for (npy_intp col = 1; col < W - 1; col++) {
+                    if (!mid[col])
+                        continue;
+                    int code = up[col - 1] + 2 * up[col] + 4 * up[col + 1] + 8 * mid[col + 1] +
+                               16 * down[col + 1] + 32 * down[col] + 64 * down[col - 1] + 128 * mid[col - 1];
+                    int type = ZHANG_LUT[code];
+                    if ((type == 1 && pass == 0) || (type == 2 && pass == 1) || type == 3)
+                        removed[count++] = row * W + col;
+                }
+            }
+            for (npy_intp k = 0; k < count; k++)
+                s[removed[k]] = 0;
+            if (count)
+                pixel_removed = 1;
+        }
+    }
+    for (npy_intp i = 0; i < h; i++)
+        for (npy_intp j = 0; j < w; j++)
+            out[i * w + j] = s[(i + 1) * W + j + 1];
+    Py_END_ALLOW_THREADS
+    free(s);
+    free(removed);
+    return (PyObject *)result;
+}
+
+/* ------------------------------------------------------------------ grey.py */
+
+static PyObject *
+grey_paper(PyObject *self, PyObject *args)
+{
+    PyObject *orgb;
+    if (!PyArg_ParseTuple(args, "O:grey_paper", &orgb))
+        return NULL;
+    npy_intp shape[3] = {-1, -1, 3};
+    PyArrayObject *rgb = check_array("grey_paper", "rgb", orgb, NPY_UINT8, 3, shape, 0);
+    if (!rgb) return NULL;
+    npy_intp h = PyArray_DIM(rgb, 0), w = PyArray_DIM(rgb, 1);
+    npy_intp dims[2] = {h, w};
+    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_UINT8);
+    if (!result) return NULL;
+    const uint8_t *in = DATA(rgb, uint8_t);
+    uint8_t *out = DATA(result, uint8_t);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp k = 0; k < h * w; k++) {
+        /* (3 R + 6 G + B) / 10 in integers: exact, rounded half up. */
+        int32_t s = 3 * (int32_t)in[3 * k] + 6 * (int32_t)in[3 * k + 1] + (int32_t)in[3 * k + 2];
+        out[k] = (uint8_t)((s + 5) / 10);
+    }
+    Py_END_ALLOW_THREADS
+    return (PyObject *)result;
+}
+
+/* ------------------------------------------------------------------ spline kernels */
+
+/* Checks of a B-spline design: first (N,) int64, values (N, width) float64, every row's
+ * columns first[i] .. first[i] + width - 1 inside 0 .. n_coef - 1. */
+static int
+check_design(const char *func, PyObject *ofirst, PyObject *ovalues, Py_ssize_t n_coef, PyArrayObject **first,
+             PyArrayObject **values)
+{
+    npy_intp any1[1] = {-1};
+    *first = check_array(func, "first", ofirst, NPY_INT64, 1, any1, 0);
+    if (!*first) return -1;
+    npy_intp vshape[2] = {PyArray_DIM(*first, 0), -1};
+    *values = check_array(func, "values", ovalues, NPY_FLOAT64, 2, vshape, 0);
+    if (!*values) return -1;
+    npy_intp n = PyArray_DIM(*first, 0), width = PyArray_DIM(*values, 1);
+    const int64_t *f = DATA(*first, int64_t);
+    for (npy_intp i = 0; i < n; i++) {
+        if (f[i] < 0 || f[i] + width > n_coef) {
+            PyErr_Format(PyExc_ValueError, "%s: first[%zd] = %lld puts columns outside 0..%zd", func, (Py_ssize_t)i,
+                         (long long)f[i], n_coef - 1);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static PyObject *
+spline_assemble(PyObject *self, PyObject *args)
+{
+    PyObject *ofirst, *ovalues, *oweights, *opoints;
+    Py_ssize_t n_coef;
+    if (!PyArg_ParseTuple(args, "OOOOn:spline_assemble", &ofirst, &ovalues, &oweights, &opoints, &n_coef))
+        return NULL;
+    if (n_coef < 0) {
+        PyErr_Format(PyExc_ValueError, "spline_assemble: n_coef must be >= 0, got %zd", n_coef);
+        return NULL;
+    }
+    PyArrayObject *first, *values;
+    if (check_design("spline_assemble", ofirst, ovalues, n_coef, &first, &values) < 0)
+        return NULL;
+    npy_intp n = PyArray_DIM(values, 0), width = PyArray_DIM(values, 1);
+    npy_intp wshape[1] = {n}, pshape[2] = {n, 2};
+    PyArrayObject *aw = check_array("spline_assemble", "weights", oweights, NPY_FLOAT64, 1, wshape, 0);
+    if (!aw) return NULL;
+    PyArrayObject *ap = check_array("spline_assemble", "points", opoints, NPY_FLOAT64, 2, pshape, 0);
+    if (!ap) return NULL;
+    npy_intp bdims[2] = {width, n_coef}, rdims[2] = {n_coef, 2};
+    PyArrayObject *band = (PyArrayObject *)PyArray_ZEROS(2, bdims, NPY_FLOAT64, 0);
+    if (!band) return NULL;
+    PyArrayObject *rhs = (PyArrayObject *)PyArray_ZEROS(2, rdims, NPY_FLOAT64, 0);
+    if (!rhs) {
+        Py_DECREF(band);
+        return NULL;
+    }
+    const int64_t *f = DATA(first, int64_t);
+    const double *V = DATA(values, double), *weights = DATA(aw, double), *P = DATA(ap, double);
+    double *B = DATA(band, double), *Rh = DATA(rhs, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double w = weights[i];
+        if (w == 0.0)
+            continue;
+        npy_intp j0 = f[i];
+        const double *v = V + i * width;
+        for (npy_intp a = 0; a < width; a++) {
+            double va = w * v[a];
+            Rh[(j0 + a) * 2] += va * P[i * 2];
+            Rh[(j0 + a) * 2 + 1] += va * P[i * 2 + 1];
+            for (npy_intp c = a; c < width; c++)
+                B[(width - 1 - (c - a)) * n_coef + j0 + c] += va * v[c];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return Py_BuildValue("NN", band, rhs);
+}
+
+static PyObject *
+spline_evaluate(PyObject *self, PyObject *args)
+{
+    PyObject *ofirst, *ovalues, *ocoef;
+    if (!PyArg_ParseTuple(args, "OOO:spline_evaluate", &ofirst, &ovalues, &ocoef))
+        return NULL;
+    npy_intp cshape[2] = {-1, 2};
+    PyArrayObject *coef = check_array("spline_evaluate", "coef", ocoef, NPY_FLOAT64, 2, cshape, 0);
+    if (!coef) return NULL;
+    PyArrayObject *first, *values;
+    if (check_design("spline_evaluate", ofirst, ovalues, PyArray_DIM(coef, 0), &first, &values) < 0)
+        return NULL;
+    npy_intp n = PyArray_DIM(values, 0), width = PyArray_DIM(values, 1);
+    npy_intp dims[2] = {n, 2};
+    PyArrayObject *out = (PyArrayObject *)PyArray_ZEROS(2, dims, NPY_FLOAT64, 0);
+    if (!out) return NULL;
+    const int64_t *f = DATA(first, int64_t);
+    const double *V = DATA(values, double), *C = DATA(coef, double);
+    double *O = DATA(out, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        for (npy_intp a = 0; a < width; a++) {
+            O[i * 2] += V[i * width + a] * C[(f[i] + a) * 2];
+            O[i * 2 + 1] += V[i * width + a] * C[(f[i] + a) * 2 + 1];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return (PyObject *)out;
+}
+
+/* Solve A x = b for symmetric positive definite banded A in upper band storage
+ * (ab[u + i - j, j] = A[i, j], i <= j), as LAPACK's dpbsv: the banded Cholesky A = U^T U
+ * column by column (dpbtf2: scale the row right of the pivot, rank-1 update of the block
+ * below it), then U^T y = b and U x = y (dpbtrs, two dtbsv). */
+static PyObject *
+solveh_banded_upper(PyObject *self, PyObject *args)
+{
+    PyObject *oab, *ob;
+    if (!PyArg_ParseTuple(args, "OO:solveh_banded_upper", &oab, &ob))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *aab = check_array("solveh_banded_upper", "ab", oab, NPY_FLOAT64, 2, any2, 0);
+    if (!aab) return NULL;
+    npy_intp kd = PyArray_DIM(aab, 0) - 1, n = PyArray_DIM(aab, 1);
+    if (kd < 0) {
+        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab needs at least one row (the diagonal)");
+        return NULL;
+    }
+    npy_intp bshape[2] = {n, -1};
+    PyArrayObject *ab_ = check_array("solveh_banded_upper", "b", ob, NPY_FLOAT64, 2, bshape, 0);
+    if (!ab_) return NULL;
+    npy_intp nrhs = PyArray_DIM(ab_, 1);
+    npy_intp ld = kd + 1;
+    /* U overwrites a column-major copy of ab (LAPACK's layout: u[r + j * ld] = ab[r, j]);
+     * the right-hand sides are solved in place in a copy, column by column. */
+    double *u = (double *)malloc((size_t)(ld * (n > 0 ? n : 1)) * sizeof(double));
+    if (!u) return PyErr_NoMemory();
+    npy_intp dims[2] = {n, nrhs};
+    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
+    double *x = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (!result || !x) {
+        free(u);
+        free(x);
+        Py_XDECREF(result);
+        return result ? PyErr_NoMemory() : NULL;
+    }
+    const double *AB = DATA(aab, double), *Bv = DATA(ab_, double);
+    double *X = DATA(result, double);
+    npy_intp info = 0, nonfinite = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp r = 0; r < ld; r++)
+        for (npy_intp j = 0; j < n; j++) {
+            u[r + j * ld] = AB[r * n + j];
+            if (!isfinite(AB[r * n + j])) nonfinite = 1;
+        }
+    for (npy_intp k = 0; k < n * nrhs; k++)
+        if (!isfinite(Bv[k])) nonfinite = 1;
+#define U(r, j) u[(r) + (j) * ld]
+    for (npy_intp j = 0; j < n && !nonfinite; j++) {
+        double ajj = U(kd, j);
+        if (!(ajj > 0.0)) {
+            info = j + 1;
+            break;
+        }
+        ajj = sqrt(ajj);
+        U(kd, j) = ajj;
+        npy_intp kn = kd < n - 1 - j ? kd : n - 1 - j;
+        if (kn > 0) {
+            /* dscal by 1 / ajj: row j of U right of the diagonal, U(kd - m, j + m), m = 1..kn. */
+            double scale = 1.0 / ajj;
+            for (npy_intp m = 1; m <= kn; m++)
+                U(kd - m, j + m) *= scale;
+            /* dsyr upper, alpha = -1, x[m] = U(kd - m, j + m): A[j + p, j + q] -= x[p] x[q], p <= q. */
+            for (npy_intp q = 1; q <= kn; q++) {
+                double xq = U(kd - q, j + q);
+                if (xq != 0.0) {
+                    double temp = -1.0 * xq;
+                    for (npy_intp p = 1; p <= q; p++)
+                        U(kd - (q - p), j + q) += U(kd - p, j + p) * temp;
+                }
+            }
+        }
+    }
+    if (!info && !nonfinite) {
+        for (npy_intp c = 0; c < nrhs; c++) {
+            for (npy_intp i = 0; i < n; i++)
+                x[i] = Bv[i * nrhs + c];
+            /* U^T y = b (dtbsv upper, transposed), forward. */
+            for (npy_intp j = 0; j < n; j++) {
+                double temp = x[j];
+                npy_intp i0 = j - kd > 0 ? j - kd : 0;
+                for (npy_intp i = i0; i < j; i++)
+                    temp -= U(kd + i - j, j) * x[i];
+                x[j] = temp / U(kd, j);
+            }
+            /* U x = y (dtbsv upper, not transposed), backward. */
+            for (npy_intp j = n - 1; j >= 0; j--) {
+                if (x[j] != 0.0) {
+                    x[j] = x[j] / U(kd, j);
+                    double temp = x[j];
+                    npy_intp i0 = j - kd > 0 ? j - kd : 0;
+                    for (npy_intp i = j - 1; i >= i0; i--)
+                        x[i] -= temp * U(kd + i - j, j);
+                }
+            }
+            for (npy_intp i = 0; i < n; i++)
+                X[i * nrhs + c] = x[i];
+        }
+    }
+#undef U
+    Py_END_ALLOW_THREADS
+    free(u);
+    free(x);
+    if (nonfinite) {
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab and b must be finite (no NaN or inf)");
+        return NULL;
+    }
+    if (info) {
+        Py_DECREF(result);
+        PyErr_Format(PyExc_ValueError,
+                     "solveh_banded_upper: the matrix is not positive definite (leading minor %zd)",
+                     (Py_ssize_t)info);
+        return NULL;
+    }
+    return (PyObject *)result;
+}
+
+/* ------------------------------------------------------------------ module */
+
+static PyMethodDef methods[] = {
+    {"valley_scale", valley_scale, METH_VARARGS,
+     "valley_scale(g, sigma, side, response, nx, ny, scale): one scale of the bar test, kept in place "
+     "(pipeline.stages.valley; all float32 (H, W))."},
+    {"thin", thin, METH_VARARGS,
+     "thin(response, nx, ny, out): the response where it is a maximum along its normal (float32 (H, W))."},
+    {"median", median, METH_VARARGS, "median(values): np.median of a float64 1-D array, NaN when empty."},
+    {"locate", locate, METH_VARARGS,
+     "locate(offsets, profiles, search_px, max_half_width_px, side_px, out): gap edges per profile "
+     "(pipeline.stages.gap_edges; out float64 (N, 7), rows left as they are where not found)."},
+    {"vote", vote, METH_VARARGS,
+     "vote(us, vs, weights, angle_bins, spread, cos_t, sin_t, rho_min, rho_step, n_rho, acc): the oriented "
+     "Hough votes (pipeline.stages.lines), added into acc float64 (n_theta, n_rho)."},
+    {"bfs", bfs, METH_VARARGS,
+     "bfs(skel, start_r, start_c, dist, pred) -> last: 8-neighbour breadth-first hops over a bool skeleton; "
+     "dist, pred int64 (H, W), unvisited dist < 0; returns the flat index of the last pixel reached."},
+    {"skeletonize", skeletonize, METH_VARARGS,
+     "skeletonize(image) -> bool (H, W): skimage.morphology.skeletonize of a 2-D bool image, bit for bit."},
+    {"grey_paper", grey_paper, METH_VARARGS, "grey_paper(rgb) -> uint8 (H, W): (3 R + 6 G + B + 5) // 10."},
+    {"spline_assemble", spline_assemble, METH_VARARGS,
+     "spline_assemble(first, values, weights, points, n_coef) -> (band, rhs): upper band storage "
+     "(width, n_coef) of B^T W B and B^T W P for a B-spline design."},
+    {"spline_evaluate", spline_evaluate, METH_VARARGS,
+     "spline_evaluate(first, values, coef) -> (N, 2): the design times the coefficients."},
+    {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
+     "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
+     "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "pipeline._native",
+    "The robust detector's kernels in C (pipeline/_native.c), each tested against the original it ports.", -1,
+    methods,
+};
+
+PyMODINIT_FUNC
+PyInit__native(void)
+{
+    import_array();
+    return PyModule_Create(&module);
+}
