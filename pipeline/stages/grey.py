@@ -3,25 +3,14 @@
 from __future__ import annotations
 
 import cv2
-import numba
 import numpy as np
+
+from ..kernels import native
 
 __all__ = ["PAPER_GREY_WEIGHTS", "to_grey"]
 
 #: Paper eq. 1: ``I = 0.3 R + 0.6 G + 0.1 B``.
 PAPER_GREY_WEIGHTS = (0.3, 0.6, 0.1)
-
-
-@numba.njit(cache=True, nogil=True)
-def _grey_paper(rgb):
-    h, w = rgb.shape[0], rgb.shape[1]
-    out = np.empty((h, w), np.uint8)
-    for i in range(h):
-        for j in range(w):
-            # (3 R + 6 G + B) / 10 in integers: exact, rounded half up.
-            s = 3 * np.int32(rgb[i, j, 0]) + 6 * np.int32(rgb[i, j, 1]) + np.int32(rgb[i, j, 2])
-            out[i, j] = (s + 5) // 10
-    return out
 
 
 def to_grey(rgb: np.ndarray, weights: tuple[float, float, float] = PAPER_GREY_WEIGHTS) -> np.ndarray:
@@ -53,7 +42,8 @@ def to_grey(rgb: np.ndarray, weights: tuple[float, float, float] = PAPER_GREY_WE
     if len(weights) != 3:
         raise ValueError(f"weights must be 3 numbers (R, G, B), got {weights!r}")
     if tuple(float(x) for x in weights) == PAPER_GREY_WEIGHTS:
-        return _grey_paper(np.ascontiguousarray(rgb))
+        # (3 R + 6 G + B + 5) // 10 per pixel in integers (pipeline/_native.c, grey_paper).
+        return native.grey_paper(np.ascontiguousarray(rgb, np.uint8))
     matrix = np.asarray(weights, dtype=np.float32).reshape(1, 3)
     # cv2.transform rounds and saturates to uint8 in one pass.
     return cv2.transform(np.ascontiguousarray(rgb), matrix).reshape(rgb.shape[:2])

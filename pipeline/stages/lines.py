@@ -15,30 +15,11 @@ back into runs of the ridge pixels that voted for them.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from ..kernels import native
+
 __all__ = ["oriented_hough", "hough_peaks", "line_run"]
-
-
-@numba.njit(cache=True, nogil=True)
-def _vote(us, vs, weights, angle_bins, spread, cos_t, sin_t, rho_min, rho_step, n_rho, acc):
-    n_theta = len(cos_t)
-    for i in range(len(us)):
-        for d in range(-spread, spread + 1):
-            k = angle_bins[i] + d
-            if k < 0:
-                k += n_theta
-                # Past a half turn the normal flips, and so does rho.
-                rho = -(us[i] * cos_t[k] + vs[i] * sin_t[k])
-            elif k >= n_theta:
-                k -= n_theta
-                rho = -(us[i] * cos_t[k] + vs[i] * sin_t[k])
-            else:
-                rho = us[i] * cos_t[k] + vs[i] * sin_t[k]
-            r = int(np.floor((rho - rho_min) / rho_step + 0.5))
-            if 0 <= r < n_rho:
-                acc[k, r] += weights[i]
 
 
 def oriented_hough(ridges: np.ndarray, nx: np.ndarray, ny: np.ndarray, weight_cap: float,
@@ -78,9 +59,13 @@ def oriented_hough(ridges: np.ndarray, nx: np.ndarray, ny: np.ndarray, weight_ca
     angle = np.mod(np.arctan2(ny[vs, us], nx[vs, us]), np.pi)
     bins = np.rint(angle / np.deg2rad(theta_step_deg)).astype(np.int64) % len(thetas)
     acc = np.zeros((len(thetas), len(rhos)))
-    _vote(us.astype(np.float64), vs.astype(np.float64), np.minimum(ridges[vs, us], weight_cap).astype(np.float64),
-          bins, int(round(spread_deg / theta_step_deg)), np.cos(thetas), np.sin(thetas), float(rhos[0]),
-          float(rho_step_px), len(rhos), acc)
+    # Each pixel votes for the bins within spread of its own; past a half turn the normal flips and so
+    # does rho (pipeline/_native.c, vote).
+    native.vote(np.ascontiguousarray(us, np.float64), np.ascontiguousarray(vs, np.float64),
+                np.ascontiguousarray(np.minimum(ridges[vs, us], weight_cap), np.float64),
+                np.ascontiguousarray(bins, np.int64), int(round(spread_deg / theta_step_deg)),
+                np.ascontiguousarray(np.cos(thetas)), np.ascontiguousarray(np.sin(thetas)), float(rhos[0]),
+                float(rho_step_px), len(rhos), acc)
     return acc, thetas, rhos
 
 

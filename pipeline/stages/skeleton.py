@@ -21,12 +21,33 @@ them and skeletonises the joint. Choices it leaves open, made here:
 from __future__ import annotations
 
 import cv2
-import numba
 import numpy as np
-from skimage.morphology import skeletonize
+
+from ..kernels import native
 
 __all__ = ["smooth", "seam_binary", "skeleton", "skeleton_paths", "skeleton_chains", "split_at_corners",
-           "join_chains"]
+           "join_chains", "skeletonize"]
+
+
+def skeletonize(binary: np.ndarray) -> np.ndarray:
+    """The skeleton of a 2-D binary image, bit for bit :func:`skimage.morphology.skeletonize` (Zhang and Suen).
+
+    Ported to C (pipeline/_native.c) with scikit-image's lookup table and sub-iterations: loading
+    scikit-image's morphology costs most of a second, the thinning itself milliseconds.
+
+    Parameters
+    ----------
+    binary : ndarray, shape (H, W)
+        Non-zero is foreground.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+    """
+    binary = np.asarray(binary)
+    if binary.ndim != 2:
+        raise ValueError(f"skeletonize expects a 2-D image, got shape {binary.shape}")
+    return native.skeletonize(np.ascontiguousarray(binary != 0))
 
 
 def smooth(grey: np.ndarray, size: int = 3) -> np.ndarray:
@@ -115,7 +136,7 @@ def skeleton(binary: np.ndarray, min_extent_px: float) -> np.ndarray:
         if np.hypot(w, h) < min_extent_px:
             continue
         piece = labels[y:y + h, x:x + w] == k
-        out[y:y + h, x:x + w] |= skeletonize(np.pad(piece, 1))[1:-1, 1:-1]
+        out[y:y + h, x:x + w] |= skeletonize(piece)
     return out
 
 
@@ -136,7 +157,7 @@ def skeleton_chains(binary: np.ndarray, min_extent_px: float, min_length_px: flo
         x, y, w, h, _area = stats[k]
         if np.hypot(w, h) < min_extent_px:
             continue
-        piece = skeletonize(np.pad(labels[y:y + h, x:x + w] == k, 1))[1:-1, 1:-1]
+        piece = skeletonize(labels[y:y + h, x:x + w] == k)
         out[y:y + h, x:x + w] |= piece
         for chain in skeleton_paths(piece, min_length_px, max_paths):
             chains.append(chain + np.array([x, y], np.float64))
@@ -144,45 +165,17 @@ def skeleton_chains(binary: np.ndarray, min_extent_px: float, min_length_px: flo
     return out, chains[:max_paths]
 
 
-@numba.njit(cache=True, nogil=True)
-def _bfs(skel, start_r, start_c, dist, pred):
-    """Breadth-first distances (8-neighbour hops) over skeleton pixels from a start pixel."""
-    h, w = skel.shape
-    queue = np.empty(h * w, np.int64)
-    head = 0
-    tail = 0
-    dist[start_r, start_c] = 0
-    pred[start_r, start_c] = -1
-    queue[tail] = start_r * w + start_c
-    tail += 1
-    last = queue[0]
-    while head < tail:
-        idx = queue[head]
-        head += 1
-        last = idx
-        r = idx // w
-        c = idx % w
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                rr = r + dr
-                cc = c + dc
-                if (dr != 0 or dc != 0) and 0 <= rr < h and 0 <= cc < w and skel[rr, cc] and dist[rr, cc] < 0:
-                    dist[rr, cc] = dist[r, c] + 1
-                    pred[rr, cc] = idx
-                    queue[tail] = rr * w + cc
-                    tail += 1
-    return last
-
-
 def _diameter_path(piece: np.ndarray) -> np.ndarray:
     """Longest shortest path of a connected skeleton piece, as (N, 2) (row, col) in order."""
     rows, cols = np.nonzero(piece)
     dist = np.full(piece.shape, -1, np.int64)
     pred = np.full(piece.shape, -1, np.int64)
-    far = _bfs(piece, rows[0], cols[0], dist, pred)
+    piece = np.ascontiguousarray(piece, bool)
+    # Breadth-first 8-neighbour hops over the piece (pipeline/_native.c, bfs); it returns the last pixel reached.
+    far = native.bfs(piece, int(rows[0]), int(cols[0]), dist, pred)
     dist[:] = -1
     w = piece.shape[1]
-    far2 = _bfs(piece, far // w, far % w, dist, pred)
+    far2 = native.bfs(piece, far // w, far % w, dist, pred)
     path = []
     idx = far2
     while idx >= 0:

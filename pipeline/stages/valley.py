@@ -21,8 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
-import numba
 import numpy as np
+
+from ..kernels import native
 
 __all__ = ["ValleyMap", "valley_response", "ridge_thin", "hysteresis"]
 
@@ -45,77 +46,6 @@ class ValleyMap:
     nx: np.ndarray
     ny: np.ndarray
     sigma: np.ndarray
-
-
-@numba.njit(cache=True, nogil=True, fastmath=True, inline="always")
-def _bilinear(g, x, y):
-    h, w = g.shape
-    if x < 0.0:
-        x = 0.0
-    if y < 0.0:
-        y = 0.0
-    if x > w - 1.0:
-        x = w - 1.0
-    if y > h - 1.0:
-        y = h - 1.0
-    x0 = int(x)
-    y0 = int(y)
-    if x0 > w - 2:
-        x0 = w - 2
-    if y0 > h - 2:
-        y0 = h - 2
-    fx = x - x0
-    fy = y - y0
-    top = g[y0, x0] * (1.0 - fx) + g[y0, x0 + 1] * fx
-    bottom = g[y0 + 1, x0] * (1.0 - fx) + g[y0 + 1, x0 + 1] * fx
-    return top * (1.0 - fy) + bottom * fy
-
-
-@numba.njit(cache=True, nogil=True, fastmath=True, error_model="numpy")
-def _valley_scale(g, sigma, side, response, nx, ny, scale):
-    """One scale of the bar test on the smoothed image ``g``, keeping the maximum in place.
-
-    The sides are read at the nearest pixel: ``g`` is smoothed by ``sigma`` >= 1
-    px already, and this map only finds candidates (the seam is located on
-    the full image later). Pixels closer than ``side + 1`` to the border
-    get nothing.
-    """
-    h, w = g.shape
-    m = int(side) + 2
-    for i in range(m, h - m):
-        for j in range(m, w - m):
-            c = g[i, j]
-            dxx = g[i, j + 1] - 2.0 * c + g[i, j - 1]
-            dyy = g[i + 1, j] - 2.0 * c + g[i - 1, j]
-            dxy = 0.25 * (g[i + 1, j + 1] - g[i + 1, j - 1] - g[i - 1, j + 1] + g[i - 1, j - 1])
-            half = 0.5 * (dxx - dyy)
-            root = np.sqrt(half * half + dxy * dxy)
-            mean = 0.5 * (dxx + dyy)
-            l1 = mean + root
-            # l1 > |l2| is mean > 0 given l1 > 0: a valley, not a ridge or a saddle.
-            if l1 <= 0.0 or mean <= 0.0:
-                continue
-            ax = l1 - dyy
-            ay = dxy
-            bx = dxy
-            by = l1 - dxx
-            if ax * ax + ay * ay >= bx * bx + by * by:
-                vx, vy = ax, ay
-            else:
-                vx, vy = bx, by
-            norm = np.sqrt(vx * vx + vy * vy)
-            if norm <= 1e-12:
-                continue
-            vx /= norm
-            vy /= norm
-            ox = int(np.rint(side * vx))
-            oy = int(np.rint(side * vy))
-            bar = min(g[i + oy, j + ox], g[i - oy, j - ox]) - c
-            if bar > response[i, j]:
-                response[i, j] = bar
-                nx[i, j] = vx
-                ny[i, j] = vy
-                scale[i, j] = sigma
 
 
 def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: float = 2.5) -> ValleyMap:
@@ -155,22 +85,13 @@ def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: floa
     for sigma in sigmas:
         k = 2 * int(np.ceil(3.0 * sigma)) + 1
         g = cv2.GaussianBlur(src, (k, k), float(sigma), borderType=cv2.BORDER_REFLECT)
-        _valley_scale(g, np.float32(sigma), np.float32(side_factor * sigma), response, nx, ny, scale)
+        # One scale of the bar test, the maximum kept in place (pipeline/_native.c, valley_scale). The sides
+        # are read at the nearest pixel: g is smoothed by sigma >= 1 px already, and this map only finds
+        # candidates (the seam is located on the full image later). Pixels closer than side + 1 to the
+        # border get nothing.
+        native.valley_scale(np.ascontiguousarray(g, np.float32), float(np.float32(sigma)),
+                            float(np.float32(side_factor * sigma)), response, nx, ny, scale)
     return ValleyMap(response, nx, ny, scale)
-
-
-@numba.njit(cache=True, nogil=True)
-def _thin(response, nx, ny, out):
-    h, w = response.shape
-    for i in range(1, h - 1):
-        for j in range(1, w - 1):
-            r = response[i, j]
-            if r <= 0.0:
-                continue
-            a = _bilinear(response, j + nx[i, j], i + ny[i, j])
-            b = _bilinear(response, j - nx[i, j], i - ny[i, j])
-            if r >= a and r >= b:
-                out[i, j] = r
 
 
 def ridge_thin(valley: ValleyMap) -> np.ndarray:
@@ -181,8 +102,11 @@ def ridge_thin(valley: ValleyMap) -> np.ndarray:
     ndarray, shape (H, W), float32
         ``valley.response`` where it is a maximum along its normal, else 0.
     """
-    out = np.zeros_like(valley.response)
-    _thin(valley.response, valley.nx, valley.ny, out)
+    response = np.ascontiguousarray(valley.response, np.float32)
+    out = np.zeros(response.shape, np.float32)
+    # The response at (j, i) +- the normal, bilinearly interpolated (pipeline/_native.c, thin).
+    native.thin(response, np.ascontiguousarray(valley.nx, np.float32), np.ascontiguousarray(valley.ny, np.float32),
+                out)
     return out
 
 
