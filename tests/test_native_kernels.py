@@ -1,0 +1,385 @@
+"""Every C kernel of pipeline/_native.c against the code it replaces.
+
+The references are the numba kernels as they were (tests/kernels_reference.py,
+verbatim), scikit-image's ``skeletonize`` and SciPy's ``solveh_banded``. Integer
+and boolean results must be equal; float64 ones agree to 1e-12 relative (the C
+code does the same operations in the same order, so in practice they are
+equal). The valley filter's bar test was numba ``fastmath``: LLVM may
+reassociate the float32 sum of the mixed second difference, one rounding of
+half a float32 ulp of the grey levels, which turns the Hessian's eigenvector by
+up to that over its eigenvalue gap ``2 root`` (measured: at most 0.50 of it on
+15 textures and scales; 6e-5 where the Hessian is nearly isotropic). So the C
+bar test is checked twice: bit for bit against the same Python source compiled
+without fastmath (the arithmetic is the same), and against the fastmath
+original with the bar depth and scale equal and the unit normals within
+``ulp / (2 root)`` (a margin of 2) plus the float32 cast.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import scipy.linalg
+from skimage.morphology import skeletonize as skimage_skeletonize
+
+import kernels_reference as ref
+from pipeline._native import (bfs, grey_paper, locate, median, skeletonize, solveh_banded_upper, spline_assemble,
+                              spline_evaluate, thin, valley_scale, vote)
+
+_valley_scale_exact = None
+
+
+def _plain_valley_scale():
+    """The reference's bar test compiled without fastmath (compiled once, on first use)."""
+    global _valley_scale_exact
+    if _valley_scale_exact is None:
+        import numba
+
+        _valley_scale_exact = numba.njit(nogil=True, error_model="numpy")(ref._valley_scale.py_func)
+    return _valley_scale_exact
+
+
+def _smoothed(rng, shape, sigma):
+    noise = rng.normal(0.0, 40.0, shape).astype(np.float32) + 128.0
+    k = 2 * int(np.ceil(3.0 * sigma)) + 1
+    return cv2.GaussianBlur(noise, (k, k), float(sigma), borderType=cv2.BORDER_REFLECT)
+
+
+def _normal_tolerance(g):
+    """Per pixel: how far fastmath's rounding of the mixed difference can turn the normal (see the docstring)."""
+    g64 = g.astype(np.float64)
+    c = g64[1:-1, 1:-1]
+    dxx = g64[1:-1, 2:] - 2.0 * c + g64[1:-1, :-2]
+    dyy = g64[2:, 1:-1] - 2.0 * c + g64[:-2, 1:-1]
+    dxy = 0.25 * (g64[2:, 2:] - g64[2:, :-2] - g64[:-2, 2:] + g64[:-2, :-2])
+    root = np.sqrt((0.5 * (dxx - dyy)) ** 2 + dxy * dxy)
+    ulp = float(np.spacing(np.float32(np.abs(g).max()))) if g.size else 0.0
+    with np.errstate(divide="ignore"):
+        turn = np.pad(ulp / (2.0 * root), 1, constant_values=0.0) if g.size else np.zeros(g.shape)
+    return 2.0 * turn + 2.0 ** -23
+
+
+def _valley_both(g, sigma, side, state=None):
+    """The C and the numba bar test on ``g`` from the same starting maps (zeros unless ``state``)."""
+    shape = g.shape
+    start = state if state is not None else [np.zeros(shape, np.float32) for _ in range(4)]
+    c, r, exact = ([a.copy() for a in start] for _ in range(3))
+    valley_scale(g, float(np.float32(sigma)), float(np.float32(side)), *c)
+    ref._valley_scale(g, np.float32(sigma), np.float32(side), *r)
+    _plain_valley_scale()(g, np.float32(sigma), np.float32(side), *exact)
+    for got, want in zip(c, exact):
+        np.testing.assert_array_equal(got, want)
+    return c, r
+
+
+def _assert_valley_equal(c, r, tolerance):
+    response_c, nx_c, ny_c, scale_c = c
+    response_r, nx_r, ny_r, scale_r = r
+    # The bar depth and the scale are differences / copies of float32 samples: exact when the same
+    # side pixels were read, which normals this close do not change on these images.
+    np.testing.assert_array_equal(response_c, response_r)
+    np.testing.assert_array_equal(scale_c, scale_r)
+    assert (np.abs(nx_c - nx_r) <= tolerance).all() and (np.abs(ny_c - ny_r) <= tolerance).all()
+
+
+def test_valley_scale_matches_numba_on_texture_bars_and_degenerate_images():
+    rng = np.random.default_rng(1)
+    g = _smoothed(rng, (90, 110), 1.5)
+    c, r = _valley_both(g, 1.5, 3.75)
+    assert (c[0] > 0).sum() > 500  # texture has valleys: the comparison is not of empty maps
+    tolerance = _normal_tolerance(g)
+    _assert_valley_equal(c, r, tolerance)
+    # A second, coarser scale over the first one's maps: only a deeper bar replaces a pixel.
+    g2 = _smoothed(np.random.default_rng(1), (90, 110), 2.2)
+    c2, r2 = _valley_both(g2, 2.2, 5.5, state=c)
+    _assert_valley_equal(c2, r2, np.maximum(tolerance, _normal_tolerance(g2)))
+    assert (c2[3] == np.float32(2.2)).any() and (c2[3] == np.float32(1.5)).any()
+    # A dark bar on a flat image, exact integers: the second differences vanish off the bar.
+    bar = np.full((40, 50), 200.0, np.float32)
+    bar[:, 24:27] = 60.0
+    bar = cv2.GaussianBlur(bar, (7, 7), 1.0)
+    c, r = _valley_both(bar, 1.0, 2.5)
+    assert c[0][20, 25] > 50  # the 140-deep bar, 3 px wide, blurred (sigma 1 px)
+    _assert_valley_equal(c, r, _normal_tolerance(bar))
+    # Flat, smaller than the border margin, a single pixel, empty: no response, no reads outside.
+    for image in (np.full((30, 30), 7.0, np.float32), g[:7, :9].copy(), np.ones((1, 1), np.float32),
+                  np.zeros((0, 5), np.float32)):
+        c, r = _valley_both(image, 1.0, 2.5)
+        _assert_valley_equal(c, r, _normal_tolerance(image))
+        assert not c[0].any()
+
+
+def test_thin_matches_numba_at_borders_and_inside():
+    rng = np.random.default_rng(2)
+    h, w = 60, 70
+    response = np.where(rng.random((h, w)) < 0.4, rng.random((h, w)) * 50.0, 0.0).astype(np.float32)
+    angle = rng.uniform(0.0, 2.0 * np.pi, (h, w))
+    nx, ny = np.cos(angle).astype(np.float32), np.sin(angle).astype(np.float32)
+    # Normals that step outside the image at its border (the interpolation clamps).
+    nx[1, :], ny[:, 1] = -1.0, -1.0
+    nx[-2, :], ny[:, -2] = 1.0, 1.0
+    for shape in ((h, w), (3, 3), (2, 9), (1, 1), (0, 0)):
+        sub = tuple(slice(0, s) for s in shape)
+        args = [np.ascontiguousarray(a[sub]) for a in (response, nx, ny)]
+        out_c, out_r = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+        thin(*args, out_c)
+        ref._thin(*args, out_r)
+        np.testing.assert_array_equal(out_c, out_r)
+    assert (out_c == 0).all() and 0 < (response[1:-1, 1:-1] > 0).sum()
+
+
+def _gap_profiles(rng, n, k=41, step=0.5):
+    """Profiles across gaps of random width, depth, position, blur and noise, plus degenerate ones."""
+    offsets = (np.arange(k) - k // 2) * step
+    profiles = []
+    for _ in range(n):
+        centre, width = rng.uniform(-2.0, 2.0), rng.uniform(1.0, 6.0)
+        plate_l, plate_r, floor = rng.uniform(120, 220), rng.uniform(120, 220), rng.uniform(0, 60)
+        inside = np.abs(offsets - centre) < width / 2
+        p = np.where(offsets < centre, plate_l, plate_r)
+        p = np.where(inside, floor, p)
+        p = cv2.GaussianBlur(p.reshape(1, -1), (0, 0), sigmaX=rng.uniform(0.5, 2.5)).ravel()
+        profiles.append(p + rng.normal(0.0, rng.uniform(0.0, 6.0), k))
+    profiles.append(np.full(k, 100.0))  # flat: no edges
+    profiles.append(np.where(offsets < 0, 200.0, 50.0))  # a step: one edge only
+    profiles.append(np.where(offsets < 0, 50.0, 200.0))
+    profiles.append(np.linspace(0.0, 255.0, k))  # a ramp
+    v = np.abs(offsets) * 10.0  # a V reaching the window's ends
+    profiles.append(v)
+    wide = np.full(k, 180.0)
+    wide[3:-3] = 10.0  # a floor wider than the plate windows leave room for
+    profiles.append(wide)
+    return offsets, np.ascontiguousarray(profiles)
+
+
+@pytest.mark.parametrize("k, step", [(41, 0.5), (21, 1.0), (5, 1.0)])
+def test_locate_matches_numba_on_gaps_steps_flats_and_short_profiles(k, step):
+    rng = np.random.default_rng(3 + k)
+    offsets, profiles = _gap_profiles(rng, 300, k, step)
+    for args in ((4.0, 5.0, 4.0), (1.0, 2.0, 1.0), (20.0, 0.5, 8.0)):
+        out_c = np.full((len(profiles), 7), np.nan)
+        out_r = out_c.copy()
+        locate(offsets, profiles, *args, out_c)
+        ref._locate(offsets, profiles, *args, out_r)
+        np.testing.assert_allclose(out_c, out_r, rtol=1e-12, atol=0.0, equal_nan=True)
+    if k == 41:
+        assert np.isfinite(out_c[:, 0]).sum() > 100  # most gaps are found: the comparison covers real edges
+    empty = np.zeros((0, k))
+    locate(offsets, empty, 4.0, 5.0, 4.0, np.zeros((0, 7)))
+
+
+def test_median_is_numpys_for_even_odd_and_empty_counts():
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 3, 4, 7, 8, 31):
+        values = rng.normal(size=n)
+        values[: n // 2] = values[0]  # ties
+        assert median(values) == np.median(values) == ref._median(values)
+    assert np.isnan(median(np.zeros(0))) and np.isnan(ref._median(np.zeros(0)))
+
+
+def _vote_both(us, vs, weights, bins, spread, n_theta, n_rho, rho_min, rho_step):
+    thetas = np.deg2rad(np.arange(n_theta) * 180.0 / n_theta)
+    cos_t, sin_t = np.cos(thetas), np.sin(thetas)
+    acc_c, acc_r = np.zeros((n_theta, n_rho)), np.zeros((n_theta, n_rho))
+    vote(us, vs, weights, bins, spread, cos_t, sin_t, rho_min, rho_step, n_rho, acc_c)
+    ref._vote(us, vs, weights, bins, spread, cos_t, sin_t, rho_min, rho_step, n_rho, acc_r)
+    return acc_c, acc_r
+
+
+def test_vote_matches_numba_with_theta_wrapping_both_ways():
+    rng = np.random.default_rng(5)
+    n = 2000
+    us, vs = rng.uniform(0, 320, n), rng.uniform(0, 240, n)
+    weights = rng.uniform(0.0, 3.0, n)
+    # A third of the bins at either end of the half turn, where the spread wraps with rho mirrored.
+    bins = rng.choice(np.r_[0:3, 177:180, 0:180], n).astype(np.int64)
+    rho_min = -float(np.hypot(240, 320))
+    for spread in (0, 2, 5, 180):
+        acc_c, acc_r = _vote_both(us, vs, weights, bins, spread, 180, 802, rho_min, 1.0)
+        np.testing.assert_allclose(acc_c, acc_r, rtol=1e-12, atol=0.0)
+    assert acc_c[0].sum() > 0 and acc_c[179].sum() > 0
+    # A rho range that misses some votes (they are dropped, not wrapped) and no pixel at all.
+    np.testing.assert_allclose(*_vote_both(us, vs, weights, bins, 2, 180, 50, 0.0, 2.0), rtol=1e-12, atol=0.0)
+    empty = np.zeros(0)
+    acc_c, acc_r = _vote_both(empty, empty, empty, np.zeros(0, np.int64), 2, 180, 10, 0.0, 1.0)
+    assert not acc_c.any() and not acc_r.any()
+    with pytest.raises(ValueError, match="angle_bins"):
+        _vote_both(us[:1], vs[:1], weights[:1], np.array([180], np.int64), 2, 180, 10, 0.0, 1.0)
+    with pytest.raises(ValueError, match="spread"):
+        _vote_both(us[:1], vs[:1], weights[:1], np.array([1], np.int64), 181, 180, 10, 0.0, 1.0)
+
+
+def _shapes(rng):
+    """Binary images: random blobs, thin and thick lines, curves, rings, pieces touching the border, tiny ones."""
+    out = []
+    for _ in range(6):
+        noise = cv2.GaussianBlur(rng.random((70, 90)).astype(np.float32), (0, 0), rng.uniform(1.0, 4.0))
+        out.append(noise > np.quantile(noise, rng.uniform(0.4, 0.8)))
+    canvas = np.zeros((80, 100), np.uint8)
+    cv2.line(canvas, (0, 5), (99, 70), 1, 1)
+    cv2.line(canvas, (10, 79), (60, 0), 1, 5)
+    out.append(canvas > 0)
+    canvas = np.zeros((80, 100), np.uint8)
+    cv2.ellipse(canvas, (50, 40), (45, 30), 15, 20, 300, 1, 7)
+    cv2.circle(canvas, (20, 20), 12, 1, 4)
+    cv2.circle(canvas, (95, 75), 10, 1, -1)  # clipped by the corner
+    out.append(canvas > 0)
+    ring = np.zeros((40, 40), np.uint8)
+    cv2.circle(ring, (20, 20), 19, 1, 3)  # a ring touching all four sides
+    out.append(ring > 0)
+    out.append(np.ones((12, 17), bool))  # everything foreground, the border included
+    out.append(rng.random((50, 50)) < 0.5)  # salt and pepper
+    single = np.zeros((5, 5), bool)
+    single[2, 2] = True
+    out += [single, np.ones((1, 1), bool), np.zeros((1, 1), bool), np.ones((1, 9), bool), np.ones((9, 2), bool),
+            np.zeros((0, 0), bool), np.zeros((3, 0), bool)]
+    return out
+
+
+def test_skeletonize_is_scikit_images_bit_for_bit():
+    rng = np.random.default_rng(6)
+    shapes = _shapes(rng)
+    for image in shapes:
+        expected = skimage_skeletonize(image)
+        got = skeletonize(np.ascontiguousarray(image))
+        assert got.dtype == bool and got.shape == image.shape
+        np.testing.assert_array_equal(got, expected)
+    assert sum(int(skimage_skeletonize(s).sum()) for s in shapes) > 500
+
+
+def test_bfs_matches_numba_on_skeletons():
+    rng = np.random.default_rng(7)
+    for image in _shapes(rng):
+        skel = np.ascontiguousarray(skimage_skeletonize(image))
+        rows, cols = np.nonzero(skel)
+        if not len(rows):
+            continue
+        for start in (0, len(rows) // 2, len(rows) - 1):
+            dist_c, pred_c = np.full(skel.shape, -1, np.int64), np.full(skel.shape, -1, np.int64)
+            dist_r, pred_r = dist_c.copy(), pred_c.copy()
+            last_c = bfs(skel, int(rows[start]), int(cols[start]), dist_c, pred_c)
+            last_r = ref._bfs(skel, rows[start], cols[start], dist_r, pred_r)
+            assert last_c == last_r
+            np.testing.assert_array_equal(dist_c, dist_r)
+            np.testing.assert_array_equal(pred_c, pred_r)
+    line = np.ones((1, 4), bool)
+    with pytest.raises(ValueError, match="outside"):
+        bfs(line, 1, 0, np.full((1, 4), -1, np.int64), np.full((1, 4), -1, np.int64))
+
+
+def test_grey_paper_matches_numba_over_every_level():
+    rng = np.random.default_rng(8)
+    rgb = rng.integers(0, 256, (37, 41, 3), dtype=np.uint8)
+    rgb[0, :3] = [[0, 0, 0], [255, 255, 255], [255, 0, 0]]
+    np.testing.assert_array_equal(grey_paper(rgb), ref._grey_paper(rgb))
+    levels = np.repeat(np.arange(256, dtype=np.uint8)[:, None, None], 3, axis=2)  # grey in, grey out
+    np.testing.assert_array_equal(grey_paper(levels)[:, 0], np.arange(256))
+    assert grey_paper(np.zeros((0, 4, 3), np.uint8)).shape == (0, 4)
+
+
+def _design(rng, n, n_intervals=12):
+    from pipeline.stages.spline import _uniform_cubic_basis
+
+    spacing = 7.0
+    t = np.sort(rng.uniform(0.0, n_intervals * spacing, n))
+    first, values = _uniform_cubic_basis(t, spacing, n_intervals)
+    points = np.column_stack([t, 0.01 * t * t]) + rng.normal(0, 0.5, (n, 2))
+    weights = rng.uniform(0.0, 1.0, n)
+    weights[::7] = 0.0  # zero-weight points are skipped
+    return first, values, weights, np.ascontiguousarray(points), n_intervals + 3
+
+
+def test_spline_assemble_and_evaluate_match_numba():
+    rng = np.random.default_rng(9)
+    for n in (0, 4, 200):
+        first, values, weights, points, n_coef = _design(rng, n)
+        band_c, rhs_c = spline_assemble(first, values, weights, points, n_coef)
+        band_r, rhs_r = ref._assemble(first, values, weights, points, n_coef)
+        np.testing.assert_allclose(band_c, band_r, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(rhs_c, rhs_r, rtol=1e-12, atol=0.0)
+        coef = rng.normal(size=(n_coef, 2))
+        np.testing.assert_allclose(spline_evaluate(first, values, coef), ref._evaluate_design(first, values, coef),
+                                   rtol=1e-12, atol=0.0)
+    with pytest.raises(ValueError, match="first"):
+        spline_assemble(first + 100, values, weights, points, n_coef)
+
+
+def _spd_band(rng, n, u):
+    """Upper band storage of a random symmetric positive definite matrix of bandwidth ``u``."""
+    dense = np.zeros((n, n))
+    for d in range(1, u + 1):
+        off = rng.normal(size=n - d)
+        dense[np.arange(n - d), np.arange(d, n)] = off
+    dense = dense + dense.T
+    dense[np.diag_indices(n)] = np.abs(dense).sum(axis=1) + rng.uniform(0.1, 2.0, n)  # diagonally dominant
+    ab = np.zeros((u + 1, n))
+    for i in range(n):
+        for j in range(i, min(n, i + u + 1)):
+            ab[u + i - j, j] = dense[i, j]
+    return ab
+
+
+def test_solveh_banded_upper_is_scipys_and_refuses_an_indefinite_matrix():
+    rng = np.random.default_rng(10)
+    for n, u, k in ((60, 3, 2), (25, 1, 1), (10, 0, 3), (1, 3, 2), (5, 7, 2)):
+        ab = _spd_band(rng, n, min(u, max(n - 1, 0)))
+        if ab.shape[0] < u + 1:  # a band wider than the matrix: zero rows on top
+            ab = np.vstack([np.zeros((u + 1 - ab.shape[0], n)), ab])
+        b = rng.normal(size=(n, k))
+        np.testing.assert_allclose(solveh_banded_upper(ab, b), scipy.linalg.solveh_banded(ab, b), rtol=1e-10,
+                                   atol=1e-14)
+    # The spline's own system: the design's normal equations plus its third-difference penalty.
+    first, values, weights, points, n_coef = _design(rng, 300)
+    band, rhs = spline_assemble(first, values, weights, points, n_coef)
+    band[0] += 1e-9
+    band[-1] += 1e-3
+    np.testing.assert_allclose(solveh_banded_upper(band, rhs), scipy.linalg.solveh_banded(band, rhs), rtol=1e-10)
+    indefinite = _spd_band(rng, 8, 2)
+    indefinite[-1, 4] = -1.0
+    with pytest.raises(np.linalg.LinAlgError):
+        scipy.linalg.solveh_banded(indefinite, np.ones((8, 1)))
+    with pytest.raises(ValueError, match="not positive definite"):
+        solveh_banded_upper(indefinite, np.ones((8, 1)))
+    with pytest.raises(ValueError, match="finite"):
+        solveh_banded_upper(np.full((2, 3), np.nan), np.ones((3, 1)))
+
+
+def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
+    image = np.zeros((8, 9), np.float32)
+    maps = [np.zeros((8, 9), np.float32) for _ in range(4)]
+    with pytest.raises(TypeError, match="float32"):
+        valley_scale(image.astype(np.float64), 1.0, 2.5, *maps)
+    with pytest.raises(TypeError, match="C-contiguous"):
+        thin(np.zeros((9, 8), np.float32).T, *maps[:3])
+    with pytest.raises(ValueError, match="axis 1"):
+        thin(image, np.zeros((8, 8), np.float32), *maps[:2])
+    with pytest.raises(ValueError, match="2-D"):
+        skeletonize(np.zeros(5, bool))
+    with pytest.raises(TypeError, match="bool"):
+        skeletonize(np.zeros((5, 5), np.uint8))
+    with pytest.raises(TypeError, match="numpy array"):
+        grey_paper([[[0, 0, 0]]])
+    with pytest.raises(ValueError, match="writable"):
+        readonly = np.zeros((3, 7))
+        readonly.flags.writeable = False
+        locate(np.arange(7.0) - 3, np.zeros((3, 7)), 2.0, 2.0, 2.0, readonly)
+    with pytest.raises(ValueError, match="at least 5"):
+        locate(np.arange(4.0), np.zeros((1, 4)), 2.0, 2.0, 2.0, np.zeros((1, 7)))
+
+
+def test_a_missing_build_fails_in_one_line_that_says_how_to_build(monkeypatch):
+    import importlib
+    import sys
+
+    import pipeline
+
+    monkeypatch.setitem(sys.modules, "pipeline._native", None)  # what an unbuilt checkout's import finds
+    monkeypatch.delattr(pipeline, "_native")
+    monkeypatch.delitem(sys.modules, "pipeline.kernels", raising=False)
+    with pytest.raises(ImportError) as err:
+        importlib.import_module("pipeline.kernels")
+    message = str(err.value)
+    assert "\n" not in message and "is not built" in message
+    assert "pip install -e ." in message and "setup.py build_ext --inplace" in message
+    assert err.value.__cause__ is None and err.value.__suppress_context__
