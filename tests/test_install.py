@@ -52,6 +52,8 @@ assert bogie_sim.__file__.startswith({str(site)!r}), bogie_sim.__file__
 assert pipeline.__file__.startswith({str(site)!r}), pipeline.__file__
 assert (models_dir() / "scene.xml").is_file() and experiment_path("paper", "straight_1.toml").is_file()
 from pipeline.methods.learned import SHIPPED_WEIGHTS
+import pipeline._native  # the C kernels, compiled into the wheel
+assert pipeline._native.__file__.startswith({str(site)!r}), pipeline._native.__file__
 assert SHIPPED_WEIGHTS.is_file(), SHIPPED_WEIGHTS  # the learned detector's weights are package data
 codes = [main(["render", "mine.toml", "--out", "rendered"]), main(["run", "mine.toml", "--dry-run", "--out", "never"]),
          main(["reproduce", "--dry-run", "--out", "never"])]
