@@ -12,7 +12,10 @@ instead of all of them (a full run of ``pipeline/stages`` is thousands): the
 score is then an estimate, printed with its binomial standard error.
 
 Functions with a decorator (the numba kernels, ``@njit``) are not mutated:
-mutmut cannot wrap them. Their Python callers are.
+mutmut cannot wrap them. Their Python callers are. Nor is the C of
+``pipeline/_native.c``: the copy takes the module built from it
+(``pipeline/_native*.so``, what ``make install`` or ``setup.py build_ext
+--inplace`` leaves in the tree), and the tool stops when there is none.
 
 Usage::
 
@@ -80,6 +83,13 @@ def _scratch(target: str, tests: list[str]) -> Path:
     shutil.copy2(REPO / "pyproject.toml", folder / "pyproject.toml")
     (folder / "setup.cfg").write_text(_config(target, tests))
     return folder
+
+
+def _native_built() -> bool:
+    """Whether the C kernels' compiled module is in this tree's pipeline/ (copied with it into each scratch copy)."""
+    from importlib.machinery import EXTENSION_SUFFIXES
+
+    return any((REPO / "pipeline" / f"_native{suffix}").is_file() for suffix in EXTENSION_SUFFIXES)
 
 
 def _mutmut(folder: Path, env: dict, *args: str, quiet: bool = False) -> subprocess.CompletedProcess:
@@ -155,6 +165,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown target {unknown[0]!r}; expected one of {', '.join(TARGETS)}")
     if args.sample is not None and args.sample < 1:
         parser.error(f"--sample must be at least 1, got {args.sample}")
+    if not _native_built():
+        print("pipeline._native is not built in this tree (the scratch copies take it from here): run "
+              "`pip install -e .` or `python setup.py build_ext --inplace` first", file=sys.stderr)
+        return 2
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutants, not this tree
     env.setdefault("MUJOCO_GL", "egl")
     ok = [run_target(t, args.sample, args.seed, env, args.recheck) for t in args.targets or list(TARGETS)]
