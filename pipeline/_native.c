@@ -69,6 +69,25 @@ check_array(const char *func, const char *name, PyObject *obj, int typenum, int 
 
 #define DATA(a, type) ((type *)PyArray_DATA(a))
 
+/* ``count`` float32 (H, W) maps, the first of any shape, the others of its shape; the maps whose bit
+ * is set in ``outputs`` must be writable. Their data in ``data``, the shape in ``h``, ``w``. */
+static int
+float_maps(const char *func, int count, const char *const *names, PyObject *const *objs, unsigned outputs,
+           float **data, npy_intp *h, npy_intp *w)
+{
+    npy_intp shape[2] = {-1, -1};
+    for (int k = 0; k < count; k++) {
+        PyArrayObject *a = check_array(func, names[k], objs[k], NPY_FLOAT32, 2, shape, (outputs >> k) & 1);
+        if (!a) return -1;
+        shape[0] = PyArray_DIM(a, 0);
+        shape[1] = PyArray_DIM(a, 1);
+        data[k] = DATA(a, float);
+    }
+    *h = shape[0];
+    *w = shape[1];
+    return 0;
+}
+
 /* ------------------------------------------------------------------ valley.py */
 
 /* _bilinear: x, y float64; the samples (float32) promoted to float64. */
@@ -97,25 +116,18 @@ valley_scale(PyObject *self, PyObject *args)
     float sigma, side;
     if (!PyArg_ParseTuple(args, "OffOOOO:valley_scale", &og, &sigma, &side, &oresp, &onx, &ony, &oscale))
         return NULL;
-    npy_intp any2[2] = {-1, -1};
-    PyArrayObject *g = check_array("valley_scale", "g", og, NPY_FLOAT32, 2, any2, 0);
-    if (!g) return NULL;
-    npy_intp h = PyArray_DIM(g, 0), w = PyArray_DIM(g, 1);
-    npy_intp shape[2] = {h, w};
-    PyArrayObject *resp = check_array("valley_scale", "response", oresp, NPY_FLOAT32, 2, shape, 1);
-    if (!resp) return NULL;
-    PyArrayObject *anx = check_array("valley_scale", "nx", onx, NPY_FLOAT32, 2, shape, 1);
-    if (!anx) return NULL;
-    PyArrayObject *any = check_array("valley_scale", "ny", ony, NPY_FLOAT32, 2, shape, 1);
-    if (!any) return NULL;
-    PyArrayObject *asc = check_array("valley_scale", "scale", oscale, NPY_FLOAT32, 2, shape, 1);
-    if (!asc) return NULL;
+    static const char *const names[] = {"g", "response", "nx", "ny", "scale"};
+    PyObject *const objs[] = {og, oresp, onx, ony, oscale};
+    float *maps[5];
+    npy_intp h, w;
+    if (float_maps("valley_scale", 5, names, objs, 0x1e, maps, &h, &w) < 0)
+        return NULL;
     if (!(side >= 0.0f) || side > 1e6f) {
         PyErr_Format(PyExc_ValueError, "valley_scale: side must be in [0, 1e6] px, got %g", (double)side);
         return NULL;
     }
-    const float *G = DATA(g, float);
-    float *R = DATA(resp, float), *NX = DATA(anx, float), *NY = DATA(any, float), *S = DATA(asc, float);
+    const float *G = maps[0];
+    float *R = maps[1], *NX = maps[2], *NY = maps[3], *S = maps[4];
     Py_BEGIN_ALLOW_THREADS
     npy_intp m = (npy_intp)side + 2;
     for (npy_intp i = m; i < h - m; i++) {
@@ -171,19 +183,14 @@ thin(PyObject *self, PyObject *args)
     PyObject *oresp, *onx, *ony, *oout;
     if (!PyArg_ParseTuple(args, "OOOO:thin", &oresp, &onx, &ony, &oout))
         return NULL;
-    npy_intp any2[2] = {-1, -1};
-    PyArrayObject *resp = check_array("thin", "response", oresp, NPY_FLOAT32, 2, any2, 0);
-    if (!resp) return NULL;
-    npy_intp h = PyArray_DIM(resp, 0), w = PyArray_DIM(resp, 1);
-    npy_intp shape[2] = {h, w};
-    PyArrayObject *anx = check_array("thin", "nx", onx, NPY_FLOAT32, 2, shape, 0);
-    if (!anx) return NULL;
-    PyArrayObject *any = check_array("thin", "ny", ony, NPY_FLOAT32, 2, shape, 0);
-    if (!any) return NULL;
-    PyArrayObject *out = check_array("thin", "out", oout, NPY_FLOAT32, 2, shape, 1);
-    if (!out) return NULL;
-    const float *R = DATA(resp, float), *NX = DATA(anx, float), *NY = DATA(any, float);
-    float *O = DATA(out, float);
+    static const char *const names[] = {"response", "nx", "ny", "out"};
+    PyObject *const objs[] = {oresp, onx, ony, oout};
+    float *maps[4];
+    npy_intp h, w;
+    if (float_maps("thin", 4, names, objs, 0x8, maps, &h, &w) < 0)
+        return NULL;
+    const float *R = maps[0], *NX = maps[1], *NY = maps[2];
+    float *O = maps[3];
     Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = 1; i < h - 1; i++) {
         for (npy_intp j = 1; j < w - 1; j++) {
