@@ -854,7 +854,7 @@ class _Context:
     """What every candidate's refinement needs."""
 
     p: RobustParams
-    grey: np.ndarray
+    grey: np.ndarray  # float32 grey levels
     small: np.ndarray
     valley: object
     factor: int
@@ -1136,7 +1136,9 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     candidates = []
     rejected = []
     min_len = p.min_seam_fraction * diagonal
-    ctx = _Context(p, grey, small, valley, factor, smoothing_px, threshold, diagonal, min_len, noise, plane, fine)
+    # The candidates' profiles sample a float image: converted here once, not on every profile.
+    ctx = _Context(p, grey.astype(np.float32), small, valley, factor, smoothing_px, threshold, diagonal, min_len,
+                   noise, plane, fine)
     accepted_strength = 0.0
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.

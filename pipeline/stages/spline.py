@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels import native
+
 __all__ = ["SplineCurve", "fit_spline_curve"]
 
 
@@ -167,32 +169,21 @@ def _uniform_cubic_basis(t: np.ndarray, spacing: float, n_intervals: int) -> tup
 def _assemble(first: np.ndarray, values: np.ndarray, weights: np.ndarray, points: np.ndarray,
               n_coef: int) -> tuple[np.ndarray, np.ndarray]:
     """Upper band storage of ``B^T W B`` and ``B^T W P`` for a B-spline design (``values[i, a]`` at column ``first[i] + a``)."""
-    width = values.shape[1]
-    weighted = values * weights[:, None]
-    band = np.zeros((width, n_coef))
-    rhs = np.zeros((n_coef, 2))
-    for a in range(width):
-        for k in range(2):
-            rhs[:, k] += np.bincount(first + a, weighted[:, a] * points[:, k], minlength=n_coef)
-        for c in range(a, width):
-            band[width - 1 - (c - a)] += np.bincount(first + c, weighted[:, a] * values[:, c], minlength=n_coef)
-    return band, rhs
+    return native.spline_assemble(np.ascontiguousarray(first, np.int64), np.ascontiguousarray(values, np.float64),
+                                  np.ascontiguousarray(weights, np.float64), np.ascontiguousarray(points, np.float64),
+                                  int(n_coef))
 
 
 def _evaluate_design(first: np.ndarray, values: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """``sum_a values[i, a] * coef[first[i] + a]``, shape (N, 2)."""
-    return np.einsum("na,nak->nk", values, coef[first[:, None] + np.arange(values.shape[1])])
+    return native.spline_evaluate(np.ascontiguousarray(first, np.int64), np.ascontiguousarray(values, np.float64),
+                                  np.ascontiguousarray(coef, np.float64))
 
 
 def _solve_banded_spd(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve the symmetric positive definite system given in upper band storage (``band[u + i - j, j] = A[i, j]``)."""
-    u, n = band.shape[0] - 1, band.shape[1]
-    dense = np.zeros((n, n))
-    for d in range(u + 1):
-        idx = np.arange(n - d)
-        dense[idx, idx + d] = band[u - d, d:]
-        dense[idx + d, idx] = band[u - d, d:]
-    return np.linalg.solve(dense, rhs)
+    """Solve the symmetric positive definite system given in upper band storage (``band[u + i - j, j] = A[i, j]``),
+    by banded Cholesky (``scipy.linalg.solveh_banded``'s storage and algorithm)."""
+    return native.solveh_banded_upper(np.ascontiguousarray(band, np.float64), np.ascontiguousarray(rhs, np.float64))
 
 
 def _band_penalty(n_coef: int, order: int, width: int) -> np.ndarray:
