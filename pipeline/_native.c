@@ -881,6 +881,110 @@ solveh_banded_upper(PyObject *self, PyObject *args)
 
 /* ------------------------------------------------------------------ module */
 
+/* ------------------------------------------------------------------ robust.py */
+
+/* The k-th smallest of n values (k in 0..n-1), by quickselect in ``work`` (reordered). */
+static double
+select_kth(double *work, npy_intp n, npy_intp k)
+{
+    npy_intp lo = 0, hi = n - 1;
+    while (lo < hi) {
+        double pivot = work[lo + (hi - lo) / 2];
+        npy_intp i = lo, j = hi;
+        while (i <= j) {
+            while (work[i] < pivot) i++;
+            while (work[j] > pivot) j--;
+            if (i <= j) {
+                double t = work[i];
+                work[i] = work[j];
+                work[j] = t;
+                i++;
+                j--;
+            }
+        }
+        if (k <= j)
+            hi = j;
+        else if (k >= i)
+            lo = i;
+        else
+            return work[k];
+    }
+    return work[k];
+}
+
+/* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
+ * (scipy.ndimage.median_filter with mode "nearest"); NaN where the window holds one (np.median). */
+static PyObject *
+running_median(PyObject *self, PyObject *args)
+{
+    PyObject *ov;
+    Py_ssize_t window;
+    if (!PyArg_ParseTuple(args, "On:running_median", &ov, &window))
+        return NULL;
+    if (window < 1 || window % 2 == 0) {
+        PyErr_Format(PyExc_ValueError, "running_median: window must be odd and >= 1, got %zd", window);
+        return NULL;
+    }
+    npy_intp any1[1] = {-1};
+    PyArrayObject *v = check_array("running_median", "values", ov, NPY_FLOAT64, 1, any1, 0);
+    if (!v) return NULL;
+    npy_intp n = PyArray_DIM(v, 0), half = window / 2;
+    PyArrayObject *out = (PyArrayObject *)PyArray_ZEROS(1, &n, NPY_FLOAT64, 0);
+    if (!out) return NULL;
+    double *work = (double *)malloc((size_t)window * sizeof(double));
+    if (!work) {
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const double *V = DATA(v, double);
+    double *O = DATA(out, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        int nan = 0;
+        for (npy_intp k = -half; k <= half; k++) {
+            npy_intp j = i + k < 0 ? 0 : (i + k > n - 1 ? n - 1 : i + k);
+            work[k + half] = V[j];
+            nan |= isnan(V[j]);
+        }
+        O[i] = nan ? NAN : select_kth(work, window, half);
+    }
+    Py_END_ALLOW_THREADS
+    free(work);
+    return (PyObject *)out;
+}
+
+/* robust._overlap's count: how many points of ``a`` (N, 2) lie within ``tol`` of a point of ``b``
+ * (M, 2): dx * dx + dy * dy <= tol * tol, brute force (a few hundred points each). */
+static PyObject *
+count_within(PyObject *self, PyObject *args)
+{
+    PyObject *oa, *ob;
+    double tol;
+    if (!PyArg_ParseTuple(args, "OOd:count_within", &oa, &ob, &tol))
+        return NULL;
+    npy_intp shape[2] = {-1, 2};
+    PyArrayObject *a = check_array("count_within", "a", oa, NPY_FLOAT64, 2, shape, 0);
+    if (!a) return NULL;
+    PyArrayObject *b = check_array("count_within", "b", ob, NPY_FLOAT64, 2, shape, 0);
+    if (!b) return NULL;
+    npy_intp n = PyArray_DIM(a, 0), m = PyArray_DIM(b, 0), count = 0;
+    const double *A = DATA(a, double), *B = DATA(b, double);
+    double tol2 = tol * tol;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double x = A[2 * i], y = A[2 * i + 1];
+        for (npy_intp j = 0; j < m; j++) {
+            double dx = x - B[2 * j], dy = y - B[2 * j + 1];
+            if (dx * dx + dy * dy <= tol2) {
+                count++;
+                break;
+            }
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return PyLong_FromSsize_t((Py_ssize_t)count);
+}
+
 static PyMethodDef methods[] = {
     {"valley_scale", valley_scale, METH_VARARGS,
      "valley_scale(g, sigma, side, response, nx, ny, scale): one scale of the bar test, kept in place "
@@ -888,6 +992,10 @@ static PyMethodDef methods[] = {
     {"thin", thin, METH_VARARGS,
      "thin(response, nx, ny, out): the response where it is a maximum along its normal (float32 (H, W))."},
     {"median", median, METH_VARARGS, "median(values): np.median of a float64 1-D array, NaN when empty."},
+    {"running_median", running_median, METH_VARARGS,
+     "running_median(values, window) -> (N,): median of window (odd) neighbours, ends repeated."},
+    {"count_within", count_within, METH_VARARGS,
+     "count_within(a, b, tol) -> int: points of a (N, 2) within tol of a point of b (M, 2)."},
     {"locate", locate, METH_VARARGS,
      "locate(offsets, profiles, search_px, max_half_width_px, side_px, out): gap edges per profile "
      "(pipeline.stages.gap_edges; out float64 (N, 7), rows left as they are where not found)."},

@@ -281,6 +281,26 @@ def test_gap_width_is_the_band_area_over_its_floor_depth():
     assert gap_width(offsets, flat[:0], (5.0, 12.0))[0].shape == (0,)
 
 
+def test_noise_level_of_8_bit_images_counts_exactly_what_np_median_gives():
+    # 8-bit differences are integers, so both medians are taken from a histogram (speed): the
+    # same value as the two np.median calls on floats, bit for bit, with and without a mask.
+    def by_np_median(image, mask=None):
+        sub = np.asarray(image[::3], dtype=np.float32)
+        diff = sub[:, 1:] - sub[:, :-1]
+        if mask is not None:
+            diff = diff[(mask[::3, 1:] > 0) & (mask[::3, :-1] > 0)]
+        diff = diff.ravel()[::3]
+        return 0.0 if diff.size == 0 else float(1.4826 * np.median(np.abs(diff - np.median(diff))) / np.sqrt(2.0))
+
+    rng = np.random.default_rng(21)
+    for k in range(120):
+        h, w = rng.integers(2, 50, 2)
+        image = np.clip(rng.normal(rng.uniform(0, 255), rng.uniform(0, 40), (h, w)), 0, 255).astype(np.uint8)
+        mask = (rng.random((h, w)) < 0.6).astype(np.uint8) if k % 2 else None
+        assert noise_level(image, mask) == by_np_median(image, mask)
+        assert noise_level(image.astype(np.float32), mask) == by_np_median(image, mask)
+
+
 def test_noise_level_of_gaussian_noise_is_its_sigma():
     rng = np.random.default_rng(8)
     image = 100.0 + rng.normal(0.0, 5.0, (300, 400))

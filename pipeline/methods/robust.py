@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..kernels import native
 from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.impulse import remove_impulses
@@ -653,40 +654,25 @@ def _edge_roughness(edge: np.ndarray, window: int = 15, clip_px: float = 2.0) ->
 
 def _running_median(values: np.ndarray, window: int) -> np.ndarray:
     """Running median over ``window`` (odd) neighbours, ends repeated (``scipy.ndimage.median_filter``'s
-    ``mode="nearest"``, which ``tests/test_methods_robust.py`` checks it against; NumPy only, for start-up)."""
-    values = np.asarray(values, dtype=np.float64)
+    ``mode="nearest"``, which ``tests/test_methods_robust.py`` checks it against; C, for start-up and speed)."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
     window = max(1, int(window) | 1)
     if window == 1 or len(values) < 3:
         return values.copy()
-    padded = np.pad(values, window // 2, mode="edge")
-    return np.median(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
-
-
-#: Points of ``a`` compared with all of ``b`` at once, at most this many (a few MB of distances).
-_OVERLAP_BLOCK = 256
+    return native.running_median(values, window)
 
 
 def _overlap(a: np.ndarray, b: np.ndarray, tol: float) -> float:
     """Fraction of points of ``a`` within ``tol`` px of points ``b``.
 
-    Brute force on the points inside each other's box grown by ``tol``: the
-    chains compared hold a few hundred points, where this is as fast as a
-    k-d tree without SciPy's import (checked against ``cKDTree`` in the tests).
+    Brute force in C: the chains compared hold a few hundred points, where
+    that is faster than building a k-d tree (checked against ``cKDTree`` in the tests).
     """
-    a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
-    b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+    a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+    b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 2)
     if len(a) == 0 or len(b) == 0:
         return 0.0
-    near = np.zeros(len(a), bool)
-    candidates = np.flatnonzero(np.all((a >= b.min(0) - tol) & (a <= b.max(0) + tol), axis=1))
-    if len(candidates):
-        box = a[candidates]
-        b = b[np.all((b >= box.min(0) - tol) & (b <= box.max(0) + tol), axis=1)]
-        for s in range(0, len(candidates) if len(b) else 0, _OVERLAP_BLOCK):
-            block = box[s:s + _OVERLAP_BLOCK]
-            d2 = ((block[:, None, :] - b[None, :, :]) ** 2).sum(axis=2).min(axis=1)
-            near[candidates[s:s + _OVERLAP_BLOCK]] = d2 <= tol * tol
-    return float(np.mean(near))
+    return native.count_within(a, b, float(tol)) / len(a)
 
 
 def _evaluate_chain(chain, ctx: "_Context", min_valid: float):

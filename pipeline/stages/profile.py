@@ -68,7 +68,9 @@ def normal_profiles(image: np.ndarray, points: np.ndarray, normals: np.ndarray, 
 def noise_level(image: np.ndarray, mask: np.ndarray | None = None) -> float:
     """Robust std of pixel-to-pixel differences (``1.4826 MAD / sqrt 2``), in grey levels."""
     # Every third row is plenty for a median and a third of the cost.
-    image = np.asarray(image[::3], dtype=np.float32)
+    image = np.asarray(image)
+    integer = image.dtype == np.uint8
+    image = np.asarray(image[::3], dtype=np.int16 if integer else np.float32)
     diff = image[:, 1:] - image[:, :-1]
     if mask is not None:
         mask = mask[::3]
@@ -76,7 +78,25 @@ def noise_level(image: np.ndarray, mask: np.ndarray | None = None) -> float:
     diff = diff.ravel()[::3]
     if diff.size == 0:
         return 0.0
-    return float(1.4826 * np.median(np.abs(diff - np.median(diff))) / np.sqrt(2.0))
+    if integer:
+        # 8-bit differences are integers: both medians by counting, exactly np.median's
+        # values (the middle pair's mean), in a pass instead of two partitions.
+        twice_median = int(2 * _median_of_integers(diff))
+        mad = np.float32(_median_of_integers(np.abs(2 * diff.astype(np.int32) - twice_median)) / 2)
+    else:
+        mad = np.median(np.abs(diff - np.median(diff)))
+    return float(1.4826 * mad / np.sqrt(2.0))
+
+
+def _median_of_integers(values: np.ndarray) -> float:
+    """``np.median`` of an integer array, from its histogram."""
+    low = int(values.min())
+    cumulative = np.cumsum(np.bincount((values - low).astype(np.intp)))
+    n = values.size
+    # The element of rank r (0-based) is the first value whose count passes r.
+    lo = int(np.searchsorted(cumulative, (n - 1) // 2, side="right"))
+    hi = int(np.searchsorted(cumulative, n // 2, side="right"))
+    return (lo + hi) / 2 + low
 
 
 def band_contrast(offsets: np.ndarray, profiles: np.ndarray, core_px: float, side_px: tuple[float, float],
