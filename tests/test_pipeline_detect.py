@@ -183,3 +183,22 @@ def test_read_image_round_trip(tmp_path):
     scene = make_scene(width=64, height=48, profile="none", seed=1)
     write_image(tmp_path / "a.png", scene.rgb)
     np.testing.assert_array_equal(pipeline.read_image(tmp_path / "a.png"), scene.rgb)
+
+
+def test_read_image_channels_and_the_dark_percentile(tmp_path):
+    # Grey files become three equal channels, BGR files RGB; the "very dark" note's percentile
+    # (from a histogram, for speed) is np.percentile's, on flat, random and nearly dark images.
+    import cv2
+
+    from pipeline.io import _percentile_99
+
+    rng = np.random.default_rng(3)
+    grey = rng.integers(0, 256, (31, 47), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "g.png"), grey)
+    np.testing.assert_array_equal(pipeline.read_image(tmp_path / "g.png"), np.repeat(grey[:, :, None], 3, axis=2))
+    bgr = rng.integers(0, 256, (31, 47, 3), dtype=np.uint8)
+    cv2.imwrite(str(tmp_path / "c.png"), bgr)
+    np.testing.assert_array_equal(pipeline.read_image(tmp_path / "c.png"), bgr[:, :, ::-1])
+    for image in [bgr, np.full((5, 7, 3), 17, np.uint8), (rng.random((40, 30, 3)) * 45).astype(np.uint8),
+                  rng.integers(0, 256, (1, 1, 3), dtype=np.uint8)]:
+        assert _percentile_99(image) == float(np.percentile(image.max(axis=2), 99))

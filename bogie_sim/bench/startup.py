@@ -57,6 +57,17 @@ def cli_command() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "bogie_sim.cli.main"]
 
 
+def bench_env() -> dict:
+    """The commands' environment: no progress bars, and bytecode cached as an installed package has it.
+
+    ``pip install`` compiles a package's bytecode; a shell that sets
+    ``PYTHONDONTWRITEBYTECODE`` (some CI images do) would time Python's
+    compiler on every start instead (~0.15 s of ``detect IMAGE``).
+    """
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "TQDM_DISABLE": "1"}
+
+
 def run_timed(command: list[str], cwd: str | Path | None = None) -> tuple[float, float]:
     """Wall and CPU seconds of one run of ``command`` (which must succeed), output discarded.
 
@@ -71,8 +82,7 @@ def run_timed(command: list[str], cwd: str | Path | None = None) -> tuple[float,
         return usage.ru_utime + usage.ru_stime
 
     start, tic = used(), time.perf_counter()
-    subprocess.run(command, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                   env={**os.environ, "TQDM_DISABLE": "1"})
+    subprocess.run(command, cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=bench_env())
     return time.perf_counter() - tic, used() - start
 
 
@@ -132,7 +142,8 @@ def startup_figures(workdir: Path, repeats: int = 5, runs: int = 1, progress=pri
     for i in range(repeats):
         whole.add(*run_timed(cli + ["detect", str(frame), "--out", str(workdir / f"one_{i}.json")]))
     samples = [[float(x) for x in subprocess.run([sys.executable, "-c", _PARTS, str(frame)], check=True, text=True,
-                                                capture_output=True).stdout.split()[-3:]] for _ in range(repeats)]
+                                                capture_output=True, env=bench_env()).stdout.split()[-3:]]
+               for _ in range(repeats)]
     imports, first, detect = (float(np.median(column)) for column in zip(*samples))
     figure = whole.summary()
     parts = {"python_start_s": python["wall_s"], "imports_s": imports, "first_detect_extra_s": first,
