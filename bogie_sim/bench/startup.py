@@ -10,8 +10,8 @@ is made of, so that the rest is visible as a ratio:
 - ``detect_image_s``: ``bogie-sim detect IMAGE`` on a rendered 1280x960
   frame, against its parts, measured in a child of their own
   (:data:`_PARTS`): the interpreter, importing the default detector
-  (its modules and libraries: OpenCV, SciPy, scikit-image, numba), the first
-  detection's extra cost over the second (numba loading its cached kernels)
+  (its modules and libraries: NumPy, OpenCV and its C kernels), the first
+  detection's extra cost over the second (first calls: caches, thread pools)
   and the detection itself (the second); ``rest_s`` is what is left (the
   command's own code, reading the image, writing OUT.json);
 - ``detect_dir_per_image_s``: ``bogie-sim detect DIR`` over 100 images,
