@@ -457,6 +457,7 @@ def test_spline_evaluates_and_solves_as_scipy_does():
     np.testing.assert_allclose(curve.evaluate(t), reference(t), rtol=0, atol=1e-12 * scale)
     d = reference.derivative()(t)
     np.testing.assert_allclose(curve.tangent(t), d / np.linalg.norm(d, axis=1, keepdims=True), atol=1e-12)
+    assert np.isnan(curve.evaluate([np.nan])).all() and np.isnan(reference([np.nan])).all()
     # A random SPD band (diagonally dominant), several right-hand sides.
     n, u = 37, 3
     band = rng.normal(size=(u + 1, n))

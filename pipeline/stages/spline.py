@@ -77,7 +77,8 @@ class SplineCurve:
         # Beyond the knots the end intervals' cubics go on (extrapolation, as
         # scipy's BSpline with extrapolate=True): clip the interval, not x.
         u = np.asarray(t, dtype=np.float64).reshape(-1) / self.knot_spacing_px
-        first = np.clip(np.floor(u), 0, self.n_intervals - 1).astype(np.int64)
+        # A NaN parameter takes interval 0 and gives NaN (as BSpline does), not an index out of range.
+        first = np.clip(np.nan_to_num(np.floor(u), nan=0.0), 0, self.n_intervals - 1).astype(np.int64)
         basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
         if derivative:
             basis = basis / self.knot_spacing_px
