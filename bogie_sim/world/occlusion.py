@@ -449,7 +449,7 @@ def _wall_normals(field: HeightField, xy: np.ndarray) -> np.ndarray:
 
 
 def occlusion_image(camera, depth: np.ndarray, field: HeightField, azimuths: int = 16,
-                    seam_xy: np.ndarray | None = None) -> np.ndarray:
+                    seam_xy: np.ndarray | None = None, points: np.ndarray | None = None) -> np.ndarray:
     """Sky view factor of what each pixel sees, for scaling the ambient light.
 
     Only points that anything could shade are integrated: a point higher
@@ -467,12 +467,14 @@ def occlusion_image(camera, depth: np.ndarray, field: HeightField, azimuths: int
     seam_xy : ndarray, shape (N, 2), optional
         The seam's centreline (metres, in order): azimuths start along its
         local direction (:func:`sky_view_factor`, ``base_azimuth``).
+    points : ndarray, shape (H, W, 3), optional
+        :func:`pixel_points` of ``camera`` and ``depth``, when the caller has them already.
 
     Returns
     -------
     ndarray, shape (H, W), float32 in [0, 1]
     """
-    points = pixel_points(camera, depth).reshape(-1, 3)
+    points = (pixel_points(camera, depth) if points is None else points).reshape(-1, 3)
     factor = np.ones(len(points), np.float32)
     valid = np.isfinite(points).all(axis=1)
     xy = points[:, :2]

@@ -147,10 +147,11 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     else:
         rgb = np.zeros((*depth.shape, 3), np.float32)
     albedo = _render_pass(scene, renderer, data, cam_id, lamps=False, ambient=(1.0, 1.0, 1.0))
-    points = pixel_points(canvas, depth)[surface]
+    every_point = pixel_points(canvas, depth)
+    points = every_point[surface]
     normals = surface_normals(points, field)
     if scene.config.render.ambient_occlusion:
-        sky = _sky(scene, canvas, depth)[surface]
+        sky = _sky(scene, canvas, depth, every_point)[surface]
     else:
         sky = np.ones(len(points), np.float32)
     material = model.geom_matid[geom_ids[surface]]
@@ -171,13 +172,14 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
-def _sky(scene: Scene, canvas, depth: np.ndarray) -> np.ndarray:
+def _sky(scene: Scene, canvas, depth: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
     """The sky view factor of each pixel (:func:`occlusion_image`), kept for the scene's next trial of this view."""
     field = scene.height_field()
     azimuths = scene.config.render.occlusion_azimuths
     # The field is in the key by its own key: it spans the textured table, which the camera and texel decide.
     return scene.kept_for_view("sky", canvas, depth, lambda: occlusion_image(
-        canvas, depth, field, azimuths, seam_xy=scene.truth.centreline_m[:, :2]), scene.height_field_key, azimuths)
+        canvas, depth, field, azimuths, seam_xy=scene.truth.centreline_m[:, :2], points=points),
+        scene.height_field_key, azimuths)
 
 
 def _occlude_ambient(rgb: np.ndarray, ambient: np.ndarray, sky: np.ndarray) -> np.ndarray:
