@@ -8,6 +8,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .ranks import values_at_ranks
+
 __all__ = ["ImageReadError", "read_image", "image_notes", "to_uint8", "write_image", "read_json", "DARK_P99"]
 
 
@@ -132,14 +134,12 @@ def _percentile_99(rgb: np.ndarray) -> float:
     brightest = rgb[:, :, 0] if rgb.ndim == 3 else rgb
     for k in range(1, rgb.shape[2] if rgb.ndim == 3 else 1):
         brightest = np.maximum(brightest, rgb[:, :, k])
-    cumulative = np.cumsum(np.bincount(brightest.ravel(), minlength=256))
     position = 0.99 * (brightest.size - 1)
     low = int(np.floor(position))
-    below = float(np.searchsorted(cumulative, low, side="right"))
-    above = float(np.searchsorted(cumulative, min(low + 1, brightest.size - 1), side="right"))
+    below, above = values_at_ranks(brightest, [low, min(low + 1, brightest.size - 1)])
     t = position - low
     # np.percentile's lerp: from the nearer end, for its rounding.
-    return above - (above - below) * (1.0 - t) if t >= 0.5 else below + (above - below) * t
+    return float(above - (above - below) * (1.0 - t) if t >= 0.5 else below + (above - below) * t)
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:

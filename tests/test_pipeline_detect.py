@@ -202,3 +202,13 @@ def test_read_image_channels_and_the_dark_percentile(tmp_path):
     for image in [bgr, np.full((5, 7, 3), 17, np.uint8), (rng.random((40, 30, 3)) * 45).astype(np.uint8),
                   rng.integers(0, 256, (1, 1, 3), dtype=np.uint8)]:
         assert _percentile_99(image) == float(np.percentile(image.max(axis=2), 99))
+
+
+def test_values_at_ranks_are_the_sorted_values():
+    # The histogram's order statistics (the dark note's percentile, the noise level's medians).
+    from pipeline.ranks import values_at_ranks
+
+    rng = np.random.default_rng(5)
+    for values in [rng.integers(-300, 300, 1001), rng.integers(0, 256, 7).astype(np.uint8), np.array([4])]:
+        ranks = np.arange(values.size)
+        np.testing.assert_array_equal(values_at_ranks(values, ranks), np.sort(values).astype(np.float64))

@@ -11,6 +11,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..ranks import values_at_ranks
+
 __all__ = ["normals_of", "normal_profiles", "band_contrast", "gap_width", "noise_level"]
 
 
@@ -89,14 +91,9 @@ def noise_level(image: np.ndarray, mask: np.ndarray | None = None) -> float:
 
 
 def _median_of_integers(values: np.ndarray) -> float:
-    """``np.median`` of an integer array, from its histogram."""
-    low = int(values.min())
-    cumulative = np.cumsum(np.bincount((values - low).astype(np.intp)))
-    n = values.size
-    # The element of rank r (0-based) is the first value whose count passes r.
-    lo = int(np.searchsorted(cumulative, (n - 1) // 2, side="right"))
-    hi = int(np.searchsorted(cumulative, n // 2, side="right"))
-    return (lo + hi) / 2 + low
+    """``np.median`` of an integer array, from its histogram: the mean of its middle pair."""
+    lo, hi = values_at_ranks(values, [(values.size - 1) // 2, values.size // 2])
+    return float(lo + hi) / 2
 
 
 def band_contrast(offsets: np.ndarray, profiles: np.ndarray, core_px: float, side_px: tuple[float, float],
