@@ -226,24 +226,50 @@ peak3(const double *v)
     return shift;
 }
 
-static int
-cmp_double(const void *pa, const void *pb)
+/* The k-th smallest of n values (k in 0..n-1), by quickselect in ``work`` (reordered). */
+static double
+select_kth(double *work, npy_intp n, npy_intp k)
 {
-    double a = *(const double *)pa, b = *(const double *)pb;
-    return (a > b) - (a < b);
+    npy_intp lo = 0, hi = n - 1;
+    while (lo < hi) {
+        double pivot = work[lo + (hi - lo) / 2];
+        npy_intp i = lo, j = hi;
+        while (i <= j) {
+            while (work[i] < pivot) i++;
+            while (work[j] > pivot) j--;
+            if (i <= j) {
+                double t = work[i];
+                work[i] = work[j];
+                work[j] = t;
+                i++;
+                j--;
+            }
+        }
+        if (k <= j)
+            hi = j;
+        else if (k >= i)
+            lo = i;
+        else
+            return work[k];
+    }
+    return work[k];
 }
 
-/* np.median of n values (copied into ``work``): NaN when empty, the mean of the middle two for even n. */
+/* np.median of n values (copied into ``work``): NaN when empty, the mean of the middle two for even n.
+ * After the selection of rank n / 2 everything before it is no larger: the other middle value is their maximum. */
 static double
 median_of(const double *values, npy_intp n, double *work)
 {
     if (n <= 0)
         return NAN;
     memcpy(work, values, (size_t)n * sizeof(double));
-    qsort(work, (size_t)n, sizeof(double), cmp_double);
+    double upper = select_kth(work, n, n / 2);
     if (n % 2)
-        return work[n / 2];
-    return (work[n / 2 - 1] + work[n / 2]) / 2.0;
+        return upper;
+    double lower = work[0];
+    for (npy_intp k = 1; k < n / 2; k++)
+        if (work[k] > lower) lower = work[k];
+    return (lower + upper) / 2.0;
 }
 
 static PyObject *
@@ -879,38 +905,7 @@ solveh_banded_upper(PyObject *self, PyObject *args)
     return (PyObject *)result;
 }
 
-/* ------------------------------------------------------------------ module */
-
 /* ------------------------------------------------------------------ robust.py */
-
-/* The k-th smallest of n values (k in 0..n-1), by quickselect in ``work`` (reordered). */
-static double
-select_kth(double *work, npy_intp n, npy_intp k)
-{
-    npy_intp lo = 0, hi = n - 1;
-    while (lo < hi) {
-        double pivot = work[lo + (hi - lo) / 2];
-        npy_intp i = lo, j = hi;
-        while (i <= j) {
-            while (work[i] < pivot) i++;
-            while (work[j] > pivot) j--;
-            if (i <= j) {
-                double t = work[i];
-                work[i] = work[j];
-                work[j] = t;
-                i++;
-                j--;
-            }
-        }
-        if (k <= j)
-            hi = j;
-        else if (k >= i)
-            lo = i;
-        else
-            return work[k];
-    }
-    return work[k];
-}
 
 /* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
  * (scipy.ndimage.median_filter with mode "nearest"); NaN where the window holds one (np.median). */
@@ -984,6 +979,8 @@ count_within(PyObject *self, PyObject *args)
     Py_END_ALLOW_THREADS
     return PyLong_FromSsize_t((Py_ssize_t)count);
 }
+
+/* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
     {"valley_scale", valley_scale, METH_VARARGS,
