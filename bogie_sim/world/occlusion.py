@@ -90,9 +90,13 @@ class HeightField:
         World ``(x, y)`` of the centre of cell ``[0, 0]``, metres.
     cell : float
         Cell size, metres.
+
+    ``levels``, when the maker of the grid knows them, are its distinct
+    heights (ascending), so that they need not be sorted out of the grid.
     """
 
-    def __init__(self, heights: np.ndarray, origin: tuple[float, float], cell: float):
+    def __init__(self, heights: np.ndarray, origin: tuple[float, float], cell: float,
+                 levels: np.ndarray | None = None):
         self.heights = np.ascontiguousarray(heights, dtype=np.float32)
         self.origin = (float(origin[0]), float(origin[1]))
         self.cell = float(cell)
@@ -100,7 +104,7 @@ class HeightField:
         self._stack = None
         self._far = {}
         self._smooth = None
-        self._levels = None
+        self._levels = None if levels is None else np.asarray(levels, np.float32)
 
     def distinct_levels(self) -> np.ndarray:
         """The distinct heights of the grid, ascending (``np.unique(heights)``), found once."""
@@ -258,11 +262,10 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
             layer = cv2.morphologyEx(layer, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
             np.maximum(box, layer, out=box)
             drawn_levels.append(level)
-    field = HeightField(heights, (xmin, ymin), cell)
     # The distinct heights are among those drawn (and 0): checking each is cheaper than sorting the grid.
     drawn = {np.float32(0.0)} | {np.float32(level) for level in drawn_levels}
-    field._levels = np.array(sorted(v for v in drawn if (heights == v).any()), np.float32)
-    return field
+    levels = sorted(v for v in drawn if (heights == v).any())
+    return HeightField(heights, (xmin, ymin), cell, levels=levels)
 
 
 @njit(cache=True)
