@@ -67,11 +67,11 @@ def cmd_dataset_score(args) -> int:
     for name in methods:
         if name not in known:
             raise UserError(f"--methods {name!r}: expected one of {', '.join(known)}")
-    from bogie_sim.trials.dataset import SPLITS
+    from bogie_sim.trials.dataset import split_files
 
-    for split in [name for name, _ in SPLITS] if args.split == "all" else [args.split]:
-        if not (Path(args.data) / f"{split}.txt").is_file():
-            raise UserError(f"{args.data}: no {split}.txt (expected a folder written by `bogie-sim dataset`)")
+    for listed in split_files(Path(args.data), args.split):
+        if not listed.is_file():
+            raise UserError(f"{args.data}: no {listed.name} (expected a folder written by `bogie-sim dataset`)")
     out = output_file(args.out, "--out") if args.out else None
     from bogie_sim.cli.main import _parse_params
 

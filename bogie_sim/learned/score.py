@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bogie_sim.trials.dataset import SPLITS
+from bogie_sim.trials.dataset import split_files
 
 __all__ = ["score_item", "score_split"]
 
@@ -55,9 +55,8 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
     """Every item of ``split`` (``"all"``: train, val and test) through every method: per-item rows and
     per-method summaries. ``"all"`` scores a data set that judges a network trained on another one."""
     data = Path(data)
-    names = [name for name, _ in SPLITS] if split == "all" else [split]
     records = [json.loads((data / "items" / f"{line.strip()}.json").read_text())
-               for name in names for line in (data / f"{name}.txt").read_text().splitlines() if line.strip()]
+               for listed in split_files(data, split) for line in listed.read_text().splitlines() if line.strip()]
     rows = []
     for record in records:
         for method in methods:

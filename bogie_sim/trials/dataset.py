@@ -33,7 +33,7 @@ import numpy as np
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from pipeline.units import MM
 
-__all__ = ["DatasetItem", "dataset_items", "render_item", "build_dataset", "split_of", "SPLITS"]
+__all__ = ["DatasetItem", "dataset_items", "render_item", "build_dataset", "split_of", "split_files", "SPLITS"]
 
 # Fractions of train, val, test.
 SPLITS = (("train", 0.7), ("val", 0.15), ("test", 0.15))
@@ -48,6 +48,12 @@ class DatasetItem:
     seed: int
     split: str
     config: object  # ExperimentConfig
+
+
+def split_files(data: Path, split: str) -> list[Path]:
+    """The item lists (``train.txt`` ...) of ``split`` in data set ``data``: every split's for ``"all"``."""
+    names = [name for name, _ in SPLITS] if split == "all" else [split]
+    return [Path(data) / f"{name}.txt" for name in names]
 
 
 def split_of(index: int, split_seed: int) -> str:
