@@ -78,19 +78,16 @@ def test_the_learned_weights_were_trained_on_a_development_sweep():
     # `bogie-sim train` from the data set's own card): it must be a development sweep, on seeds
     # that judge nothing.
     import re
-    import tomllib
 
     from bogie_sim.resources import experiment_path
+    from bogie_sim.trials.sweep import load_sweep
     from pipeline.methods.learned import SHIPPED_WEIGHTS
 
     card = SHIPPED_WEIGHTS.with_suffix(".md").read_text()
     found = re.search(r"from the sweep `([^`]+)` \(\w+, seed_start (\d+)\)", card)
     assert found, "the model card does not say which sweep its training data came from"
     name, start = found.group(1), int(found.group(2))
-    development = {}
-    for path in experiment_path("dev_sweeps").glob("*.toml"):
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        development[data["name"]] = data["seed_start"]
+    sweeps = [load_sweep(path)[0] for path in experiment_path("dev_sweeps").glob("*.toml")]
+    development = {sweep.name: sweep.seed_start for sweep in sweeps}
     assert development.get(name) == start, f"trained on sweep {name!r} (seed_start {start}), not a development sweep"
     assert all(start not in seeds for seeds in judging_seeds().values())
