@@ -184,6 +184,11 @@ class RobustParams(MethodParams):
         ... at most this many gap widths beyond the band's end.
     end_step_k : float
         ... to a step of both flanks at least this many (averaged) noise levels.
+    trim_past_plate_ends : bool
+        Cut an end that runs on past the plates' end over the table
+        (:func:`_trim_past_plate_ends`) ...
+    trim_fraction : float
+        ... looked for in this outer fraction of each end.
     require_explained_end : bool
         Reject a seam both of whose ends are in view and neither at a step of both flanks (the
         plates' end faces, :func:`_reach_plate_ends`): a gap runs to where its plates end or
@@ -264,6 +269,8 @@ class RobustParams(MethodParams):
     reach_plate_ends: bool = True
     end_reach_widths: float = 4.0
     end_step_k: float = 4.0
+    trim_past_plate_ends: bool = True
+    trim_fraction: float = 0.3
     bridge_fraction: float = 0.08
     end_trim_px: float = 1.0
     require_explained_end: bool = False
@@ -815,6 +822,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
     width = np.interp(t_out, final.params, _running_median(vw, 9))
+    trimmed = [0.0, 0.0]
+    if p.trim_past_plate_ends:
+        points, width, trimmed = _trim_past_plate_ends(grey, points, width, ctx.noise, p)
+    info["trimmed_px"] = trimmed
     at_plate_end = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
@@ -852,6 +863,76 @@ class _Context:
     # Camera and seam plane (or None), and the factor from ``grey``'s pixels to the input image's.
     plane: object = None
     fine: int = 1
+
+
+def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float,
+                          p: RobustParams):
+    """Cut a seam's end that runs on past the plates' end, over the table.
+
+    Beyond the plates' end the line that was followed is a streak of the
+    table (its grain, a scratch, a shadow) that happened to continue the
+    gap. Where the plates end, both flanks change level at once and stay
+    changed: the two plates give way to the table. In the outer
+    ``trim_fraction`` of each end, the place where both flanks' mean levels
+    over ``flank_span_px`` inside and outside differ most (each against its
+    own variation along the seam's middle, where both are known to be plate)
+    is the plates' end if both changes exceed ``end_step_k`` times that
+    variation; the seam is cut there. A scratch or a marker across the seam
+    is a line, not a lasting change of both levels, and leaves it whole.
+
+    Returns
+    -------
+    points, width : ndarray
+        The seam, with the ends past the plates removed.
+    trimmed : list of float
+        Length removed at the start and at the end, px.
+    """
+    trimmed = [0.0, 0.0]
+    n = len(points)
+    window = max(4, int(round(p.flank_span_px)))
+    if n < 4 * window:
+        return points, width, trimmed
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    normals = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    near = 0.5 * float(np.median(width)) + 2.0
+    offsets, profiles = normal_profiles(grey, points, normals, near + p.flank_span_px, 1.0)
+    h, w = grey.shape
+    reach = near + p.flank_span_px
+    inside = ((points[:, 0] >= reach) & (points[:, 0] <= w - 1 - reach) & (points[:, 1] >= reach)
+              & (points[:, 1] <= h - 1 - reach))
+    levels = [profiles[:, offsets <= -near].mean(axis=1), profiles[:, offsets >= near].mean(axis=1)]
+    middle = slice(n // 4, n - n // 4)
+    scales = []
+    for level in levels:
+        mid = level[middle]
+        scales.append(max(1.4826 * float(np.median(np.abs(mid - np.median(mid)))), noise, 1e-6))
+    # Each flank's mean over the window inside and the window outside every possible cut.
+    kernel = np.ones(window) / window
+    changes = []
+    for level in levels:
+        mean = np.convolve(level, kernel, mode="valid")  # mean[i] = level[i:i + window].mean()
+        change = np.full(n, 0.0)
+        # At cut i: the window before it, [i - window, i), against the one after, [i, i + window).
+        idx = np.arange(window, n - window + 1)
+        change[idx] = mean[idx] - mean[idx - window]
+        changes.append(change)
+    strength = np.minimum(np.abs(changes[0]) / scales[0], np.abs(changes[1]) / scales[1])
+    strength[~inside] = 0.0
+    outer = int(p.trim_fraction * n)
+    start, stop = 0, n
+    # The strongest cut within each end's outer stretch; what lies beyond it is removed.
+    head = strength[window: outer + 1]
+    if len(head) and head.max() > p.end_step_k:
+        start = window + int(np.argmax(head))
+    tail = strength[n - outer: n - window + 1]
+    if len(tail) and tail.max() > p.end_step_k:
+        stop = n - outer + int(np.argmax(tail))
+    if start == 0 and stop == n:
+        return points, width, trimmed
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    trimmed = [float(arc[start]), float(arc[-1] - arc[stop - 1])]
+    return points[start:stop], width[start:stop], trimmed
 
 
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams):
