@@ -41,6 +41,7 @@ or ridge level, or a fraction of its diagonal.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import erf
 
 import cv2
 import numpy as np
@@ -140,6 +141,11 @@ class RobustParams(MethodParams):
     full_contrast, shallowness_scale : float
         Seam likeness: a band whose floor is less than ``full_contrast`` below its darker
         flank is penalised by ``((full_contrast - contrast) / shallowness_scale)^2``.
+    blur_corrected_contrast : bool
+        ... with ``full_contrast`` scaled by the share of a slot's depth the blur lets reach
+        its centre, ``erf(w / (2 sqrt(2) sigma))`` for a band ``w`` wide, the blur ``sigma``
+        measured on its own two edges (a step ``sqrt(2 pi) sigma`` wide): a gap of a pixel or
+        two is seen only partly dark however deep it is.
     edge_roughness_floor_px : float
         Roughness (px) below which an edge counts as straight (pixel quantisation).
     roughness_asymmetry_scale : float
@@ -251,6 +257,7 @@ class RobustParams(MethodParams):
     level_asymmetry_scale: float = 0.06
     edge_roughness_floor_px: float = 0.05
     full_contrast: float = 0.5
+    blur_corrected_contrast: bool = True
     equal_level_asymmetry: float = 0.1
     unequal_min_contrast: float = 0.0
     max_sharpness_ratio: float = 2.2
@@ -749,9 +756,17 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
     excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
     own = p.edge_roughness_floor_px
+    # A slot narrower than the blur is seen only partly dark: of a slot w wide under a Gaussian
+    # blur sigma, erf(w / (2 sqrt(2) sigma)) of its depth reaches its centre. An edge's step
+    # width (its height over its steepest slope) is sqrt(2 pi) sigma, so the two edges measure
+    # the blur on the seam itself; the depth a gap's floor should reach is scaled by it.
+    full_contrast = p.full_contrast
+    if p.blur_corrected_contrast:
+        sigma = max(float(np.mean(spread)), 1e-6) / np.sqrt(2.0 * np.pi)
+        full_contrast *= float(erf(width_med / (2.0 * np.sqrt(2.0) * sigma)))
     info["edge_roughness_predicted_px"] = predicted
     features = {
-        "shallowness": max(0.0, p.full_contrast - contrast),
+        "shallowness": max(0.0, full_contrast - contrast),
         "roughness_asymmetry": float(np.log((max(excess) + own) / (min(excess) + own))),
         "sharpness_asymmetry": abs(float(np.log(max(spread[0], 0.5) / max(spread[1], 0.5)))),
         "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
