@@ -350,11 +350,16 @@ locate(PyObject *self, PyObject *args)
         if (lo > K - 1)
             continue; /* no sample in the search window (numba would read past the profile) */
         npy_intp k0 = lo;
-        double top = p[lo];
-        for (npy_intp k = lo; k <= hi; k++) {
+        for (npy_intp k = lo; k <= hi; k++)
             if (p[k] < p[k0]) k0 = k;
+        /* The plates' level: the brightest sample where an edge may lie (the search window and a
+         * reach beyond it); a window inside a wide gap's floor sees only the floor's noise. */
+        npy_intp tlo = lo - reach, thi = hi + reach;
+        if (tlo < 1) tlo = 1;
+        if (thi > K - 2) thi = K - 2;
+        double top = p[tlo];
+        for (npy_intp k = tlo; k <= thi; k++)
             if (p[k] > top) top = p[k]; /* max(top, p[k]) */
-        }
         double flat = p[k0] + 0.1 * (top - p[k0]);
         npy_intp ka0 = k0;
         while (ka0 > 1 && p[ka0 - 1] <= flat) ka0--;

@@ -48,6 +48,20 @@ class SeamPlane:
         pb = self.camera.pixel_to_plane(b, self.z_m)
         return np.linalg.norm(pb[:, :2] - pa[:, :2], axis=1) / MM
 
+    def finest_footprint_mm(self, width: int, height: int) -> float:
+        """The smallest size on the plane of one pixel of a ``width`` x ``height`` image, mm.
+
+        Taken at the image's centre and corners (the nearest part of an
+        oblique view is one of them), along both pixel axes: where a band of
+        a given width in mm is widest in pixels. NaN where every ray misses.
+        """
+        u = np.array([0.5 * (width - 1), 0.0, width - 2.0, 0.0, width - 2.0])
+        v = np.array([0.5 * (height - 1), 0.0, 0.0, height - 2.0, height - 2.0])
+        at = np.column_stack([u, v])
+        sizes = np.concatenate([self.distance_mm(at, at + [1.0, 0.0]), self.distance_mm(at, at + [0.0, 1.0])])
+        sizes = sizes[np.isfinite(sizes) & (sizes > 0)]
+        return float(sizes.min()) if len(sizes) else float("nan")
+
 
 def seam_to_plane_mm(seam: Seam, camera: CameraModel, plane_z_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Map a seam's pixels and gap widths onto the plane ``Z = plane_z_m``.

@@ -122,15 +122,21 @@ def _locate(offsets, profiles, search_px, max_half_width_px, side_px, out):
         lo = max(1, centre_index - search)
         hi = min(k_len - 2, centre_index + search)
         k0 = lo
-        top = p[lo]
         for k in range(lo, hi + 1):
             if p[k] < p[k0]:
                 k0 = k
+        # The plates' level: the brightest sample where an edge may lie (the search
+        # window and a reach beyond it); a window inside a wide gap's floor sees only
+        # the floor's noise.
+        tlo = max(1, lo - reach)
+        thi = min(k_len - 2, hi + reach)
+        top = p[tlo]
+        for k in range(tlo, thi + 1):
             top = max(top, p[k])
         # A wide gap's floor is a plateau (flat black where no light reaches): the
         # edges lie beyond its ends, not within reach of its first sample. The
-        # plateau is the run about the floor within a tenth of the window's
-        # range of it (a single sample for a blurred V-shaped gap).
+        # plateau is the run about the floor within a tenth of that range of it
+        # (a single sample for a blurred V-shaped gap).
         flat = p[k0] + 0.1 * (top - p[k0])
         ka0 = k0
         while ka0 > 1 and p[ka0 - 1] <= flat:

@@ -87,7 +87,9 @@ class RobustParams(MethodParams):
         ``max_band_fraction`` of the long side wide, so that a close-up's
         wide gap is found as well as a distant view's narrow one.
     max_band_fraction : float
-        Widest band looked for, as a fraction of the image's long side.
+        Widest band looked for, as a fraction of the image's long side; with a camera
+        (``plane``), at least ``max_gap_width_mm`` where the plane's pixels are smallest (a
+        close-up's gap can fill a tenth of the frame).
     side_factor : float
         The filter's sides are this many sigmas from the centre.
     high_k, low_k : float
@@ -1162,7 +1164,16 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     factor = max(1, int(round(max(h, w) / p.working_side_px)))
     small = cv2.resize(grey, (w // factor, h // factor), interpolation=cv2.INTER_AREA) if factor > 1 else grey
     timer.lap("reduce")
-    sigmas = p.sigmas or _auto_sigmas(max(small.shape), p.max_band_fraction, p.side_factor)
+    # The widest band sought: a fraction of the long side, or with a camera the widest gap a weld
+    # bridges (max_gap_width_mm) where the plane's pixels are smallest, if that is wider (a
+    # close-up's gap can fill a tenth of the frame).
+    band_fraction = p.max_band_fraction
+    if plane is not None:
+        footprint = plane.finest_footprint_mm(w0, h0)
+        if np.isfinite(footprint):
+            band_fraction = max(band_fraction, p.max_gap_width_mm / footprint / max(h0, w0))
+    diag["band_fraction"] = band_fraction
+    sigmas = p.sigmas or _auto_sigmas(max(small.shape), band_fraction, p.side_factor)
     # Candidates are looked for on the image and on its square root. On the square root shot
     # noise is the same at every brightness (the variance-stabilising transform of Poisson
     # counts), so a dark line in a plate's shadow (a tee's root under the wall) stands out of
