@@ -280,3 +280,44 @@ def test_contacts_are_skipped_only_where_none_can_form_and_the_trace_is_the_same
     scene.geom_contype[moving] = 1  # a torch that can touch the table: contacts stay on
     monkeypatch.undo()
     assert robot._can_touch(scene)
+
+
+def test_coarse_approach_and_retract_leave_the_weld_as_fine_steps_do(gantry, monkeypatch):
+    """The approach and retract at the record period against every one at 1 ms.
+
+    The servo is linear without imperfections: whatever the coarse approach
+    leaves different at its end (position ``x0``, rate ``v0``, both bounded
+    by their largest difference over the approach) decays through the settle
+    dwell ``T`` no slower than a critically damped axis' envelope
+    ``(x0 (1 + w T) + v0 T) exp(-w T)``, ``w`` the slower axis'
+    ``sqrt(kp / m_eff)``. With friction, play and an encoder the controller
+    sees the motor only to a count: two runs whose motors differ by less
+    than a count get the same commands, so up to one count may persist.
+    """
+    path = make_path(line((-400, -350), 20, 30))
+    cases = [(RobotConfig(), None),
+             (RobotConfig(friction=20.0, backlash_mm=0.3, encoder_resolution_mm=0.05), 0.05)]
+    for config, count in cases:
+        coarse = robot.execute(gantry, path, config, 4)
+        monkeypatch.setattr(robot, "TRANSIT_OMEGA_DT", 0.0)
+        fine = robot.execute(gantry, path, config, 4)
+        monkeypatch.undo()
+        assert coarse.info["transit_dt_s"] == pytest.approx(1.0 / config.record_hz)
+        assert fine.info["transit_dt_s"] == pytest.approx(robot.SERVO_PERIOD_S)
+        assert coarse.info["steps"] < 0.8 * fine.info["steps"]
+        np.testing.assert_array_equal(coarse.t, fine.t)
+        difference = np.hypot(*(coarse.actual_mm - fine.actual_mm).T)
+        approach = coarse.phase == robot.APPROACH
+        assert difference[approach].max() > 0.0  # the approach did run coarser
+        if count is None:
+            omega = np.sqrt(coarse.info["kp"] / np.max(coarse.info["m_eff"]))
+            rate = np.abs(np.diff(difference[approach])).max() * config.record_hz
+            tol = (difference[approach].max() * (1 + omega * robot.SETTLE_S) + rate * robot.SETTLE_S) \
+                * np.exp(-omega * robot.SETTLE_S)
+        else:
+            tol = count
+        assert difference[coarse.welding].max() <= tol
+        for key in ("cte_max_mm", "cte_rmse_mm", "tracking_cte_max_mm"):
+            a = metrics.score_trial(coarse, path.points_mm, path)[key]
+            b = metrics.score_trial(fine, path.points_mm, path)[key]
+            assert a == pytest.approx(b, abs=tol)

@@ -22,7 +22,10 @@ planned weld with the robot of ``models/gantry.xml`` or ``models/arm.xml``:
    actuator, whose force is ``kp (ctrl - q) - kv qdot``: setting
    ``ctrl = q_ref + (q - q_enc)`` gives the law above, and MuJoCo's
    ``implicitfast`` integrator then treats the ``kv`` damping implicitly, so
-   the stiff gains are stable at a 1 ms step. The damping acts on the true
+   the stiff gains are stable at a 1 ms step. The approach and the retract,
+   which no metric reads, are stepped at up to the record period
+   (:func:`transit_stride`): a third fewer steps for a weld of the paper's
+   length, the weld itself unchanged to a few micrometres. The damping acts on the true
    motor velocity (a tachometer / high-resolution velocity observer), not on
    a differentiated quantised position.
    ``kv = 2 damping_ratio sqrt(kp m_eff)``, ``m_eff`` the inertia the motor
@@ -102,6 +105,13 @@ SETTLE_S = 0.3
 PROFILE_STEP_M = 0.02 * MM
 # Samples of a point-to-point joint move, to measure its tip path.
 JOINT_MOVE_SAMPLES = 256
+# The approach and the retract are stepped coarser than the weld, at up to
+# the record period: no metric reads them, only the state they leave at the
+# settle dwell, which damps any difference (see :func:`transit_stride`). The
+# largest ``omega_n dt`` of that coarse step: semi-implicit Euler with the
+# damping implicit is stable below 2, and at 0.5 the servo's response to a
+# ramp is still within a few per cent of the continuous one.
+TRANSIT_OMEGA_DT = 0.5
 
 APPROACH, SETTLE, WELD, RETRACT = 0, 1, 2, 3
 
@@ -530,6 +540,26 @@ def _prepare_model(model: mujoco.MjModel, config: RobotConfig, axes, gains, dt) 
     return sim
 
 
+def transit_stride(gains: dict, dt: float, every: int) -> int:
+    """Servo ticks per physics step on the approach and the retract: the largest divisor of ``every`` allowed.
+
+    Physics needs 1 kHz on the weld: the drive train's play is a tendon
+    limit with a 2 ms time constant (models/gantry.xml), and MuJoCo softens
+    any constraint to at least twice the step, so a 2 ms step halves the
+    drive train's stiffness there (measured: 0.16 mm more torch error with
+    0.5 mm play and 20 N friction). The approach and the retract are never
+    scored; they must only leave the robot where the fine steps would, and
+    stay stable: the stiffest axis' ``omega_n = sqrt(kp / m_eff)`` times
+    the step stays within :data:`TRANSIT_OMEGA_DT`. A divisor of the record
+    stride, so that every recorded tick is still the start of a step.
+    """
+    omega = math.sqrt(gains["kp"] / float(np.min(gains["m_eff"])))
+    for stride in range(every, 0, -1):
+        if every % stride == 0 and omega * stride * dt <= TRANSIT_OMEGA_DT:
+            return stride
+    return 1
+
+
 def _check_warnings(data: mujoco.MjData) -> None:
     names = [w for w in mujoco.mjtWarning.__members__ if w.startswith("mjWARN_")]
     raised = {n: data.warning[int(getattr(mujoco.mjtWarning, n))].number for n in names}
@@ -606,7 +636,9 @@ def execute(model: mujoco.MjModel, path, config: RobotConfig, rng=None, *,
     every = max(1, int(math.floor(1.0 / (config.record_hz * dt) + 1e-9)))
     ticks = np.arange(0, len(command), every)
     actual = np.empty((len(ticks), 2))
-    _run_servo(sim, data, axes, command, gains["encoder"], phase_enc, site, every, actual)
+    stride = transit_stride(gains, dt, every)
+    segments = _segments(motion.phase, every, stride)
+    _run_servo(sim, data, axes, command, gains["encoder"], phase_enc, site, every, actual, segments, dt)
     _check_warnings(data)
 
     wall = time.perf_counter() - wall
@@ -614,19 +646,41 @@ def execute(model: mujoco.MjModel, path, config: RobotConfig, rng=None, *,
         t=motion.t[ticks], commanded_mm=motion.xy[ticks] / MM, actual_mm=actual / MM,
         welding=motion.welding[ticks].copy(), phase=motion.phase[ticks].copy(),
         info={"kind": kin.kind, "kp": gains["kp"], "kv": gains["kv"].tolist(),
-              "m_eff": gains["m_eff"].tolist(), "dt_s": dt, "steps": int(len(command)),
+              "m_eff": gains["m_eff"].tolist(), "dt_s": dt, "transit_dt_s": stride * dt,
+              "steps": int(sum(len(range(*segment)) for segment in segments)), "ticks": int(len(command)),
               "record_every": every, "sim_time_s": float(len(command) * dt), "wall_s": wall,
               "velocity_feedforward": bool(velocity_feedforward)},
     )
 
 
-def _run_servo(sim, data, axes, command, encoder, phase, site, every, out) -> None:
-    """Step physics once per servo tick, recording the tip every ``every`` ticks.
+def _segments(phase: np.ndarray, every: int, stride: int) -> list[tuple[int, int, int]]:
+    """``(start, stop, stride)`` tick ranges: the approach and the retract at ``stride``, the rest at every tick.
 
-    The loop body uses Python floats: numpy on 2-element arrays costs several
-    microseconds per call, as much as MuJoCo's whole step for this model.
-    After ``mj_step`` the site position is that of the state the step started
-    from, i.e. of tick ``k``, which is what is recorded with ``command[k]``.
+    The boundaries are rounded up to a recorded tick, so each coarse step
+    starts on a multiple of ``stride`` (a divisor of ``every``) and every
+    recorded tick starts a step.
+    """
+    count = len(phase)
+    if stride <= 1:
+        return [(0, count, 1)]
+    not_approach = np.flatnonzero(phase != APPROACH)
+    retract = np.flatnonzero(phase == RETRACT)
+    fine_start = int(not_approach[0]) if len(not_approach) else count
+    fine_stop = int(retract[0]) if len(retract) else count
+    fine_start = min(-(-fine_start // every) * every, count)
+    fine_stop = max(min(-(-fine_stop // every) * every, count), fine_start)
+    return [(0, fine_start, stride), (fine_start, fine_stop, 1), (fine_stop, count, stride)]
+
+
+def _run_servo(sim, data, axes, command, encoder, phase, site, every, out, segments, dt) -> None:
+    """Step physics over ``segments`` of servo ticks, recording the tip every ``every`` ticks.
+
+    A segment ``(start, stop, stride)`` steps ``stride * dt`` at a time with
+    the command of the tick it starts on. The loop body uses Python floats:
+    numpy on 2-element arrays costs several microseconds per call, as much
+    as MuJoCo's whole step for this model. After ``mj_step`` the site
+    position is that of the state the step started from, i.e. of tick ``k``,
+    which is what is recorded with ``command[k]``.
     """
     a0, a1 = axes[0].actuator, axes[1].actuator
     m0, m1 = axes[0].motor_qpos, axes[1].motor_qpos
@@ -637,20 +691,23 @@ def _run_servo(sim, data, axes, command, encoder, phase, site, every, out) -> No
     step, floor = mujoco.mj_step, math.floor
     row = 0
     quantised = res0 > 0.0 or res1 > 0.0
-    for k in range(len(c0)):
-        if quantised:
-            # ctrl = q_ref + (q - q_enc): the position actuator's kp (ctrl - q)
-            # becomes kp (q_ref - q_enc), a PD loop on the encoder count.
-            q0, q1 = qpos[m0], qpos[m1]
-            e0 = floor((q0 - ph0) / res0 + 0.5) * res0 + ph0 if res0 > 0.0 else q0
-            e1 = floor((q1 - ph1) / res1 + 0.5) * res1 + ph1 if res1 > 0.0 else q1
-            ctrl[a0] = c0[k] + (q0 - e0)
-            ctrl[a1] = c1[k] + (q1 - e1)
-        else:
-            ctrl[a0] = c0[k]
-            ctrl[a1] = c1[k]
-        step(sim, data)
-        if k % every == 0:
-            out[row, 0] = site_xpos[site, 0]
-            out[row, 1] = site_xpos[site, 1]
-            row += 1
+    for start, stop, stride in segments:
+        sim.opt.timestep = stride * dt
+        for k in range(start, stop, stride):
+            if quantised:
+                # ctrl = q_ref + (q - q_enc): the position actuator's kp (ctrl - q)
+                # becomes kp (q_ref - q_enc), a PD loop on the encoder count.
+                q0, q1 = qpos[m0], qpos[m1]
+                e0 = floor((q0 - ph0) / res0 + 0.5) * res0 + ph0 if res0 > 0.0 else q0
+                e1 = floor((q1 - ph1) / res1 + 0.5) * res1 + ph1 if res1 > 0.0 else q1
+                ctrl[a0] = c0[k] + (q0 - e0)
+                ctrl[a1] = c1[k] + (q1 - e1)
+            else:
+                ctrl[a0] = c0[k]
+                ctrl[a1] = c1[k]
+            step(sim, data)
+            if k % every == 0:
+                out[row, 0] = site_xpos[site, 0]
+                out[row, 1] = site_xpos[site, 1]
+                row += 1
+    sim.opt.timestep = dt
