@@ -7,7 +7,7 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test regress mutation bench install clean
 
-$(STAMP): pyproject.toml setup.py pipeline/_native.c
+$(STAMP): pyproject.toml setup.py pipeline/_native.c bogie_sim/world/_raster.c
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'

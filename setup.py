@@ -1,4 +1,5 @@
-"""The C extension ``pipeline._native`` (the robust detector's kernels); everything else is in pyproject.toml."""
+"""The C extensions ``pipeline._native`` (the robust detector's kernels) and ``bogie_sim.world._raster`` (the
+renderer's height-field marches); everything else is in pyproject.toml."""
 
 import numpy
 from setuptools import Extension, setup
@@ -11,6 +12,13 @@ setup(
             include_dirs=[numpy.get_include()],
             # No fast-math and no fused multiply-adds: the same bits on every machine and build.
             extra_compile_args=["-O3", "-ffp-contract=off"],
-        )
+        ),
+        Extension(
+            "bogie_sim.world._raster",
+            ["bogie_sim/world/_raster.c"],
+            include_dirs=[numpy.get_include()],
+            # The same bits as the numba kernels it replaces: no fast-math, no fused multiply-adds.
+            extra_compile_args=["-O3", "-ffp-contract=off"],
+        ),
     ],
 )

@@ -54,6 +54,8 @@ assert (models_dir() / "scene.xml").is_file() and experiment_path("paper", "stra
 from pipeline.methods.learned import SHIPPED_WEIGHTS
 import pipeline._native  # the C kernels, compiled into the wheel
 assert pipeline._native.__file__.startswith({str(site)!r}), pipeline._native.__file__
+import bogie_sim.world._raster  # the renderer's C kernels, compiled into the wheel too
+assert bogie_sim.world._raster.__file__.startswith({str(site)!r}), bogie_sim.world._raster.__file__
 assert SHIPPED_WEIGHTS.is_file(), SHIPPED_WEIGHTS  # the learned detector's weights are package data
 codes = [main(["render", "mine.toml", "--out", "rendered"]), main(["run", "mine.toml", "--dry-run", "--out", "never"]),
          main(["reproduce", "--dry-run", "--out", "never"])]

@@ -159,6 +159,10 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
     from bogie_sim.gl import use_offscreen_gl
 
     use_offscreen_gl()
+    from bogie_sim.world import raster
+
+    # One trial per worker keeps every core busy already: a frame's marches stay on this thread.
+    raster.set_threads(1)
     from bogie_sim.config import validate_dict
     from bogie_sim.trials.experiment import Views, mujoco_warnings, run_trial, summary_record
 

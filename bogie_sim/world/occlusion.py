@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numba import njit, prange
 
 __all__ = [
     "HeightField",
@@ -268,84 +267,6 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
     return HeightField(heights, (xmin, ymin), cell, levels=levels)
 
 
-@njit(cache=True)
-def next_level(levels, height):  # pragma: no cover - numba
-    """Index of the lowest of the ascending ``levels`` above ``height``; -1 when none is."""
-    for k in range(levels.shape[0]):
-        if levels[k] > height:
-            return k
-    return -1
-
-
-@njit(cache=True)
-def _horizon(px, py, pz, ux, uy, r, reach, heights, levels, distances, origin_x, origin_y, cell):  # pragma: no cover
-    """Tangent of the horizon elevation from ``(px, py, pz)`` along ``(ux, uy)`` (0: the horizontal).
-
-    Empty-space skipping: from a sample whose cell is at height ``h``, no
-    cell nearer than the distance to the next height level above
-    ``max(h, pz)`` can raise the horizon, so the march jumps that far
-    (sphere tracing on the level's distance transform). Once over the
-    tallest level the horizon can only fall: the march stops.
-    """
-    rows, cols = heights.shape
-    best = 0.0
-    tolerance = 1e-6
-    while r < reach:
-        col = int(np.floor((px + r * ux - origin_x) / cell + 0.5))
-        row = int(np.floor((py + r * uy - origin_y) / cell + 0.5))
-        if row < 0 or col < 0 or row >= rows or col >= cols:
-            break
-        height = heights[row, col]
-        rise = (height - pz) / r
-        if rise > best:
-            best = rise
-        index = next_level(levels, max(height, pz) + tolerance)
-        if index < 0:
-            break
-        skip = distances[index, row, col] - 0.75 * cell
-        r += max(skip, MIN_STEP_RELATIVE * r, 0.5 * cell)
-    return best
-
-
-@njit(cache=True, parallel=True)
-def _view_factors(points, wall, normal_azimuth, base_azimuth, start, heights, levels, distances, origin_x,
-                  origin_y, cell, azimuths, reach):  # pragma: no cover - numba
-    count = points.shape[0]
-    out = np.empty(count, np.float32)
-    for i in prange(count):
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        r0 = max(0.75 * cell if not wall[i] else 1.5 * cell, start[i])
-        tangents = np.empty(azimuths)
-        for k in range(azimuths):
-            phi = base_azimuth[i] + 2.0 * np.pi * k / azimuths
-            if wall[i] and np.cos(phi - normal_azimuth[i]) <= 0.0:
-                tangents[k] = 0.0
-                continue
-            tangents[k] = _horizon(px, py, pz, np.cos(phi), np.sin(phi), r0, reach, heights, levels, distances,
-                                   origin_x, origin_y, cell)
-        total = 0.0
-        if wall[i]:
-            for k in range(azimuths):
-                facing = np.cos(base_azimuth[i] + 2.0 * np.pi * k / azimuths - normal_azimuth[i])
-                if facing > 0.0:
-                    e = np.arctan(tangents[k])
-                    total += facing * (0.25 * np.pi - 0.5 * e - 0.25 * np.sin(2.0 * e))
-            out[i] = 2.0 * total / azimuths
-        else:
-            # cos^2 e = 1 / (1 + t^2), integrated over each sector with the
-            # horizon's tangent linear in azimuth between its two samples
-            # (exact for a straight wall near the sector's ends' bisector;
-            # the mean of 1/(1+t^2) over a linear t is d(atan t) / dt).
-            for k in range(azimuths):
-                t0, t1 = tangents[k], tangents[(k + 1) % azimuths]
-                if abs(t1 - t0) > 1e-9:
-                    total += (np.arctan(t1) - np.arctan(t0)) / (t1 - t0)
-                else:
-                    total += 1.0 / (1.0 + t0 * t0)
-            out[i] = total / azimuths
-    return out
-
-
 def sky_view_factor(
     points_m: np.ndarray,
     field: HeightField,
@@ -396,9 +317,12 @@ def sky_view_factor(
         return np.zeros(0, np.float32)
     start = np.zeros(len(points)) if clear_m is None else np.maximum(np.asarray(clear_m, float) - field.cell, 0.0)
     base = np.zeros(len(points)) if base_azimuth is None else np.asarray(base_azimuth, float)
-    levels, distances = field.level_distances()
-    return _view_factors(points, wall, azimuth, base, start, field.heights, levels, distances, field.origin[0], field.origin[1],
-                         field.cell, int(azimuths), float(reach_m))
+    # The horizon search (empty-space skipping on each level's distance map, stopping over the tallest
+    # level) is C: bogie_sim/world/_raster.c.
+    from bogie_sim.world import raster
+
+    return raster.view_factors(points, wall, azimuth, base, start, field, int(azimuths), float(reach_m),
+                               MIN_STEP_RELATIVE)
 
 
 def pixel_points(camera, depth: np.ndarray) -> np.ndarray:

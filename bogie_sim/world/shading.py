@@ -32,9 +32,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit, prange
-
-from bogie_sim.world.occlusion import next_level
 
 __all__ = ["Lamp", "scene_lamps", "shade", "shadow_visibility"]
 
@@ -73,83 +70,21 @@ def scene_lamps(model: mujoco.MjModel, data: mujoco.MjData) -> list[Lamp]:
     return lamps
 
 
-@njit(cache=True)
-def _disc_above(elevation, horizon, radius):  # pragma: no cover - numba
-    """Fraction of a lamp's disc (angular radius ``radius``, centre at ``elevation``) above a straight horizon.
-
-    The area of the circular segment above the line at ``horizon`` (radians), as a fraction of the disc:
-    ``1/2 + (u sqrt(1 - u^2) + asin(u)) / pi`` with ``u = (elevation - horizon) / radius``.
-    """
-    if radius <= 0.0:
-        return 1.0 if horizon < elevation else 0.0
-    u = (elevation - horizon) / radius
-    if u >= 1.0:
-        return 1.0
-    if u <= -1.0:
-        return 0.0
-    return 0.5 + (u * np.sqrt(1.0 - u * u) + np.arcsin(u)) / np.pi
-
-
-@njit(cache=True, parallel=True)
-def _visibility(points, to_lamp, lamp_distance, angular_radius, heights, levels, distances, origin_x, origin_y,
-                cell):  # pragma: no cover - numba
-    """The fraction of each point's lamp disc that clears the height field (0 in umbra, 1 fully lit).
-
-    The march goes along the lamp's azimuth and keeps the highest occluder
-    elevation seen from the point; the lamp's disc (seen ``angular_radius``
-    wide) is lit above that horizon (:func:`_disc_above`): exact for an edge
-    across the lamp's azimuth, which is what casts a plate's shadow. Only a
-    cell above the disc's lowest ray can rise into it, and none lies nearer
-    (horizontally) than the distance to the next height level above that ray:
-    the march skips that far (the same empty-space skipping as the sky-view
-    horizon search). A point lamp (radius 0) has the hard shadow of its centre.
-    """
-    count = points.shape[0]
-    rows, cols = heights.shape
-    out = np.ones(count, np.float32)
-    for i in prange(count):
-        lx, ly, lz = to_lamp[i, 0], to_lamp[i, 1], to_lamp[i, 2]
-        horizontal = np.sqrt(lx * lx + ly * ly)
-        if horizontal < 1e-9:
-            continue  # the lamp straight above: nothing overhangs
-        ux, uy = lx / horizontal, ly / horizontal
-        elevation = np.arctan2(lz, horizontal)
-        radius = angular_radius[i]
-        lowest = np.tan(max(elevation - radius, -1.5))
-        highest = np.inf if elevation + radius >= 0.5 * np.pi - 1e-9 else np.tan(elevation + radius)
-        reach = lamp_distance[i] * horizontal  # no occluder beyond the lamp
-        # Start one cell out, a little above the surface (no self-shadowing).
-        s = 1.0 * cell
-        z0 = points[i, 2] + 0.5 * cell
-        best = -np.inf
-        while s < reach:
-            x = points[i, 0] + s * ux
-            y = points[i, 1] + s * uy
-            col = int(np.floor((x - origin_x) / cell + 0.5))
-            row = int(np.floor((y - origin_y) / cell + 0.5))
-            if row < 0 or col < 0 or row >= rows or col >= cols:
-                break
-            rise = (heights[row, col] - z0) / s
-            if rise > best:
-                best = rise
-                if best >= highest:
-                    break  # the whole disc is hidden
-            index = next_level(levels, z0 + s * lowest)
-            if index < 0:
-                break  # above everything: nothing can rise into the disc any more
-            skip = max(distances[index, row, col] - 0.75 * cell, 0.5 * cell)
-            s += skip
-        if best > lowest:
-            out[i] = _disc_above(elevation, np.arctan(best), radius)
-    return out
-
-
 def shadow_visibility(points: np.ndarray, lamp: Lamp, field) -> np.ndarray:
     """How much of the lamp each point (N, 3, metres) sees over the height field: float32 in [0, 1].
 
     A lamp of ``radius_m`` 0 is a point (0 or 1); a real lamp's disc leaves a
     penumbra, as wide as the disc seen from the shadow's edge times the
     distance to what casts it.
+
+    The march (C, :func:`bogie_sim.world.raster.visibility`) goes along the
+    lamp's azimuth and keeps the highest occluder elevation seen from the
+    point; the disc is lit above that horizon (the circular segment above a
+    straight line): exact for an edge across the lamp's azimuth, which is what
+    casts a plate's shadow. Only a cell above the disc's lowest ray can rise
+    into it, and none lies nearer (horizontally) than the distance to the next
+    height level above that ray: the march skips that far, as the sky-view
+    horizon search does.
     """
     points = np.ascontiguousarray(points, dtype=np.float64)
     if lamp.directional:
@@ -164,9 +99,9 @@ def shadow_visibility(points: np.ndarray, lamp: Lamp, field) -> np.ndarray:
         reach = distance
         to_lamp = offset / np.maximum(distance, 1e-12)[:, None]
     angular = np.arctan2(lamp.radius_m, np.maximum(reach, 1e-9)) if lamp.radius_m > 0 else np.zeros(len(points))
-    levels, distances = field.level_distances()
-    return _visibility(points, np.ascontiguousarray(to_lamp), distance, np.ascontiguousarray(angular, dtype=np.float64),
-                       field.heights, levels, distances, field.origin[0], field.origin[1], field.cell)
+    from bogie_sim.world import raster
+
+    return raster.visibility(points, to_lamp, distance, angular, field)
 
 
 def shade(

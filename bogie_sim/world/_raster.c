@@ -1,0 +1,312 @@
+/*
+ * bogie_sim.world._raster: the height-field marches of the deferred renderer in C.
+ *
+ * Ports of the numba kernels of bogie_sim/world/occlusion.py (the sky view factor's horizon
+ * search) and bogie_sim/world/shading.py (a lamp's disc over the height field), with the same
+ * arithmetic: float32 heights, levels and distances promoted to float64 where numba promotes
+ * them, np.floor -> floor, Python int() -> a C cast, the libm functions numba calls. Built with
+ * -O3 -ffp-contract=off and no fast-math, so each result is the numba kernel's to the bit;
+ * tests/test_raster_kernels.py checks both against the numba originals (tests/raster_reference.py).
+ *
+ * Each point is independent: a call handles the rows it is given, without the GIL, so that
+ * bogie_sim.world.raster can split a frame across threads (or not, in a sweep's workers).
+ * The simulator's own module: it does not use pipeline._native.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#include <math.h>
+
+/* ``obj`` as a C-contiguous ``ndim``-D array of ``typenum`` with ``rows`` rows (-1: any) and, for
+ * 2-D, ``cols`` columns (-1: any); writable when an output. Borrowed, or NULL with an error set. */
+static PyArrayObject *
+array_arg(const char *func, const char *name, PyObject *obj, int typenum, int ndim, npy_intp rows,
+          npy_intp cols, int output)
+{
+    if (!PyArray_Check(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s: %s must be a numpy array, got %s", func, name, Py_TYPE(obj)->tp_name);
+        return NULL;
+    }
+    PyArrayObject *a = (PyArrayObject *)obj;
+    if (PyArray_TYPE(a) != typenum || !PyArray_ISNOTSWAPPED(a) || !PyArray_IS_C_CONTIGUOUS(a)) {
+        PyArray_Descr *want = PyArray_DescrFromType(typenum);
+        PyErr_Format(PyExc_TypeError, "%s: %s must be a C-contiguous %S array (np.ascontiguousarray(x, %S))",
+                     func, name, (PyObject *)want, (PyObject *)want);
+        Py_DECREF(want);
+        return NULL;
+    }
+    if (output && !PyArray_ISWRITEABLE(a)) {
+        PyErr_Format(PyExc_ValueError, "%s: %s must be writable (it is the output)", func, name);
+        return NULL;
+    }
+    if (PyArray_NDIM(a) != ndim || (rows >= 0 && PyArray_DIM(a, 0) != rows) ||
+        (ndim >= 2 && cols >= 0 && PyArray_DIM(a, 1) != cols)) {
+        PyErr_Format(PyExc_ValueError, "%s: %s must be %d-D with %zd rows%s, got %d-D of %zd rows", func, name, ndim,
+                     (Py_ssize_t)rows, ndim >= 2 && cols >= 0 ? " (and the expected columns)" : "",
+                     PyArray_NDIM(a), PyArray_NDIM(a) ? (Py_ssize_t)PyArray_DIM(a, 0) : (Py_ssize_t)0);
+        return NULL;
+    }
+    return a;
+}
+
+/* The height field as the kernels read it: heights (rows, cols), ascending levels (L,), and per
+ * level the distance to the nearest cell that high (L, rows, cols); all float32. */
+typedef struct {
+    const float *heights, *levels, *distances;
+    npy_intp rows, cols, nlevels;
+    double origin_x, origin_y, cell;
+} Field;
+
+static int
+field_args(const char *func, PyObject *oheights, PyObject *olevels, PyObject *odistances, double origin_x,
+           double origin_y, double cell, Field *f)
+{
+    PyArrayObject *heights = array_arg(func, "heights", oheights, NPY_FLOAT32, 2, -1, -1, 0);
+    if (!heights) return -1;
+    PyArrayObject *levels = array_arg(func, "levels", olevels, NPY_FLOAT32, 1, -1, -1, 0);
+    if (!levels) return -1;
+    PyArrayObject *distances = array_arg(func, "distances", odistances, NPY_FLOAT32, 3, PyArray_DIM(levels, 0),
+                                         PyArray_DIM(heights, 0), 0);
+    if (!distances) return -1;
+    if (PyArray_DIM(distances, 2) != PyArray_DIM(heights, 1)) {
+        PyErr_Format(PyExc_ValueError, "%s: distances must be (levels, rows, cols) of the heights' shape", func);
+        return -1;
+    }
+    if (!(cell > 0.0)) {
+        PyErr_Format(PyExc_ValueError, "%s: cell must be > 0 (metres), got %g", func, cell);
+        return -1;
+    }
+    f->heights = (const float *)PyArray_DATA(heights);
+    f->levels = (const float *)PyArray_DATA(levels);
+    f->distances = (const float *)PyArray_DATA(distances);
+    f->rows = PyArray_DIM(heights, 0);
+    f->cols = PyArray_DIM(heights, 1);
+    f->nlevels = PyArray_DIM(levels, 0);
+    f->origin_x = origin_x;
+    f->origin_y = origin_y;
+    f->cell = cell;
+    return 0;
+}
+
+/* occlusion.next_level: index of the lowest level above ``height``; -1 when none is. */
+static inline npy_intp
+next_level(const Field *f, double height)
+{
+    for (npy_intp k = 0; k < f->nlevels; k++)
+        if ((double)f->levels[k] > height) return k;
+    return -1;
+}
+
+/* The cell under world (x, y), as occlusion's int(np.floor((x - origin) / cell + 0.5)); 0 when outside. */
+static inline int
+cell_of(const Field *f, double x, double y, npy_intp *row, npy_intp *col)
+{
+    double c = floor((x - f->origin_x) / f->cell + 0.5);
+    double r = floor((y - f->origin_y) / f->cell + 0.5);
+    /* Far outside the grid: not representable as an index, and outside anyway. */
+    if (!(c >= 0.0 && r >= 0.0 && c < (double)f->cols && r < (double)f->rows)) return 0;
+    *col = (npy_intp)c;
+    *row = (npy_intp)r;
+    return 1;
+}
+
+/* occlusion._horizon: tangent of the horizon elevation from (px, py, pz) along (ux, uy).
+ * Empty-space skipping: from a sample whose cell is at height h, no cell nearer than the distance
+ * to the next level above max(h, pz) can raise the horizon, so the march jumps that far (at least
+ * min_step_relative * r); once over the tallest level the horizon can only fall: it stops. */
+static double
+horizon(const Field *f, double px, double py, double pz, double ux, double uy, double r, double reach,
+        double min_step_relative)
+{
+    double best = 0.0;
+    const double tolerance = 1e-6;
+    npy_intp row, col;
+    while (r < reach) {
+        if (!cell_of(f, px + r * ux, py + r * uy, &row, &col)) break;
+        float height = f->heights[row * f->cols + col];
+        double rise = ((double)height - pz) / r;
+        if (rise > best) best = rise;
+        double above = (double)height > pz ? (double)height : pz;
+        npy_intp index = next_level(f, above + tolerance);
+        if (index < 0) break;
+        double skip = (double)f->distances[(index * f->rows + row) * f->cols + col] - 0.75 * f->cell;
+        double step = skip;
+        if (min_step_relative * r > step) step = min_step_relative * r;
+        if (0.5 * f->cell > step) step = 0.5 * f->cell;
+        r += step;
+    }
+    return best;
+}
+
+static PyObject *
+view_factors(PyObject *self, PyObject *args)
+{
+    PyObject *opoints, *owall, *onormal, *obase, *ostart, *oheights, *olevels, *odistances, *oout;
+    double origin_x, origin_y, cell, reach, min_step_relative;
+    Py_ssize_t azimuths;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOdddnddO:view_factors", &opoints, &owall, &onormal, &obase, &ostart,
+                          &oheights, &olevels, &odistances, &origin_x, &origin_y, &cell, &azimuths, &reach,
+                          &min_step_relative, &oout))
+        return NULL;
+    const char *func = "view_factors";
+    PyArrayObject *points = array_arg(func, "points", opoints, NPY_FLOAT64, 2, -1, 3, 0);
+    if (!points) return NULL;
+    npy_intp n = PyArray_DIM(points, 0);
+    PyArrayObject *wall = array_arg(func, "wall", owall, NPY_BOOL, 1, n, -1, 0);
+    PyArrayObject *normal = wall ? array_arg(func, "normal_azimuth", onormal, NPY_FLOAT64, 1, n, -1, 0) : NULL;
+    PyArrayObject *base = normal ? array_arg(func, "base_azimuth", obase, NPY_FLOAT64, 1, n, -1, 0) : NULL;
+    PyArrayObject *start = base ? array_arg(func, "start", ostart, NPY_FLOAT64, 1, n, -1, 0) : NULL;
+    PyArrayObject *out = start ? array_arg(func, "out", oout, NPY_FLOAT32, 1, n, -1, 1) : NULL;
+    if (!out) return NULL;
+    Field f;
+    if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
+    if (azimuths < 1) {
+        PyErr_Format(PyExc_ValueError, "%s: azimuths must be >= 1, got %zd", func, azimuths);
+        return NULL;
+    }
+    double *tangents = PyMem_RawMalloc((size_t)azimuths * sizeof(double));
+    if (!tangents) return PyErr_NoMemory();
+    const double *p = (const double *)PyArray_DATA(points);
+    const npy_bool *is_wall = (const npy_bool *)PyArray_DATA(wall);
+    const double *normal_azimuth = (const double *)PyArray_DATA(normal);
+    const double *base_azimuth = (const double *)PyArray_DATA(base);
+    const double *start_r = (const double *)PyArray_DATA(start);
+    float *o = (float *)PyArray_DATA(out);
+    const double k_to_angle = 2.0 * M_PI; /* numba folds 2.0 * np.pi first, then * k / azimuths */
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double px = p[3 * i], py = p[3 * i + 1], pz = p[3 * i + 2];
+        double r0 = !is_wall[i] ? 0.75 * cell : 1.5 * cell;
+        if (start_r[i] > r0) r0 = start_r[i];
+        for (Py_ssize_t k = 0; k < azimuths; k++) {
+            double phi = base_azimuth[i] + k_to_angle * (double)k / (double)azimuths;
+            if (is_wall[i] && cos(phi - normal_azimuth[i]) <= 0.0) {
+                tangents[k] = 0.0;
+                continue;
+            }
+            tangents[k] = horizon(&f, px, py, pz, cos(phi), sin(phi), r0, reach, min_step_relative);
+        }
+        double total = 0.0;
+        if (is_wall[i]) {
+            for (Py_ssize_t k = 0; k < azimuths; k++) {
+                double facing = cos(base_azimuth[i] + k_to_angle * (double)k / (double)azimuths - normal_azimuth[i]);
+                if (facing > 0.0) {
+                    double e = atan(tangents[k]);
+                    total += facing * (0.25 * M_PI - 0.5 * e - 0.25 * sin(2.0 * e));
+                }
+            }
+            o[i] = (float)(2.0 * total / (double)azimuths);
+        }
+        else {
+            /* cos^2 e over each sector, the horizon's tangent linear in azimuth (occlusion.py). */
+            for (Py_ssize_t k = 0; k < azimuths; k++) {
+                double t0 = tangents[k], t1 = tangents[(k + 1) % azimuths];
+                if (fabs(t1 - t0) > 1e-9)
+                    total += (atan(t1) - atan(t0)) / (t1 - t0);
+                else
+                    total += 1.0 / (1.0 + t0 * t0);
+            }
+            o[i] = (float)(total / (double)azimuths);
+        }
+    }
+    Py_END_ALLOW_THREADS
+    PyMem_RawFree(tangents);
+    Py_RETURN_NONE;
+}
+
+/* shading._disc_above: the fraction of a lamp's disc above a straight horizon. */
+static inline double
+disc_above(double elevation, double horizon_angle, double radius)
+{
+    if (radius <= 0.0) return horizon_angle < elevation ? 1.0 : 0.0;
+    double u = (elevation - horizon_angle) / radius;
+    if (u >= 1.0) return 1.0;
+    if (u <= -1.0) return 0.0;
+    return 0.5 + (u * sqrt(1.0 - u * u) + asin(u)) / M_PI;
+}
+
+static PyObject *
+visibility(PyObject *self, PyObject *args)
+{
+    PyObject *opoints, *oto_lamp, *odistance, *oangular, *oheights, *olevels, *odistances, *oout;
+    double origin_x, origin_y, cell;
+    if (!PyArg_ParseTuple(args, "OOOOOOOdddO:visibility", &opoints, &oto_lamp, &odistance, &oangular, &oheights,
+                          &olevels, &odistances, &origin_x, &origin_y, &cell, &oout))
+        return NULL;
+    const char *func = "visibility";
+    PyArrayObject *points = array_arg(func, "points", opoints, NPY_FLOAT64, 2, -1, 3, 0);
+    if (!points) return NULL;
+    npy_intp n = PyArray_DIM(points, 0);
+    PyArrayObject *to_lamp = array_arg(func, "to_lamp", oto_lamp, NPY_FLOAT64, 2, n, 3, 0);
+    PyArrayObject *distance = to_lamp ? array_arg(func, "lamp_distance", odistance, NPY_FLOAT64, 1, n, -1, 0) : NULL;
+    PyArrayObject *angular = distance ? array_arg(func, "angular_radius", oangular, NPY_FLOAT64, 1, n, -1, 0) : NULL;
+    PyArrayObject *out = angular ? array_arg(func, "out", oout, NPY_FLOAT32, 1, n, -1, 1) : NULL;
+    if (!out) return NULL;
+    Field f;
+    if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
+    const double *p = (const double *)PyArray_DATA(points);
+    const double *l = (const double *)PyArray_DATA(to_lamp);
+    const double *lamp_distance = (const double *)PyArray_DATA(distance);
+    const double *angular_radius = (const double *)PyArray_DATA(angular);
+    float *o = (float *)PyArray_DATA(out);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        o[i] = 1.0f;
+        double lx = l[3 * i], ly = l[3 * i + 1], lz = l[3 * i + 2];
+        double horizontal = sqrt(lx * lx + ly * ly);
+        if (horizontal < 1e-9) continue; /* the lamp straight above: nothing overhangs */
+        double ux = lx / horizontal, uy = ly / horizontal;
+        double elevation = atan2(lz, horizontal);
+        double radius = angular_radius[i];
+        double low = elevation - radius;
+        double lowest = tan(low > -1.5 ? low : -1.5);
+        double highest = elevation + radius >= 0.5 * M_PI - 1e-9 ? INFINITY : tan(elevation + radius);
+        double reach = lamp_distance[i] * horizontal; /* no occluder beyond the lamp */
+        /* Start one cell out, a little above the surface (no self-shadowing). */
+        double s = 1.0 * cell;
+        double z0 = p[3 * i + 2] + 0.5 * cell;
+        double best = -INFINITY;
+        npy_intp row, col;
+        while (s < reach) {
+            if (!cell_of(&f, p[3 * i] + s * ux, p[3 * i + 1] + s * uy, &row, &col)) break;
+            double rise = ((double)f.heights[row * f.cols + col] - z0) / s;
+            if (rise > best) {
+                best = rise;
+                if (best >= highest) break; /* the whole disc is hidden */
+            }
+            npy_intp index = next_level(&f, z0 + s * lowest);
+            if (index < 0) break; /* above everything: nothing can rise into the disc any more */
+            double skip = (double)f.distances[(index * f.rows + row) * f.cols + col] - 0.75 * cell;
+            s += skip > 0.5 * cell ? skip : 0.5 * cell;
+        }
+        if (best > lowest) o[i] = (float)disc_above(elevation, atan(best), radius);
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"view_factors", view_factors, METH_VARARGS,
+     "view_factors(points, wall, normal_azimuth, base_azimuth, start, heights, levels, distances, origin_x, "
+     "origin_y, cell, azimuths, reach, min_step_relative, out): the sky view factor of each point (occlusion.sky_view_factor) "
+     "into out float32 (N,)."},
+    {"visibility", visibility, METH_VARARGS,
+     "visibility(points, to_lamp, lamp_distance, angular_radius, heights, levels, distances, origin_x, origin_y, "
+     "cell, out): the fraction of each point's lamp disc over the height field (shading.shadow_visibility) "
+     "into out float32 (N,)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "bogie_sim.world._raster",
+    "The deferred renderer's height-field marches in C (bogie_sim/world/_raster.c), each tested against the "
+    "numba original it ports.", -1, methods,
+};
+
+PyMODINIT_FUNC
+PyInit__raster(void)
+{
+    import_array();
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,104 @@
+"""The deferred renderer's height-field marches, :mod:`bogie_sim.world._raster` (bogie_sim/world/_raster.c).
+
+The sky view factor's horizon search (:func:`bogie_sim.world.occlusion.sky_view_factor`)
+and a lamp's disc over the height field (:func:`bogie_sim.world.shading.shadow_visibility`)
+are C, compiled when the project is installed: a render worker loads a shared library
+instead of numba, its LLVM and its cache (about 3 s and 40 MB per process). Every point is
+independent, so a frame is split across :data:`threads` threads (the kernels run without
+the GIL); the result is the same whatever the split.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+__all__ = ["view_factors", "visibility", "set_threads", "threads"]
+
+try:
+    from bogie_sim.world import _raster
+except ImportError as err:  # never built, or built for another Python / NumPy
+    reason = "is not built" if isinstance(err, ModuleNotFoundError) else f"does not load ({err})"
+    raise ImportError(f"bogie_sim.world._raster (the renderer's C kernels, bogie_sim/world/_raster.c) {reason}: run "
+                      "`pip install -e .` or `python setup.py build_ext --inplace` in the project's folder") from None
+
+#: Threads a frame's points are split across: the cores this process may use. A sweep's
+#: workers set 1 (:func:`set_threads`): they already keep every core busy, one trial each.
+threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+# Fewer points than this per thread are not worth a thread's start.
+_MIN_POINTS_PER_THREAD = 4096
+
+
+def set_threads(count: int) -> None:
+    """Split each frame's points across ``count`` threads (1: the calling thread only)."""
+    global threads
+    threads = max(1, int(count))
+
+
+def _split(kernel, per_point: list[np.ndarray], shared: tuple, out: np.ndarray) -> np.ndarray:
+    """``kernel(*per_point, *shared, out)`` over contiguous blocks of the points, one block per thread."""
+    parts = min(threads, max(1, len(out) // _MIN_POINTS_PER_THREAD))
+    if parts <= 1:
+        kernel(*per_point, *shared, out)
+        return out
+    bounds = np.linspace(0, len(out), parts + 1).astype(int)
+    with ThreadPoolExecutor(parts) as pool:
+        jobs = [pool.submit(kernel, *[a[lo:hi] for a in per_point], *shared, out[lo:hi])
+                for lo, hi in zip(bounds[:-1], bounds[1:])]
+        for job in jobs:
+            job.result()
+    return out
+
+
+def _field(field) -> tuple:
+    levels, distances = field.level_distances()
+    return (field.heights, levels, distances, float(field.origin[0]), float(field.origin[1]), float(field.cell))
+
+
+def view_factors(points: np.ndarray, wall: np.ndarray, normal_azimuth: np.ndarray, base_azimuth: np.ndarray,
+                 start: np.ndarray, field, azimuths: int, reach: float, min_step_relative: float) -> np.ndarray:
+    """Sky view factor of each point, float32 (N,): the kernel behind :func:`occlusion.sky_view_factor`.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 3), float64
+    wall : ndarray, shape (N,), bool
+        Points on a vertical wall (facing ``normal_azimuth``); the others face up.
+    normal_azimuth, base_azimuth, start : ndarray, shape (N,), float64
+        The wall's outward azimuth, the first sampled azimuth, where the horizon search starts (metres).
+    field : HeightField
+    azimuths : int
+    reach : float
+        Metres.
+    min_step_relative : float
+        The march's shortest step over the distance reached.
+    """
+    per_point = [np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(wall, dtype=bool),
+                 np.ascontiguousarray(normal_azimuth, dtype=np.float64),
+                 np.ascontiguousarray(base_azimuth, dtype=np.float64), np.ascontiguousarray(start, dtype=np.float64)]
+    out = np.empty(len(per_point[0]), np.float32)
+    return _split(_raster.view_factors, per_point, (*_field(field), int(azimuths), float(reach), float(min_step_relative)),
+                  out)
+
+
+def visibility(points: np.ndarray, to_lamp: np.ndarray, lamp_distance: np.ndarray, angular_radius: np.ndarray,
+               field) -> np.ndarray:
+    """Fraction of each point's lamp disc over the height field, float32 (N,): behind :func:`shading.shadow_visibility`.
+
+    Parameters
+    ----------
+    points, to_lamp : ndarray, shape (N, 3), float64
+        World points (metres) and the unit direction to the lamp from each.
+    lamp_distance : ndarray, shape (N,), float64
+        Metres (``inf`` for a directional lamp).
+    angular_radius : ndarray, shape (N,), float64
+        The lamp's disc as seen from each point, radians (0: a point lamp).
+    field : HeightField
+    """
+    per_point = [np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(to_lamp, dtype=np.float64),
+                 np.ascontiguousarray(lamp_distance, dtype=np.float64),
+                 np.ascontiguousarray(angular_radius, dtype=np.float64)]
+    out = np.empty(len(per_point[0]), np.float32)
+    return _split(_raster.visibility, per_point, _field(field), out)
