@@ -321,3 +321,14 @@ def test_coarse_approach_and_retract_leave_the_weld_as_fine_steps_do(gantry, mon
             a = metrics.score_trial(coarse, path.points_mm, path)[key]
             b = metrics.score_trial(fine, path.points_mm, path)[key]
             assert a == pytest.approx(b, abs=tol)
+
+
+def test_an_open_loop_command_is_rolled_out_to_the_bit_of_the_stepping_loop(gantry, monkeypatch):
+    """Without an encoder the command is open loop: mujoco.rollout must step it exactly as mj_step does."""
+    path = make_path(line((-400, -350), 10, 20))
+    config = RobotConfig(friction=5.0, backlash_mm=0.2, base_offset_mm=(1.0, -1.0))
+    rolled = robot.execute(gantry, path, config, 6)
+    monkeypatch.setattr(robot, "OPEN_LOOP_ROLLOUT", False)
+    stepped = robot.execute(gantry, path, config, 6)
+    np.testing.assert_array_equal(rolled.actual_mm, stepped.actual_mm)
+    np.testing.assert_array_equal(rolled.t, stepped.t)

@@ -112,6 +112,9 @@ JOINT_MOVE_SAMPLES = 256
 # damping implicit is stable below 2, and at 0.5 the servo's response to a
 # ramp is still within a few per cent of the continuous one.
 TRANSIT_OMEGA_DT = 0.5
+# Without an encoder the servo's command does not depend on the state: it is stepped by
+# ``mujoco.rollout`` (C) instead of a Python loop of ``mj_step`` (a third of the loop's time).
+OPEN_LOOP_ROLLOUT = True
 
 APPROACH, SETTLE, WELD, RETRACT = 0, 1, 2, 3
 
@@ -691,6 +694,10 @@ def _run_servo(sim, data, axes, command, encoder, phase, site, every, out, segme
     step, floor = mujoco.mj_step, math.floor
     row = 0
     quantised = res0 > 0.0 or res1 > 0.0
+    if not quantised and OPEN_LOOP_ROLLOUT:
+        # An open-loop command: MuJoCo's rollout steps it in C, the same steps to the bit.
+        _rollout_segments(sim, data, axes, command, site, every, out, segments, dt)
+        return
     for start, stop, stride in segments:
         sim.opt.timestep = stride * dt
         for k in range(start, stop, stride):
@@ -710,4 +717,40 @@ def _run_servo(sim, data, axes, command, encoder, phase, site, every, out, segme
                 out[row, 0] = site_xpos[site, 0]
                 out[row, 1] = site_xpos[site, 1]
                 row += 1
+    sim.opt.timestep = dt
+
+
+def _rollout_segments(sim, data, axes, command, site, every, out, segments, dt) -> None:
+    """:func:`_run_servo` without an encoder: each segment one ``mujoco.rollout`` call, the tip from the states.
+
+    The rollout returns the state after each step; the tip recorded at tick
+    ``k`` is that of the state the step of tick ``k`` starts from (the one
+    before it), put through MuJoCo's kinematics as ``mj_step`` does.
+    """
+    from mujoco import rollout
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(sim, spec))
+    qpos_at = 1  # the state vector: time, then qpos
+    scratch = mujoco.MjData(sim)
+    row = 0
+    for start, stop, stride in segments:
+        ticks = np.arange(start, stop, stride)
+        if not len(ticks):
+            continue
+        sim.opt.timestep = stride * dt
+        control = np.tile(data.ctrl, (len(ticks), 1))
+        control[:, axes[0].actuator] = command[ticks, 0]
+        control[:, axes[1].actuator] = command[ticks, 1]
+        mujoco.mj_getState(sim, data, state, spec)
+        # The solver's warm start carries over, as it does from one mj_step to the next.
+        after, _ = rollout.rollout(sim, data, state[None], control[None],
+                                   initial_warmstart=data.qacc_warmstart[None].copy())
+        before = np.concatenate([state[None], after[0, :-1]])
+        for index in np.flatnonzero(ticks % every == 0):
+            scratch.qpos[:] = before[index, qpos_at:qpos_at + sim.nq]
+            mujoco.mj_kinematics(sim, scratch)
+            out[row] = scratch.site_xpos[site, :2]
+            row += 1
+        _check_warnings(data)
     sim.opt.timestep = dt
