@@ -118,12 +118,20 @@ class HeightField:
         return self._smooth
 
     def distance_to(self, level: float) -> np.ndarray:
-        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level."""
+        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level.
+
+        A level of the field (above the table) is a row of :meth:`level_distances`' stack, not a copy of it.
+        """
         key = float(level)
+        if key not in self._distances and self._stack is None and level > 0:
+            self.level_distances()
         if key not in self._distances:
-            taller = (self.heights >= level).astype(np.uint8)
-            self._distances[key] = cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5) * np.float32(self.cell)
+            self._distances[key] = self._distance_map(level)
         return self._distances[key]
+
+    def _distance_map(self, level: float, out: np.ndarray | None = None) -> np.ndarray:
+        taller = (self.heights >= level).astype(np.uint8)
+        return np.multiply(cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5), np.float32(self.cell), out=out)
 
     def clearance(self, xy: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Distance from points at heights ``z`` to the nearest cell taller than them (inf: none)."""
@@ -192,9 +200,11 @@ class HeightField:
         if self._stack is None:
             levels = self.distinct_levels()
             levels = levels[levels > 0].astype(np.float32)
-            stack = np.stack([self.distance_to(level) for level in levels]) if len(levels) else \
-                np.zeros((0, *self.heights.shape), np.float32)
-            self._stack = (levels, np.ascontiguousarray(stack))
+            # Each level's map made in place in the stack, which distance_to hands out: one copy of each.
+            stack = np.empty((len(levels), *self.heights.shape), np.float32)
+            for index, level in enumerate(levels):
+                self._distances[float(level)] = self._distance_map(level, out=stack[index])
+            self._stack = (levels, stack)
         return self._stack
 
     def sample(self, xy: np.ndarray) -> np.ndarray:

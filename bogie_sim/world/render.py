@@ -147,29 +147,40 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     else:
         rgb = np.zeros((*depth.shape, 3), np.float32)
     albedo = _render_pass(scene, renderer, data, cam_id, lamps=False, ambient=(1.0, 1.0, 1.0))
+    colour = albedo[surface].astype(np.float32) / 255.0
+    del albedo
+    # The big per-pixel arrays are dropped as soon as they are used: a 1280x960 frame's (H, W, 3)
+    # float64 points alone are 30 MB, and a worker's peak memory is the sum of what is alive at once.
     every_point = pixel_points(canvas, depth)
-    points = every_point[surface]
-    normals = surface_normals(points, field)
     if scene.config.render.ambient_occlusion:
         sky = _sky(scene, canvas, depth, every_point)[surface]
     else:
-        sky = np.ones(len(points), np.float32)
+        sky = np.ones(len(colour), np.float32)
+    points = every_point[surface]
+    del every_point
+    normals = surface_normals(points, field)
     material = model.geom_matid[geom_ids[surface]]
     has_material = material >= 0
     specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
     shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
+    del material, has_material
     camera_pos = -canvas.R.T @ canvas.t
     lamps = scene_lamps(model, data)
-    colour = albedo[surface].astype(np.float32) / 255.0
-    lit = np.empty_like(colour)
     # A chunk of points at a time: each point is lit alone, and a whole 1280x960 frame's
     # temporaries at once (a dozen (N, 3) float64 arrays per lamp) would double a worker's peak memory.
+    # Each chunk's light replaces its albedo in place.
     for chunk in range(0, len(points), SHADE_CHUNK):
         part = slice(chunk, chunk + SHADE_CHUNK)
-        lit[part] = shade(colour[part], points[part], normals[part], sky[part], model.vis.headlight.ambient, lamps,
-                          camera_pos, specular[part], shininess[part], field)
-    rgb[surface] = lit
-    return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+        colour[part] = shade(colour[part], points[part], normals[part], sky[part], model.vis.headlight.ambient, lamps,
+                             camera_pos, specular[part], shininess[part], field)
+    del points, normals, sky, specular, shininess
+    rgb[surface] = colour
+    del colour
+    # rint(rgb * 255) clipped to 8 bits, in place (the same float32 operations as out of place).
+    np.multiply(rgb, np.float32(255.0), out=rgb)
+    np.rint(rgb, out=rgb)
+    np.clip(rgb, 0, 255, out=rgb)
+    return rgb.astype(np.uint8)
 
 
 def _sky(scene: Scene, canvas, depth: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
