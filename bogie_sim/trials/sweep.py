@@ -180,7 +180,27 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
                     # reason to stop the other trials: it is stored with its error and
                     # shown in the report, and a rerun does not try it again.
                     records.append(failed_record(trial_id, config, method, err, warned))
+    _release_freed_memory()
     return records
+
+
+def _release_freed_memory() -> None:
+    """Hand the heap's free pages back to the system (glibc's ``malloc_trim``) once a scene's trials are done.
+
+    A trial frees most of what it allocates (a frame's per-pixel arrays, the
+    detector's stages), but the allocator keeps the freed pages and a
+    worker's resident memory creeps up trial after trial by the heap's
+    fragmentation (measured: 480 -> 570 MB over 8 trials at 640x480, 85 MB
+    handed back by one trim). Elsewhere than glibc this does nothing.
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
 
 
 def _geometry_order(group: list[SweepTrial]) -> tuple:
