@@ -48,10 +48,11 @@ def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
             assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
             if name != "second":
                 assert scene.height_field() is field, "the same geometry's height field was made again"
-                # ... and what depends on the geometry and the view alone (sky view factor, gap coverage).
+                # ... and what depends on the geometry and the view alone (sky view factor, gap coverage,
+                # MuJoCo's depth and segmentation passes).
                 assert all(scene_mod._LAST[kind] is kept[kind] for kind in kept), "a view's sky or coverage was made again"
             field = scene.height_field()
-            kept = {kind: scene_mod._LAST[kind] for kind in ("sky", "gap_coverage")}
+            kept = {kind: scene_mod._LAST[kind] for kind in ("sky", "gap_coverage", "depth_segmentation")}
     for name, config in (("second", second), ("third", third), ("fourth", fourth)):
         _forget_everything()
         with scene_mod.build(config) as scene:
@@ -59,6 +60,30 @@ def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
             assert next(iter(scene._renderers.values())) is not context and scene.height_field() is not field
         _frames_equal(reused[name], fresh)
     assert not np.array_equal(reused["second"].rgb, reused["third"].rgb)
+
+
+def test_a_robot_moved_into_view_is_rendered_again_not_taken_over():
+    """The depth and segmentation are kept by what MuJoCo draws them from: a torch over the plates is a new pass."""
+    import mujoco
+
+    # Without the sky view factor, which is kept by the depth it sees anyway (and costs most of a first render).
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "straight"},
+                                              "render": {"ambient_occlusion": False}})
+    _forget_everything()
+    with scene_mod.build(config) as scene:
+        parked = render.capture(scene)
+        kept = scene_mod._LAST["depth_segmentation"]
+        data = scene.new_data()
+        for joint, value in (("x", 0.0), ("x_motor", 0.0), ("y", 0.0), ("y_motor", 0.0)):
+            data.qpos[scene.model.joint(joint).qposadr[0]] = value
+        mujoco.mj_forward(scene.model, data)
+        over = render.capture(scene, data=data)
+        assert scene_mod._LAST["depth_segmentation"] is not kept
+        assert (over.labels != parked.labels).any() and (over.depth < parked.depth).any()  # the torch is in view
+    _forget_everything()
+    with scene_mod.build(config) as scene:
+        fresh = render.capture(scene, data=data)
+    _frames_equal(over, fresh)
 
 
 def test_methods_sharing_one_frame_give_the_metrics_of_their_own_trials():

@@ -335,6 +335,49 @@ def seam_in_view(camera: CameraModel, truth, depth: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- capture
+def _depth_and_segmentation(renderer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The depth (float32, ``inf`` where nothing is hit), geom id (0 elsewhere) and is-a-geom of each canvas pixel.
+
+    Read only, by every scene that takes them over.
+    """
+    renderer.enable_depth_rendering()
+    depth = renderer.render()
+    renderer.disable_depth_rendering()
+    renderer.enable_segmentation_rendering()
+    segmentation = renderer.render()
+    renderer.disable_segmentation_rendering()
+    is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+    geom_ids = np.where(is_geom, segmentation[..., 0], 0)
+    depth = np.where(segmentation[..., 0] >= 0, depth, np.inf).astype(np.float32)
+    for array in (depth, geom_ids, is_geom):
+        array.flags.writeable = False
+    return depth, geom_ids, is_geom
+
+
+def _geometry_digest(model: mujoco.MjModel, data: mujoco.MjData, cam_id: int, renderer) -> tuple:
+    """What MuJoCo's depth and segmentation passes draw from: every geom's shape, pose and visibility, the meshes,
+    the camera and the depth range; ``()`` (never kept) for a model with parts drawn from more (flex, skin,
+    height field, spatial tendon).
+
+    Light, textures and material colours are not in it: they change the colour passes only.
+    """
+    if model.nflex or model.nskin or model.nhfield or (model.ntendon and np.any(data.ten_wrapnum)):
+        return ()
+    import hashlib
+
+    digest = hashlib.sha256()
+    visible = model.geom_rgba[:, 3] * np.where(model.geom_matid >= 0, model.mat_rgba[model.geom_matid, 3], 1.0)
+    arrays = (model.geom_type, model.geom_size, model.geom_dataid, model.geom_group, visible, data.geom_xpos,
+              data.geom_xmat, model.mesh_vert, model.mesh_face, model.mesh_vertadr, model.mesh_faceadr,
+              data.cam_xpos[cam_id], data.cam_xmat[cam_id], model.cam_fovy[cam_id], model.cam_projection[cam_id],
+              model.cam_intrinsic[cam_id], model.cam_sensorsize[cam_id], model.cam_resolution[cam_id],
+              np.array([model.stat.extent, model.vis.map.znear, model.vis.map.zfar, renderer.width, renderer.height,
+                        cam_id], dtype=np.float64))
+    for array in arrays:
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return (digest.hexdigest(),)
+
+
 def _scene_camera(scene: Scene, camera: str):
     if camera not in scene.scene_cameras:
         raise ValueError(
@@ -387,17 +430,13 @@ def capture(
     # MuJoCo's camera renders the canvas (scene.build set its fovy): same focal length, larger.
     renderer = renderer_for(scene, *scene_camera.canvas_size)
     renderer.update_scene(data, camera=cam_id, scene_option=_render_option())
-    renderer.enable_depth_rendering()
-    depth = renderer.render()
-    renderer.disable_depth_rendering()
-    renderer.enable_segmentation_rendering()
-    segmentation = renderer.render()
-    renderer.disable_segmentation_rendering()
-
-    is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
-    geom_ids = np.where(is_geom, segmentation[..., 0], 0)
+    # Depth and segmentation follow the geometry and the view alone: the trials of an appearance
+    # sweep (other light, finish, noise) take them over from the last scene instead of two passes.
+    digest = _geometry_digest(model, data, cam_id, renderer)
+    depth, geom_ids, is_geom = scene.kept_for_geometry(
+        "depth_segmentation", digest, lambda: _depth_and_segmentation(renderer))
+    depth = depth.copy()  # the frame's own, writable as before; the kept one stays as rendered
     labels = np.where(is_geom, scene.geom_labels[geom_ids], LABELS["background"]).astype(np.uint8)
-    depth = np.where(segmentation[..., 0] >= 0, depth, np.inf).astype(np.float32)
     pose = pose_from_data(model, data, camera)
     canvas = scene_camera.canvas_at(*pose)
     options = scene.config.render

@@ -172,6 +172,17 @@ class Scene:
         view = (int(camera.width), int(camera.height), depth.shape, digest.hexdigest())
         return _last_of((kind, self.config.workpiece.model_dump_json(), self.seed, view, *key), make)
 
+    def kept_for_geometry(self, kind: str, digest: tuple, make):
+        """``make()``, or its value kept from the last scene whose model draws the same ``digest``.
+
+        For what MuJoCo renders from the geometry and the view alone (depth,
+        segmentation): ``digest`` holds everything it is drawn from
+        (:func:`bogie_sim.world.render`'s), an empty one is never kept.
+        """
+        if not digest:
+            return make()
+        return _last_of((kind, *digest), make)
+
     def new_data(self) -> mujoco.MjData:
         """Fresh ``MjData`` with the robot parked (:attr:`park_qpos`) and kinematics computed."""
         data = mujoco.MjData(self.model)
