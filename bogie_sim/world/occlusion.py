@@ -352,10 +352,15 @@ def pixel_points(camera, depth: np.ndarray) -> np.ndarray:
     """
     h, w = depth.shape
     K = camera.K
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     z = np.where(np.isfinite(depth), depth, np.nan).astype(np.float64)
+    # A column and a row of pixel coordinates broadcast against z: the (H, W) grids are never made,
+    # and the camera points are moved to the origin in place (a 1280x960 frame's points are 30 MB).
+    u = np.arange(w, dtype=np.float64)[None, :]
+    v = np.arange(h, dtype=np.float64)[:, None]
     cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
-    return (cam - camera.t) @ camera.R  # R^T (x_cam - t), row-wise
+    del z
+    cam -= camera.t
+    return cam @ camera.R  # R^T (x_cam - t), row-wise
 
 
 def surface_normals(points: np.ndarray, field: HeightField) -> np.ndarray:
