@@ -132,8 +132,9 @@ def _render_pass(scene: Scene, renderer, data, cam_id: int, lamps: bool = True,
         model.vis.headlight.ambient[:] = saved_ambient
 
 
-#: Points shaded at a time (:func:`_deferred`).
-SHADE_CHUNK = 1 << 17
+#: Points shaded at a time (:func:`_deferred`): a chunk's temporaries (a dozen (N, 3) float64 arrays per lamp)
+#: are 10 MB at this size.
+SHADE_CHUNK = 1 << 15
 
 
 def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_ids) -> np.ndarray:
