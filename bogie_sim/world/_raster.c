@@ -50,6 +50,20 @@ array_arg(const char *func, const char *name, PyObject *obj, int typenum, int nd
     return a;
 }
 
+/* ``count`` 1-D arrays of ``n`` rows each, of ``typenums[k]``; the last is the output (writable). Their data in
+ * ``data``; -1 with an error set on the first that is not as expected. */
+static int
+vector_args(const char *func, npy_intp n, int count, const char *const *names, PyObject *const *objs,
+            const int *typenums, void **data)
+{
+    for (int k = 0; k < count; k++) {
+        PyArrayObject *a = array_arg(func, names[k], objs[k], typenums[k], 1, n, -1, k == count - 1);
+        if (!a) return -1;
+        data[k] = PyArray_DATA(a);
+    }
+    return 0;
+}
+
 /* The height field as the kernels read it: heights (rows, cols), ascending levels (L,), and per
  * level the distance to the nearest cell that high (L, rows, cols); all float32. */
 typedef struct {
@@ -153,12 +167,11 @@ view_factors(PyObject *self, PyObject *args)
     PyArrayObject *points = array_arg(func, "points", opoints, NPY_FLOAT64, 2, -1, 3, 0);
     if (!points) return NULL;
     npy_intp n = PyArray_DIM(points, 0);
-    PyArrayObject *wall = array_arg(func, "wall", owall, NPY_BOOL, 1, n, -1, 0);
-    PyArrayObject *normal = wall ? array_arg(func, "normal_azimuth", onormal, NPY_FLOAT64, 1, n, -1, 0) : NULL;
-    PyArrayObject *base = normal ? array_arg(func, "base_azimuth", obase, NPY_FLOAT64, 1, n, -1, 0) : NULL;
-    PyArrayObject *start = base ? array_arg(func, "start", ostart, NPY_FLOAT64, 1, n, -1, 0) : NULL;
-    PyArrayObject *out = start ? array_arg(func, "out", oout, NPY_FLOAT32, 1, n, -1, 1) : NULL;
-    if (!out) return NULL;
+    const char *names[] = {"wall", "normal_azimuth", "base_azimuth", "start", "out"};
+    PyObject *objs[] = {owall, onormal, obase, ostart, oout};
+    const int types[] = {NPY_BOOL, NPY_FLOAT64, NPY_FLOAT64, NPY_FLOAT64, NPY_FLOAT32};
+    void *data[5];
+    if (vector_args(func, n, 5, names, objs, types, data) < 0) return NULL;
     Field f;
     if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
     if (azimuths < 1) {
@@ -168,11 +181,9 @@ view_factors(PyObject *self, PyObject *args)
     double *tangents = PyMem_RawMalloc((size_t)azimuths * sizeof(double));
     if (!tangents) return PyErr_NoMemory();
     const double *p = (const double *)PyArray_DATA(points);
-    const npy_bool *is_wall = (const npy_bool *)PyArray_DATA(wall);
-    const double *normal_azimuth = (const double *)PyArray_DATA(normal);
-    const double *base_azimuth = (const double *)PyArray_DATA(base);
-    const double *start_r = (const double *)PyArray_DATA(start);
-    float *o = (float *)PyArray_DATA(out);
+    const npy_bool *is_wall = data[0];
+    const double *normal_azimuth = data[1], *base_azimuth = data[2], *start_r = data[3];
+    float *o = data[4];
     const double k_to_angle = 2.0 * M_PI; /* numba folds 2.0 * np.pi first, then * k / azimuths */
     Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = 0; i < n; i++) {
@@ -239,17 +250,18 @@ visibility(PyObject *self, PyObject *args)
     if (!points) return NULL;
     npy_intp n = PyArray_DIM(points, 0);
     PyArrayObject *to_lamp = array_arg(func, "to_lamp", oto_lamp, NPY_FLOAT64, 2, n, 3, 0);
-    PyArrayObject *distance = to_lamp ? array_arg(func, "lamp_distance", odistance, NPY_FLOAT64, 1, n, -1, 0) : NULL;
-    PyArrayObject *angular = distance ? array_arg(func, "angular_radius", oangular, NPY_FLOAT64, 1, n, -1, 0) : NULL;
-    PyArrayObject *out = angular ? array_arg(func, "out", oout, NPY_FLOAT32, 1, n, -1, 1) : NULL;
-    if (!out) return NULL;
+    if (!to_lamp) return NULL;
+    const char *names[] = {"lamp_distance", "angular_radius", "out"};
+    PyObject *objs[] = {odistance, oangular, oout};
+    const int types[] = {NPY_FLOAT64, NPY_FLOAT64, NPY_FLOAT32};
+    void *data[3];
+    if (vector_args(func, n, 3, names, objs, types, data) < 0) return NULL;
     Field f;
     if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
     const double *p = (const double *)PyArray_DATA(points);
     const double *l = (const double *)PyArray_DATA(to_lamp);
-    const double *lamp_distance = (const double *)PyArray_DATA(distance);
-    const double *angular_radius = (const double *)PyArray_DATA(angular);
-    float *o = (float *)PyArray_DATA(out);
+    const double *lamp_distance = data[0], *angular_radius = data[1];
+    float *o = data[2];
     Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = 0; i < n; i++) {
         o[i] = 1.0f;
