@@ -2,8 +2,9 @@
 
 The sky view factor's horizon search (:func:`bogie_sim.world.occlusion.sky_view_factor`)
 and a lamp's disc over the height field (:func:`bogie_sim.world.shading.shadow_visibility`)
-are C, compiled when the project is installed: a render worker loads a shared library
-instead of numba, its LLVM and its cache (about 3 s and 40 MB per process). Every point is
+are C, compiled when the project is installed: a render loads a shared library instead of
+numba, its LLVM and its cache (measured on a 640x480 `bogie-sim render`: 1 s and 105 MB less
+per process, the same image bytes). Every point is
 independent, so a frame is split across :data:`threads` threads (the kernels run without
 the GIL); the result is the same whatever the split.
 """
