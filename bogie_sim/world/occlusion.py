@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numba import njit, prange
 
 __all__ = [
     "HeightField",
@@ -119,12 +118,20 @@ class HeightField:
         return self._smooth
 
     def distance_to(self, level: float) -> np.ndarray:
-        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level."""
+        """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level.
+
+        A level of the field (above the table) is a row of :meth:`level_distances`' stack, not a copy of it.
+        """
         key = float(level)
+        if key not in self._distances and self._stack is None and level > 0:
+            self.level_distances()
         if key not in self._distances:
-            taller = (self.heights >= level).astype(np.uint8)
-            self._distances[key] = cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5) * np.float32(self.cell)
+            self._distances[key] = self._distance_map(level)
         return self._distances[key]
+
+    def _distance_map(self, level: float, out: np.ndarray | None = None) -> np.ndarray:
+        taller = (self.heights >= level).astype(np.uint8)
+        return np.multiply(cv2.distanceTransform(1 - taller, cv2.DIST_L2, 5), np.float32(self.cell), out=out)
 
     def clearance(self, xy: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Distance from points at heights ``z`` to the nearest cell taller than them (inf: none)."""
@@ -193,9 +200,11 @@ class HeightField:
         if self._stack is None:
             levels = self.distinct_levels()
             levels = levels[levels > 0].astype(np.float32)
-            stack = np.stack([self.distance_to(level) for level in levels]) if len(levels) else \
-                np.zeros((0, *self.heights.shape), np.float32)
-            self._stack = (levels, np.ascontiguousarray(stack))
+            # Each level's map made in place in the stack, which distance_to hands out: one copy of each.
+            stack = np.empty((len(levels), *self.heights.shape), np.float32)
+            for index, level in enumerate(levels):
+                self._distances[float(level)] = self._distance_map(level, out=stack[index])
+            self._stack = (levels, stack)
         return self._stack
 
     def sample(self, xy: np.ndarray) -> np.ndarray:
@@ -268,84 +277,6 @@ def height_field(plates, extent_m: tuple[float, float, float, float], cell: floa
     return HeightField(heights, (xmin, ymin), cell, levels=levels)
 
 
-@njit(cache=True)
-def next_level(levels, height):  # pragma: no cover - numba
-    """Index of the lowest of the ascending ``levels`` above ``height``; -1 when none is."""
-    for k in range(levels.shape[0]):
-        if levels[k] > height:
-            return k
-    return -1
-
-
-@njit(cache=True)
-def _horizon(px, py, pz, ux, uy, r, reach, heights, levels, distances, origin_x, origin_y, cell):  # pragma: no cover
-    """Tangent of the horizon elevation from ``(px, py, pz)`` along ``(ux, uy)`` (0: the horizontal).
-
-    Empty-space skipping: from a sample whose cell is at height ``h``, no
-    cell nearer than the distance to the next height level above
-    ``max(h, pz)`` can raise the horizon, so the march jumps that far
-    (sphere tracing on the level's distance transform). Once over the
-    tallest level the horizon can only fall: the march stops.
-    """
-    rows, cols = heights.shape
-    best = 0.0
-    tolerance = 1e-6
-    while r < reach:
-        col = int(np.floor((px + r * ux - origin_x) / cell + 0.5))
-        row = int(np.floor((py + r * uy - origin_y) / cell + 0.5))
-        if row < 0 or col < 0 or row >= rows or col >= cols:
-            break
-        height = heights[row, col]
-        rise = (height - pz) / r
-        if rise > best:
-            best = rise
-        index = next_level(levels, max(height, pz) + tolerance)
-        if index < 0:
-            break
-        skip = distances[index, row, col] - 0.75 * cell
-        r += max(skip, MIN_STEP_RELATIVE * r, 0.5 * cell)
-    return best
-
-
-@njit(cache=True, parallel=True)
-def _view_factors(points, wall, normal_azimuth, base_azimuth, start, heights, levels, distances, origin_x,
-                  origin_y, cell, azimuths, reach):  # pragma: no cover - numba
-    count = points.shape[0]
-    out = np.empty(count, np.float32)
-    for i in prange(count):
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        r0 = max(0.75 * cell if not wall[i] else 1.5 * cell, start[i])
-        tangents = np.empty(azimuths)
-        for k in range(azimuths):
-            phi = base_azimuth[i] + 2.0 * np.pi * k / azimuths
-            if wall[i] and np.cos(phi - normal_azimuth[i]) <= 0.0:
-                tangents[k] = 0.0
-                continue
-            tangents[k] = _horizon(px, py, pz, np.cos(phi), np.sin(phi), r0, reach, heights, levels, distances,
-                                   origin_x, origin_y, cell)
-        total = 0.0
-        if wall[i]:
-            for k in range(azimuths):
-                facing = np.cos(base_azimuth[i] + 2.0 * np.pi * k / azimuths - normal_azimuth[i])
-                if facing > 0.0:
-                    e = np.arctan(tangents[k])
-                    total += facing * (0.25 * np.pi - 0.5 * e - 0.25 * np.sin(2.0 * e))
-            out[i] = 2.0 * total / azimuths
-        else:
-            # cos^2 e = 1 / (1 + t^2), integrated over each sector with the
-            # horizon's tangent linear in azimuth between its two samples
-            # (exact for a straight wall near the sector's ends' bisector;
-            # the mean of 1/(1+t^2) over a linear t is d(atan t) / dt).
-            for k in range(azimuths):
-                t0, t1 = tangents[k], tangents[(k + 1) % azimuths]
-                if abs(t1 - t0) > 1e-9:
-                    total += (np.arctan(t1) - np.arctan(t0)) / (t1 - t0)
-                else:
-                    total += 1.0 / (1.0 + t0 * t0)
-            out[i] = total / azimuths
-    return out
-
-
 def sky_view_factor(
     points_m: np.ndarray,
     field: HeightField,
@@ -396,9 +327,12 @@ def sky_view_factor(
         return np.zeros(0, np.float32)
     start = np.zeros(len(points)) if clear_m is None else np.maximum(np.asarray(clear_m, float) - field.cell, 0.0)
     base = np.zeros(len(points)) if base_azimuth is None else np.asarray(base_azimuth, float)
-    levels, distances = field.level_distances()
-    return _view_factors(points, wall, azimuth, base, start, field.heights, levels, distances, field.origin[0], field.origin[1],
-                         field.cell, int(azimuths), float(reach_m))
+    # The horizon search (empty-space skipping on each level's distance map, stopping over the tallest
+    # level) is C: bogie_sim/world/_raster.c.
+    from bogie_sim.world import raster
+
+    return raster.view_factors(points, wall, azimuth, base, start, field, int(azimuths), float(reach_m),
+                               MIN_STEP_RELATIVE)
 
 
 def pixel_points(camera, depth: np.ndarray) -> np.ndarray:
@@ -418,10 +352,15 @@ def pixel_points(camera, depth: np.ndarray) -> np.ndarray:
     """
     h, w = depth.shape
     K = camera.K
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     z = np.where(np.isfinite(depth), depth, np.nan).astype(np.float64)
+    # A column and a row of pixel coordinates broadcast against z: the (H, W) grids are never made,
+    # and the camera points are moved to the origin in place (a 1280x960 frame's points are 30 MB).
+    u = np.arange(w, dtype=np.float64)[None, :]
+    v = np.arange(h, dtype=np.float64)[:, None]
     cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=-1)
-    return (cam - camera.t) @ camera.R  # R^T (x_cam - t), row-wise
+    del z
+    cam -= camera.t
+    return cam @ camera.R  # R^T (x_cam - t), row-wise
 
 
 def surface_normals(points: np.ndarray, field: HeightField) -> np.ndarray:
