@@ -10,7 +10,6 @@ the shop sweep's 1 mm bound with the correction and refused as "not
 seam-like" (its floor too shallow) without it.
 """
 
-import json
 from math import erf, sqrt, pi
 
 import numpy as np
@@ -18,8 +17,7 @@ import pytest
 from scipy.ndimage import gaussian_filter1d
 
 from bogie_sim.learned.score import score_item
-from bogie_sim.trials.dataset import dataset_items, render_item
-from bogie_sim.trials.sweep import load_sweep
+from dev_scenes import render_dev_scenes
 
 
 @pytest.mark.parametrize("width, sigma", [(1.5, 1.0), (3.0, 1.2), (6.0, 1.0)])
@@ -37,16 +35,7 @@ def test_blurred_slot_depth_and_edge_width(width, sigma):
 @pytest.fixture(scope="module")
 def narrow_tees(tmp_path_factory):
     out = tmp_path_factory.mktemp("narrow")
-    sweep, base = load_sweep("experiments/dev_sweeps/shop_train.toml")
-    (out / "items").mkdir()
-    records = []
-    for item in dataset_items(sweep, base, limit=12):
-        if item.item_id in {"p0009-s71000", "p0011-s71000"}:
-            record = render_item(item, out)
-            (out / "items" / f"{item.item_id}.json").write_text(json.dumps(record))
-            records.append(record)
-    assert len(records) == 2
-    return out, records
+    return out, render_dev_scenes(out, {"p0009-s71000", "p0011-s71000"})
 
 
 def test_a_gap_narrower_than_the_blur_is_found(narrow_tees):

@@ -9,35 +9,20 @@ within 0.3 mm of the truth elsewhere: within 1 mm (the shop sweep's success
 bound) everywhere means the end stops at the plates' end to a pixel or so.
 """
 
-import json
-
 import cv2
 import pytest
 
 import pipeline
 from bogie_sim.config import load_experiment, with_overrides
 from bogie_sim.learned.score import score_item
-from bogie_sim.trials.dataset import dataset_items, render_item
-from bogie_sim.trials.sweep import load_sweep
 from bogie_sim.world import render, scene
-
-SWEEP = "experiments/dev_sweeps/shop_train.toml"
+from dev_scenes import render_dev_scenes
 
 
 @pytest.fixture(scope="module")
 def items(tmp_path_factory):
     out = tmp_path_factory.mktemp("plate_ends")
-    sweep, base = load_sweep(SWEEP)
-    wanted = {"p0006-s71000", "p0055-s71000"}
-    records = []
-    for item in dataset_items(sweep, base, limit=56):
-        if item.item_id in wanted:
-            record = render_item(item, out)
-            (out / "items").mkdir(exist_ok=True)
-            (out / "items" / f"{item.item_id}.json").write_text(json.dumps(record))
-            records.append(record)
-    assert len(records) == 2
-    return out, records
+    return out, render_dev_scenes(out, {"p0006-s71000", "p0055-s71000"})
 
 
 def test_the_seam_stops_where_the_plates_end(items):
