@@ -96,6 +96,11 @@ class MisalignmentConfig(Strict):
 
 
 class WorkpieceConfig(Strict):
+    kind: Literal["joint", "plate", "none"] = Field(
+        "joint", description="What lies on the table: the joint (core and platband, the seam between them), one "
+        "plate alone (the core, in surface.core's finish: no seam, its edges only) or nothing (the blank table: no "
+        "seam). A seam-free scene's truth holds no seam; a trial on it succeeds when no seam is reported "
+        "(README 'Seam-free scenes').")
     profile: Literal["straight", "parabolic", "spline"] = "straight"
     joint: Literal["butt", "tee"] = "butt"
     # Up to 2 m: seams longer than the default table and gantry travel scale both
@@ -556,6 +561,13 @@ class ExperimentConfig(Strict):
     def _image_source_exists(self):
         if self.pipeline.camera == "hand_eye" and not self.hand_eye.enabled:
             raise ValueError("pipeline.camera = 'hand_eye' needs hand_eye.enabled = true")
+        return self
+
+    @model_validator(mode="after")
+    def _scan_needs_a_seam(self):
+        if self.scan.enabled and self.workpiece.kind != "joint":
+            raise ValueError(f"scan.enabled = true follows a seam: workpiece.kind = {self.workpiece.kind!r} has "
+                             "none (set workpiece.kind = 'joint' or scan.enabled = false)")
         return self
 
     @model_validator(mode="after")

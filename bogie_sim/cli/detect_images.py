@@ -31,8 +31,8 @@ def load_truth(path: Path) -> dict:
 
     data = read_json(path, "truth file", TruthFileError)
     seams = data.get("seams") if isinstance(data, dict) else None
-    if not isinstance(seams, list) or not seams:
-        raise TruthFileError(f"{path}: field 'seams' must be a non-empty list (as written by `bogie-sim render`)")
+    if not isinstance(seams, list):
+        raise TruthFileError(f"{path}: field 'seams' must be a list (as written by `bogie-sim render`)")
     for i, seam in enumerate(seams):
         for key in ("points_mm", "points_px"):
             points = np.asarray(seam.get(key, []), dtype=float)
@@ -193,6 +193,9 @@ def _vision_error(detection, truth: dict, camera, plane_z_mm: float) -> dict:
     import pipeline
     from pipeline.plane import seam_record
 
+    if not truth["seams"]:
+        # A seam-free scene's truth (`"seams": []`): whatever was found is a false seam.
+        return {"seam_free": {"false_seams": float(len(detection.seams))}}
     if not detection.found:
         return {"px": {"coverage": 0.0}}
     seam = detection.seams[0]

@@ -87,7 +87,9 @@ def cmd_dataset_score(args) -> int:
     for method, s in result["summary"].items():
         print(f"{method}: {s['success']}/{s['items']} within {args.max_cte_mm:g} mm "
               f"({100 * s['success_rate']:.0f} %), diffuse light {s['diffuse_success']}/{s['diffuse_items']}, "
-              f"found {s['found']}, median max CTE {s['median_cte_max_mm']:.2f} mm, median {s['median_ms']:.0f} ms")
+              f"found {s['found']}, median max CTE {s['median_cte_max_mm']:.2f} mm, median {s['median_ms']:.0f} ms"
+              + (f", false seams on {s['false_seam_items']}/{s['seam_free_items']} seam-free items"
+                 if s["seam_free_items"] else ""))
     if out is not None:
         write_json_atomic(out, result)
     return 0

@@ -342,7 +342,9 @@ def _sweep_and_report(args, sweep, base, report: bool = True) -> int:
     _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
     _check_scheduler(args.scheduler)
     output_dir(args.out, "--out")
-    store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep)
+    _check_count(args.limit, "--limit", 1)
+    store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep,
+                      limit=args.limit)
     print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")
     if report:
         print(f"report: {report_sweep(sweep, base, args.out, worst_k=args.worst, source=args.sweep)}")
@@ -355,6 +357,7 @@ def cmd_sweep(args) -> int:
     _check_workers(args.workers)
     _check_count(args.worst, "--worst", 0)
     sweep, base = load_sweep(args.sweep)
+    base = apply_sets(base, args.set, args.sweep)
     _check_methods(sweep.methods or [base.pipeline.detector.method], flag=f"{args.sweep}: methods")
     return _sweep_and_report(args, sweep, base, report=not args.no_report)
 
@@ -366,6 +369,7 @@ def cmd_compare(args) -> int:
     _check_workers(args.workers)
     _check_count(args.worst, "--worst", 0)
     sweep, base = load_sweep(args.sweep)
+    base = apply_sets(base, args.set, args.sweep)
     methods = args.methods.split(",") if args.methods else pipeline.available_methods()
     _check_methods(methods, flag="--methods")
     sweep = sweep.model_copy(update={"methods": methods, "name": f"{sweep.name}-compare"})
@@ -539,6 +543,13 @@ def _add_cost_options(p) -> None:
                    help="run even when the estimated cost is above the budget (docs/guard.md)")
 
 
+def _add_sweep_run_options(p) -> None:
+    """``--set`` on a sweep's base experiment (after its [overrides]: every point), and ``--limit`` on the trials run now."""
+    add_set_argument(p)
+    p.add_argument("--limit", type=int, help="run at most N trials not yet stored, in the sweep's order (the same "
+                                             "command again goes on with the next ones)")
+
+
 def _add_param_option(p) -> None:
     """``--param NAME=VALUE``: a field of the detector setting (:func:`bogie_sim.config.with_detector`)."""
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
@@ -631,6 +642,7 @@ def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port: run the trials on that cluster")
     p.add_argument("--worst", type=int, default=5, help="worst trials to re-run with stage images (default 5)")
     p.add_argument("--no-report", action="store_true", help="only run and store the trials")
+    _add_sweep_run_options(p)
     _add_cost_options(p)
     p.set_defaults(func=cmd_sweep)
 
@@ -641,6 +653,7 @@ def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--scheduler", help="Dask scheduler address tcp://host:port")
     p.add_argument("--worst", type=int, default=5)
+    _add_sweep_run_options(p)
     _add_cost_options(p)
     p.set_defaults(func=cmd_compare)
 

@@ -3,7 +3,9 @@
 Vision only (no weld is run): the detected seam is mapped through the item's
 camera onto the seam plane and compared with the true centre line over the
 stations in view. An item succeeds as a sweep trial does (found, coverage of
-the seam in view >= 95 %, maximum cross-track error within ``max_cte_mm``).
+the seam in view >= 95 %, maximum cross-track error within ``max_cte_mm``);
+a seam-free item (no seam in its record) succeeds when no seam is reported,
+and its ``found`` counts as a false seam (``false_seam_items``).
 """
 
 from __future__ import annotations
@@ -29,16 +31,22 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
     bgr = cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR)
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     seam = record["seam"]
-    in_view = np.asarray(seam["in_view"], bool)
     camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
-    truth_mm = np.asarray(seam["points_mm"], float)
-    plane_z_m = float(np.mean(truth_mm[:, 2])) * 1e-3
+    if seam is None:  # a seam-free item: the plates' top from its record
+        plane_z_m = float(record.get("surface_z_mm", 0.0)) * 1e-3
+    else:
+        in_view = np.asarray(seam["in_view"], bool)
+        truth_mm = np.asarray(seam["points_mm"], float)
+        plane_z_m = float(np.mean(truth_mm[:, 2])) * 1e-3
     start = time.perf_counter()
     # As in a trial: the detector knows the camera and the seam plane (a method that uses them judges in mm).
     detection = pipeline.detect(rgb, method=method, params=params, plane=SeamPlane(camera, plane_z_m))
     ms = 1000.0 * (time.perf_counter() - start)
     out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
            "lighting": record["point"].get("lighting.preset"), "reason": detection.reason}
+    if seam is None:
+        return out | {"seam_free": True, "false_seams": len(detection.seams), "cte_max_mm": float("nan"),
+                      "coverage": 0.0}
     if not detection.found or in_view.sum() < 2:
         return out | {"cte_max_mm": float("nan"), "coverage": 0.0}
     truth_mm = truth_mm[in_view]
@@ -61,7 +69,9 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
     for record in records:
         for method in methods:
             row = score_item(data, record, method, (params or {}).get(method))
-            row["success"] = bool(row["found"] and row["coverage"] >= 0.95 and row["cte_max_mm"] <= max_cte_mm)
+            # A seam-free item succeeds when nothing is reported (every seam there is false).
+            row["success"] = (not row["found"] if row.get("seam_free") else
+                              bool(row["found"] and row["coverage"] >= 0.95 and row["cte_max_mm"] <= max_cte_mm))
             rows.append(row)
             if progress is not None:
                 progress(row)
@@ -69,7 +79,8 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
     for method in methods:
         mine = [r for r in rows if r["method"] == method]
         diffuse = [r for r in mine if r["lighting"] == "diffuse"]
-        found = [r for r in mine if r["found"]]
+        found = [r for r in mine if r["found"] and not r.get("seam_free")]
+        free = [r for r in mine if r.get("seam_free")]
         summary[method] = {
             "items": len(mine), "success": sum(r["success"] for r in mine),
             "success_rate": sum(r["success"] for r in mine) / max(len(mine), 1),
@@ -77,6 +88,7 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
             "diffuse_success": sum(r["success"] for r in diffuse),
             "median_cte_max_mm": float(np.median([r["cte_max_mm"] for r in found])) if found else float("nan"),
             "median_ms": float(np.median([r["ms"] for r in mine])) if mine else float("nan"),
+            "seam_free_items": len(free), "false_seam_items": sum(r["found"] for r in free),
         }
     return {"data": str(data), "split": split, "max_cte_mm": max_cte_mm, "summary": summary, "rows": rows}
 

@@ -55,8 +55,14 @@ def _with_legend(image: np.ndarray) -> np.ndarray:
     return np.vstack([image, strip])
 
 
-def truth_record(truth, camera, contrast: dict, in_view=None) -> dict:
-    """``truth.json``: the seam in mm, its gap, and its projection through ``camera.json``."""
+def truth_record(truth, camera, contrast: dict, in_view=None, surface_z_m: float = 0.0) -> dict:
+    """``truth.json``: the seam in mm, its gap, and its projection through ``camera.json``.
+
+    A seam-free scene (``truth`` None) has ``"seams": []`` and its plates'
+    top (``surface_z_m``) as ``surface_z_mm``: the plane a detector is told.
+    """
+    if truth is None:
+        return {"seams": [], "surface_z_mm": surface_z_m / MM, "contrast": contrast}
     record = truth.to_dict()
     points_px = camera.project(truth.centreline_m)
     seam = {
@@ -78,10 +84,11 @@ def hand_eye_data(scene, look_at_mm=None):
     """MjData with the torch placed so that the hand-eye camera looks at a table point.
 
     The point is ``look_at_mm``, else ``hand_eye.look_at_mm``, else the
-    seam's midpoint. The camera sits beside the torch on the carriage (or
-    the arm's wrist), so the tip goes over the point, the camera's optical
-    axis is followed to the seam plane, and the tip moves by the miss; two
-    passes settle it for the arm, whose wrist turns with the joints.
+    seam's midpoint (``workpiece.centre_mm`` in a seam-free scene). The
+    camera sits beside the torch on the carriage (or the arm's wrist), so
+    the tip goes over the point, the camera's optical axis is followed to
+    the seam plane, and the tip moves by the miss; two passes settle it for
+    the arm, whose wrist turns with the joints.
     """
     import mujoco
 
@@ -92,12 +99,14 @@ def hand_eye_data(scene, look_at_mm=None):
     chosen = look_at_mm if look_at_mm is not None else scene.config.hand_eye.look_at_mm
     if chosen is not None:
         target = np.asarray(chosen, dtype=float) * MM
+    elif scene.truth is None:
+        target = np.asarray(scene.config.workpiece.centre_mm, dtype=float) * MM  # seam-free: the plate's middle
     else:
         centre = scene.truth.centreline_m
         target = centre[len(centre) // 2, :2]
     data = scene.new_data()
     camera_id = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, "hand_eye")
-    z = scene.truth.surface_z_m
+    z = scene.workpiece.surface_z_m
     tip = target.copy()
     for _ in range(3):
         place_tip(scene, data, kin, tip)
@@ -148,6 +157,6 @@ def _write_cameras(scene, config, out_dir, render, measure_contrast) -> list[Pat
         frame.camera.save(folder / "camera.json")
         written.append(folder / "camera.json")
         written.append(write_json_atomic(folder / "truth.json", truth_record(
-            scene.truth, frame.camera, measure_contrast(frame), frame.seam_in_view)))
+            scene.truth, frame.camera, measure_contrast(frame), frame.seam_in_view, scene.workpiece.surface_z_m)))
         written.append(write_text_atomic(folder / "config.toml", resolved_toml(config)))
     return written

@@ -22,6 +22,7 @@ from bogie_sim.reports.document import (  # noqa: E402
 from bogie_sim.provenance import provenance_line  # noqa: E402
 from bogie_sim.reports.stages_page import write_stages_page  # noqa: E402
 from bogie_sim.reports.trial_report import COVERAGE_RULE, MIN_COVERAGE, _save  # noqa: E402
+from bogie_sim.trials.seam_free import false_seam_counts, is_seam_free_row  # noqa: E402
 
 __all__ = ["succeeded", "success_label", "write_sweep_report", "sweep_document", "reliability"]
 
@@ -29,7 +30,13 @@ CONTRAST_KEY = "contrast_plate_table_michelson"
 
 
 def succeeded(row: dict, max_cte_mm: float) -> bool:
-    """Found, covering >= 95 % of the seam, and max cross-track error within ``max_cte_mm``."""
+    """Found, covering >= 95 % of the seam, and max cross-track error within ``max_cte_mm``.
+
+    On a seam-free scene (:mod:`bogie_sim.trials.seam_free`): no seam
+    reported, and the trial ran (one that could not be built proves nothing).
+    """
+    if is_seam_free_row(row):
+        return not row["found"] and not row["record"].get("error")
     m = row["metrics"]
     cte = m.get("cte_max_mm")
     return bool(row["found"] and cte is not None and cte <= max_cte_mm and (m.get("coverage") or 0) >= MIN_COVERAGE)
@@ -323,6 +330,18 @@ def _method_table(rows, max_cte_mm: float) -> Table:
     return Table(columns, table, caption="Max CTE over the trials whose seam was found; '-' where none was.")
 
 
+def _false_seam_blocks(rows) -> list:
+    """A heading, the rule and the table of false seams per method and scene kind (seam-free scenes)."""
+    columns = [Column("method", "method"), Column("scene_kind", "scenes of kind"), Column("scenes", "scenes"),
+               Column("false_seam_scenes", "with a false seam"), Column("false_seams", "seams reported"),
+               Column("errors", "not built")]
+    return [Heading("False seams (seam-free scenes)"),
+            Paragraph("A seam-free scene (a single plate, or the blank table) holds no seam: a trial on it "
+                      "succeeds when the detector reports none, and every seam reported is a false seam. The same "
+                      "counts are in `false_seams.json`."),
+            Table(columns, false_seam_counts(rows))]
+
+
 def _figure_caption(path: Path, max_cte_mm: float, fields: dict) -> str:
     rule = f"success = found, coverage \u2265 {MIN_COVERAGE:.0%} and max CTE \u2264 {max_cte_mm:g} mm"
     if path.name == "fig_contrast.png":
@@ -359,7 +378,11 @@ def sweep_document(rows: list[dict], out_dir: Path, axes: list[str], max_cte_mm:
         ("coverage", COVERAGE_RULE + "."),
         ("max CTE", "the largest distance of the torch from the true seam while welding, in mm."),
         ("found", "the detector returned a seam (a trial that could not be built counts as not found)."),
-    ], title="How to read this report"))
+    ] + ([("seam-free", "a scene with no seam (single plate, blank table): success is no seam reported, and "
+                        "'found' is a false seam.")] if any(is_seam_free_row(r) for r in rows) else []),
+        title="How to read this report"))
+    if any(is_seam_free_row(r) for r in rows):
+        doc.add(*_false_seam_blocks(rows))
     doc.add(Heading("Per method"), _method_table(rows, max_cte_mm))
     errors = [r for r in rows if r["record"].get("error")]
     if errors:

@@ -8,7 +8,7 @@ Layout of ``DIR`` (docs in the README's "Learned detector" section):
   0 background, 1 table, 2 core, 3 platband, 4 gap, 5 robot);
 - ``cameras/<id>.json``: the camera (``pipeline.camera.CameraModel``);
 - ``items/<id>.json``: one item's record (sweep point, seed, split, seam,
-  contrast); written last, so an item is finished exactly when it exists and
+  ``surface_z_mm``, contrast; ``seam`` is null for a seam-free scene); written last, so an item is finished exactly when it exists and
   a rerun of the same command skips it (resumable like sweeps);
 - ``annotations.json``: COCO-style: ``images`` (file, size, split, camera),
   ``categories`` (``seam``) and ``annotations`` (one per seam: its centre
@@ -99,30 +99,37 @@ def render_item(item: DatasetItem, out: Path) -> dict:
         frame = render.capture(scene, "fixed")
         truth = scene.truth
         camera = frame.camera
-        points_px = camera.project(truth.centreline_m)
-        widths_px = _seam_widths_px(truth, camera)
         contrast = measure_contrast(frame)
+        plane_z_mm = scene.workpiece.surface_z_m / MM
     gap = frame.labels == GAP_LABEL
     h, w = gap.shape
     write_png_atomic(out / "images" / f"{item.item_id}.png", frame.rgb)
     write_png_atomic(out / "masks" / "gap" / f"{item.item_id}.png", (gap * 255).astype(np.uint8))
     write_png_atomic(out / "masks" / "parts" / f"{item.item_id}.png", frame.labels)
     write_json_atomic(out / "cameras" / f"{item.item_id}.json", camera.to_dict())
-    ys, xs = np.nonzero(gap)
-    bbox = [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)] if len(xs) else [0, 0, 0, 0]
-    in_view = frame.seam_in_view if frame.seam_in_view is not None else np.ones(len(points_px), bool)
     return {
         "id": item.item_id, "index": item.index, "seed": item.seed, "split": item.split,
         "point": item.point, "width": int(w), "height": int(h),
         "file_name": f"images/{item.item_id}.png", "gap_mask": f"masks/gap/{item.item_id}.png",
         "parts_mask": f"masks/parts/{item.item_id}.png", "camera": f"cameras/{item.item_id}.json",
-        "seam": {"joint": truth.profile, "joint_type": truth.joint, "polyline": points_px.tolist(),
-                 "in_view": [bool(v) for v in in_view], "points_mm": (truth.centreline_m / MM).tolist(),
-                 "gap_width_mm": (truth.gap_width_m / MM).tolist(), "gap_width_px": widths_px.tolist(),
-                 "bbox": bbox, "area": int(gap.sum())},
+        # A seam-free scene (a single plate, the blank table): no seam, an image without annotation.
+        "seam": _seam_record(truth, camera, frame.seam_in_view, gap) if truth is not None else None,
+        "surface_z_mm": plane_z_mm,
         "contrast": {k: contrast.get(k) for k in ("seam_plate_michelson", "plate_table_michelson",
                                                    "plate_plate_michelson", "seam_plate_mean_grey")},
     }
+
+
+def _seam_record(truth, camera, in_view, gap: np.ndarray) -> dict:
+    """An item's seam: its centre line in px and mm, the stations in view, the gap's width and mask box."""
+    points_px = camera.project(truth.centreline_m)
+    ys, xs = np.nonzero(gap)
+    bbox = [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)] if len(xs) else [0, 0, 0, 0]
+    in_view = in_view if in_view is not None else np.ones(len(points_px), bool)
+    return {"joint": truth.profile, "joint_type": truth.joint, "polyline": points_px.tolist(),
+            "in_view": [bool(v) for v in in_view], "points_mm": (truth.centreline_m / MM).tolist(),
+            "gap_width_mm": (truth.gap_width_m / MM).tolist(), "gap_width_px": _seam_widths_px(truth, camera).tolist(),
+            "bbox": bbox, "area": int(gap.sum())}
 
 
 def _coco(records: list[dict], name: str) -> dict:
@@ -132,6 +139,8 @@ def _coco(records: list[dict], name: str) -> dict:
                        "split": r["split"], "seed": r["seed"], "item": r["id"], "camera": r["camera"],
                        "gap_mask": r["gap_mask"], "parts_mask": r["parts_mask"]})
         s = r["seam"]
+        if s is None:
+            continue  # a seam-free image: in the set, with no annotation (COCO's negative image)
         annotations.append({"id": k, "image_id": k, "category_id": 1, "polyline": s["polyline"],
                             "in_view": s["in_view"], "gap_width_mm": s["gap_width_mm"],
                             "gap_width_px": s["gap_width_px"], "joint": s["joint"], "joint_type": s["joint_type"],
@@ -164,7 +173,10 @@ def _card(records: list[dict], sweep, sweep_path: str, split_seed: int, limit: i
         if len(values):
             q = np.percentile(values, [5, 25, 50, 75, 95])
             lines.append(f"| {key.removesuffix('_michelson')} | " + " | ".join(f"{v:.3f}" for v in q) + " |")
-    widths = np.array([np.median(r["seam"]["gap_width_px"]) for r in records], float)
+    seam_free = sum(r["seam"] is None for r in records)
+    if seam_free:
+        lines += ["", f"{seam_free} seam-free images (a single plate or the blank table): no annotation, no gap."]
+    widths = np.array([np.median(r["seam"]["gap_width_px"]) for r in records if r["seam"] is not None], float)
     if len(widths):
         q = np.percentile(widths, [5, 50, 95])
         lines += ["", f"Gap width (median along each seam, px): p5 {q[0]:.2f}, p50 {q[1]:.2f}, p95 {q[2]:.2f}."]

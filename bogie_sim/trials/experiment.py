@@ -96,7 +96,8 @@ class TrialResult:
     detection: object = None
     path: object = None
     trace: object = None
-    truth: object = None
+    truth: object = None  # None: a seam-free scene
+    plane_z_m: float = 0.0  # the plane the detector was told the plates' top is at (the seam plane)
     contrast: dict = field(default_factory=dict)
     mujoco_warnings: list = field(default_factory=list)  # the first few, verbatim
     program: object = None  # the G-code program welded instead of the plan (pipeline.export.GcodeProgram)
@@ -214,6 +215,10 @@ def run_trial(
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
 
+    On a seam-free scene (``workpiece.kind`` ``"plate"`` or ``"none"``) it
+    stops after the detection: nothing is welded, ``found`` is a false seam
+    and the metrics count the seams reported (:mod:`bogie_sim.trials.seam_free`).
+
     Parameters
     ----------
     config : ExperimentConfig
@@ -288,7 +293,7 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
     detector = config.pipeline.detector
     # The camera and the plates' plane, as a shop knows them from calibration and the fixture: the detector
     # judges candidates in mm (the planner maps the seam onto the same plane).
-    plane = SeamPlane(frame.camera, scene.truth.surface_z_m)
+    plane = SeamPlane(frame.camera, scene.workpiece.surface_z_m)
     detection = pipeline.detect(frame.rgb, method=detector.method, params=detector.params(), keep_stages=keep_stages,
                                 plane=plane)
     timings["detect_s"] = time.perf_counter() - tic
@@ -304,9 +309,15 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
     found = detection.found or program is not None if scanned is None else scanned.path is not None
     result = TrialResult(trial=trial, config=config, seed=seed, method=method, found=found,
                          metrics={}, timings_s=timings, reason=detection.reason if scanned is None else scanned.reason,
-                         frame=frame, detection=detection, truth=truth, scan=scanned)
+                         frame=frame, detection=detection, truth=truth, scan=scanned,
+                         plane_z_m=scene.workpiece.surface_z_m)
 
-    if result.found:
+    if truth is None:
+        # A seam-free scene (bogie_sim.trials.seam_free): nothing to weld, every seam reported is false.
+        from bogie_sim.trials.seam_free import false_seam_metrics
+
+        result.metrics = false_seam_metrics(detection)
+    elif result.found:
         tic = time.perf_counter()
         seam = _seam_to_follow(detection) if program is None and scanned is None else None
         if seam is not None and seam.confidence is not None:
@@ -355,7 +366,8 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
 
         result.metrics.update(scan_metrics(scanned))
     visible = frame.seam_in_view
-    result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
+    if truth is not None:
+        result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
 
     # Measured contrast of this image, so that sweeps can plot accuracy against it.
     result.contrast = measure_contrast(frame)
@@ -384,7 +396,13 @@ def _planner_cameras(config, scene, frame, data, timings, program) -> dict:
 
 
 def summary_record(result: TrialResult) -> dict:
-    """One entry of ``summary.json``'s ``trials`` (docs/conventions.md, 'File contracts')."""
+    """One entry of ``summary.json``'s ``trials`` (docs/conventions.md, 'File contracts').
+
+    A seam-free scene's entry also has ``seam_free`` and ``scene_kind``
+    (:func:`bogie_sim.trials.seam_free.seam_free_fields`); its ``found`` is a false seam.
+    """
+    from bogie_sim.trials.seam_free import seam_free_fields
+
     return {
         "trial": result.trial,
         "joint": result.config.workpiece.profile,
@@ -396,6 +414,7 @@ def summary_record(result: TrialResult) -> dict:
         "config_hash": config_hash(result.config),
         "metrics": result.metrics,
         **({"mujoco_warning": result.mujoco_warnings[0]} if result.mujoco_warnings else {}),
+        **seam_free_fields(result.config),
     }
 
 
@@ -410,7 +429,7 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
     # The same truth.json as `bogie-sim render` writes (docs/conventions.md, 'File contracts').
     write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast,
-                                                             result.frame.seam_in_view))
+                                                             result.frame.seam_in_view, result.plane_z_m))
     if result.detection is not None and result.detection.stages:
         pipeline.save_debug(result.detection, result.frame.rgb, trial_dir / "stages")
     if result.path is not None:

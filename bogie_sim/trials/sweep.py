@@ -211,9 +211,11 @@ def failed_record(trial_id: str, config: ExperimentConfig, method: str, err: Bas
     """The stored result of a trial that raised: its reason, and how many MuJoCo warnings came first."""
     kind = "" if isinstance(err, ValueError) else f"{type(err).__name__}: "
     text = " ".join(f"{kind}{err}".split())[:500] or type(err).__name__
+    from bogie_sim.trials.seam_free import seam_free_fields
+
     record = {"trial": trial_id, "joint": config.workpiece.profile, "joint_type": config.workpiece.joint,
               "seed": config.seed, "method": method, "found": False, "reason": f"error: {text}",
-              "error": text, "config_hash": config_hash(config), "metrics": {}}
+              "error": text, "config_hash": config_hash(config), "metrics": {}, **seam_free_fields(config)}
     if warned is not None:
         record["mujoco_warnings"] = len(warned)
         record["metrics"]["mujoco_warnings"] = float(len(warned))
@@ -372,6 +374,9 @@ def report_sweep(sweep: SweepConfig, base: ExperimentConfig, out_dir: str | Path
         store.export_csv(out_dir / "results.csv")
     by_id = {t.trial_id: t for t in expand(sweep, base, source=source)}
     rows = [r for r in rows if r["trial_id"] in by_id]
+    from bogie_sim.trials.seam_free import write_false_seams
+
+    write_false_seams(rows, out_dir, source=sweep.name)  # seam-free scenes: false seams per method and kind
 
     def badness(row):
         cte = row["metrics"].get("cte_max_mm")

@@ -178,7 +178,8 @@ def _sky(scene: Scene, canvas, depth: np.ndarray, points: np.ndarray | None = No
     azimuths = scene.config.render.occlusion_azimuths
     # The field is in the key by its own key: it spans the textured table, which the camera and texel decide.
     return scene.kept_for_view("sky", canvas, depth, lambda: occlusion_image(
-        canvas, depth, field, azimuths, seam_xy=scene.truth.centreline_m[:, :2], points=points),
+        canvas, depth, field, azimuths, points=points,
+        seam_xy=scene.truth.centreline_m[:, :2] if scene.truth is not None else None),
         scene.height_field_key, azimuths)
 
 
@@ -246,7 +247,8 @@ def gap_coverage(camera: CameraModel, truth, depth: np.ndarray | None = None) ->
     ----------
     camera : CameraModel
         The image's camera, distortion included.
-    truth : GroundTruth
+    truth : GroundTruth or None
+        None (a seam-free scene): no gap, the coverage is 0 everywhere.
     depth : ndarray, shape (H, W), optional
         Rendered depth along the optical axis; where it is nearer than the
         opening by more than :data:`OCCLUSION_TOLERANCE_M`, something (the
@@ -259,6 +261,8 @@ def gap_coverage(camera: CameraModel, truth, depth: np.ndarray | None = None) ->
     """
     h, w = camera.height, camera.width
     coverage = np.zeros((h, w), np.float32)
+    if truth is None:
+        return coverage
     z = float(truth.surface_z_m)
     left = np.asarray(truth.core_edge_m, dtype=float)[:, :2]
     right = np.asarray(truth.platband_edge_m, dtype=float)[:, :2]
@@ -308,8 +312,10 @@ def seam_in_view(camera: CameraModel, truth, depth: np.ndarray) -> np.ndarray:
 
     A station is hidden when the rendered depth at its pixel is nearer than
     the station by more than :data:`OCCLUSION_TOLERANCE_M` (something stands
-    between it and the camera).
+    between it and the camera). A seam-free scene (``truth`` None) has no stations.
     """
+    if truth is None:
+        return np.zeros(0, bool)
     points = np.asarray(truth.centreline_m, dtype=float)
     in_front = (points @ camera.R.T + camera.t)[:, 2] > 0
     uv = camera.project(points)

@@ -89,8 +89,9 @@ class Scene:
         (``bogie-sim view``) writes the whole scene as MJCF with its textures as files.
     model : mujoco.MjModel
     workpiece : Workpiece
-    truth : GroundTruth
-        ``workpiece.truth``.
+    truth : GroundTruth or None
+        ``workpiece.truth``; None in a seam-free scene (``workpiece.kind``
+        ``"plate"`` or ``"none"``).
     cameras : list of str
         ``["fixed"]``, plus ``"hand_eye"`` when ``config.hand_eye.enabled``.
     geom_labels : ndarray, shape (ngeom,), uint8
@@ -113,7 +114,7 @@ class Scene:
     spec: mujoco.MjSpec
     model: mujoco.MjModel
     workpiece: Workpiece
-    truth: GroundTruth
+    truth: GroundTruth | None
     cameras: list[str]
     geom_labels: np.ndarray
     rng_sensor: np.random.Generator
@@ -137,7 +138,7 @@ class Scene:
         if self._height_field is None:
             from bogie_sim.world import occlusion
 
-            top = max(float(p.vertices_m[:, 2].max()) for p in self.workpiece.plates)
+            top = max((float(p.vertices_m[:, 2].max()) for p in self.workpiece.plates), default=0.0)
             reach = occlusion.REACH_HEIGHTS * top
             wx0, wy0, wx1, wy1 = self.workpiece.extent_m
             tx0, ty0, tx1, ty1 = self.table_texture_extent_m
@@ -145,7 +146,8 @@ class Scene:
             if not (extent[2] > extent[0] and extent[3] > extent[1]):
                 # The workpiece lies outside every view: its own surroundings only.
                 extent = (wx0 - reach, wy0 - reach, wx1 + reach, wy1 + reach)
-            gap = float(np.min(self.truth.root_gap_width_m[self.truth.root_gap_width_m > 0], initial=1.0))
+            gaps = self.truth.root_gap_width_m if self.truth is not None else np.zeros(0)  # seam-free: no gap
+            gap = float(np.min(gaps[gaps > 0], initial=1.0))
             cell = min(occlusion.CELL_M, max(gap / occlusion.CELLS_ACROSS_GAP, 2e-5))
             area = (extent[2] - extent[0]) * (extent[3] - extent[1])
             cell = max(cell, float(np.sqrt(area / MAX_FIELD_CELLS)))

@@ -65,6 +65,14 @@ on the top of the core's cut edge) the visible core edge is set back by
 visible edges. ``root_gap_width_m`` keeps the gap at the root, and
 ``gap_polygon_m`` is the root gap, where a camera straight above sees the
 table.
+
+Seam-free scenes
+----------------
+``kind = "plate"`` builds the core alone (its cut edge, ends and back edge
+are plate edges, not a seam) and ``kind = "none"`` nothing (the blank
+table): their :class:`Workpiece` has no ground truth (``truth`` is None),
+the statement that the scene holds no seam, and ``surface_z_m`` is the
+plate's top (``thickness_mm``) or the table's (0).
 """
 
 from __future__ import annotations
@@ -197,15 +205,21 @@ class Workpiece:
     Attributes
     ----------
     plates : list of PlateMesh
-        ``[core, platband]``.
-    truth : GroundTruth
+        ``[core, platband]``; ``[core]`` for a single plate, ``[]`` for none.
+    truth : GroundTruth or None
+        None: the scene holds no seam (``kind = "plate"`` or ``"none"``).
     extent_m : tuple of 4 float
-        ``(xmin, ymin, xmax, ymax)`` of all plate vertices, metres.
+        ``(xmin, ymin, xmax, ymax)`` of all plate vertices, metres (a point,
+        ``centre_mm``, when there are none).
+    surface_z_m : float
+        Height of the plane a detector is told the plates' top is at: the
+        seam plane, the single plate's top, or the table (0).
     """
 
     plates: list[PlateMesh]
-    truth: GroundTruth
+    truth: GroundTruth | None
     extent_m: tuple[float, float, float, float]
+    surface_z_m: float = 0.0
 
 
 # ------------------------------------------------------------------ profiles
@@ -559,7 +573,8 @@ def build_workpiece(config: WorkpieceConfig, rng: np.random.Generator) -> Workpi
     -------
     Workpiece
         ``plates = [core, platband]`` with closed meshes (world frame, metres)
-        and the :class:`GroundTruth`.
+        and the :class:`GroundTruth`; ``[core]`` or ``[]`` and no truth for
+        ``kind = "plate"`` or ``"none"`` (module docstring, "Seam-free scenes").
 
     Raises
     ------
@@ -577,9 +592,17 @@ def build_workpiece(config: WorkpieceConfig, rng: np.random.Generator) -> Workpi
             f"workpiece.chamfer_mm ({config.chamfer_mm}) must be smaller than "
             f"workpiece.thickness_mm ({config.thickness_mm})"
         )
+    if config.kind == "none":
+        cx, cy = (float(v) * MM for v in config.centre_mm)
+        return Workpiece(plates=[], truth=None, extent_m=(cx, cy, cx, cy), surface_z_m=0.0)
     core = _profile_curve(config, TRUTH_STEP_M)
     if chamfer > 0:
         _check_offset(core.points, chamfer, "workpiece.chamfer_mm", "workpiece.chamfer_mm")
+    world = _to_world(config)
+    if config.kind == "plate":
+        # The core alone: its cut edge is a plate edge beside the table, and no platband faces it.
+        plate = _core_mesh(core, config.core_width_mm * MM, thickness, chamfer, world)
+        return Workpiece(plates=[plate], truth=None, extent_m=_extent([plate]), surface_z_m=float(thickness))
     if config.joint == "butt":
         strip = config.platband_width_mm * MM
         platband_top = thickness
@@ -597,20 +620,18 @@ def build_workpiece(config: WorkpieceConfig, rng: np.random.Generator) -> Workpi
         )
     root_gap = np.maximum(root_gap, 0.0)
 
-    world = _to_world(config)
     plates = [
         _core_mesh(core, config.core_width_mm * MM, thickness, chamfer, world),
         _platband_mesh(edge, outer, platband_top, world),
     ]
     truth = _ground_truth(config, core, edge, outer, root_gap, chamfer, thickness, world)
+    return Workpiece(plates=plates, truth=truth, extent_m=_extent(plates), surface_z_m=truth.surface_z_m)
+
+
+def _extent(plates: list[PlateMesh]) -> tuple[float, float, float, float]:
+    """``(xmin, ymin, xmax, ymax)`` of all the plates' vertices, metres."""
     every = np.vstack([p.vertices_m for p in plates])
-    extent = (
-        float(every[:, 0].min()),
-        float(every[:, 1].min()),
-        float(every[:, 0].max()),
-        float(every[:, 1].max()),
-    )
-    return Workpiece(plates=plates, truth=truth, extent_m=extent)
+    return (float(every[:, 0].min()), float(every[:, 1].min()), float(every[:, 0].max()), float(every[:, 1].max()))
 
 
 def _core_mesh(core: _Curve, width: float, thickness: float, chamfer: float, world) -> PlateMesh:
