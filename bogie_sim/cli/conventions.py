@@ -66,7 +66,10 @@ def print_trials(args, results) -> None:
 
     for r in results:
         m = r.metrics
-        if r.found:
+        if "false_seams" in m:  # a seam-free scene: any seam is a false one
+            print(f"{r.trial:14s} {r.method:12s} seam-free: "
+                  + (f"{int(m['false_seams'])} false seam(s)" if r.found else "no seam reported (right)"))
+        elif r.found:
             print(f"{r.trial:14s} {r.method:12s} found, max CTE {format_value(m.get('cte_max_mm'), 2)} mm, "
                   f"coverage {format_value(m.get('coverage'), percent=True)}")
         else:

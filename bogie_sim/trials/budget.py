@@ -167,6 +167,7 @@ def _trial_cost(config, physics: bool = True) -> tuple[float, float, list]:
     views = scan_views(config)
     texels = _texture_area_mm2(config) / config.surface.texel_mm**2
     robot = config.robot
+    physics = physics and config.workpiece.kind == "joint"  # a seam-free scene welds nothing
     seam_mm = config.workpiece.length_mm * 1.2
     simulated_s = (seam_mm / robot.travel_speed_mm_s + TRAVEL_OUTSIDE_WELD_MM / robot.approach_speed_mm_s
                    + DWELL_S) if physics else 0.0
