@@ -66,8 +66,8 @@ def test_a_plate_renders_without_gap_or_platband_and_its_truth_has_no_seam(tmp_p
 def _rows():
     def row(trial, method, found, seams=0, error=None, kind="plate (rusty)"):
         record = {"seam_free": True, "scene_kind": kind, **({"error": error} if error else {})}
-        return {"trial_id": trial, "method": method, "found": found, "metrics": {"false_seams": float(seams)},
-                "record": record, "point": {}}
+        metrics = {"false_seams": float(seams), "false_seams_on_plate_edge": float(seams > 1)}
+        return {"trial_id": trial, "method": method, "found": found, "metrics": metrics, "record": record, "point": {}}
 
     return [row("p0", "robust", False), row("p1", "robust", True, 2), row("p2", "robust", False, error="bad"),
             row("p3", "robust", False, kind="blank table"), row("p0", "paper", True, 1),
@@ -83,9 +83,31 @@ def test_on_a_seam_free_scene_success_is_no_seam_reported_and_a_trial_that_did_n
     assert [succeeded(r, 1.0) for r in rows] == [True, False, False, True, False, True]
     counts = {(c["method"], c["scene_kind"]): c for c in false_seam_counts(rows)}
     assert counts["robust", "all"] == {"method": "robust", "scene_kind": "all", "scenes": 4, "false_seam_scenes": 1,
-                                       "false_seams": 2, "errors": 1}
+                                       "false_seams": 2, "on_plate_edge": 1, "errors": 1}
     assert counts["robust", "blank table"]["false_seam_scenes"] == 0
     assert counts["paper", "plate (rusty)"]["false_seams"] == 1 and ("paper", "blank table") not in counts
+
+
+def test_a_false_seam_along_the_plates_outline_is_told_from_one_on_its_surface():
+    from types import SimpleNamespace
+
+    from bogie_sim.trials.seam_free import EDGE_MM, false_seam_metrics
+
+    labels = np.full((120, 160), LABELS["table"], np.uint8)
+    labels[30:90, 20:140] = LABELS["core"]  # the plate's outline: rows 29.5 and 89.5, columns 19.5 and 139.5
+    frame = SimpleNamespace(labels=labels, camera=SimpleNamespace(footprint_m=lambda z: 0.5e-3))  # 0.5 mm a pixel
+    u = np.arange(25.0, 135.0)
+
+    def seam(v):
+        return SimpleNamespace(points_px=np.column_stack([u, np.full_like(u, v)]), confidence=0.5)
+
+    # Along the edge (1 px = 0.5 mm off), just outside the 2 mm (5 px = 2.5 mm), and in the middle of the plate.
+    edge_px = EDGE_MM / 0.5
+    detection = SimpleNamespace(seams=[seam(31.0), seam(30.0 + edge_px + 1.0), seam(60.0)])
+    metrics = false_seam_metrics(detection, frame, 0.01)
+    assert metrics == {"false_seams": 3.0, "false_seams_on_plate_edge": 1.0, "confidence": 0.5}
+    assert false_seam_metrics(SimpleNamespace(seams=[seam(31.0)]), SimpleNamespace(
+        labels=np.full((120, 160), LABELS["table"], np.uint8), camera=frame.camera))["false_seams_on_plate_edge"] == 0
 
 
 def test_a_seam_free_sweep_counts_false_seams_per_method_resumes_and_reports_the_same_bytes(tmp_path, monkeypatch):

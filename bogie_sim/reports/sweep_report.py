@@ -22,7 +22,7 @@ from bogie_sim.reports.document import (  # noqa: E402
 from bogie_sim.provenance import provenance_line  # noqa: E402
 from bogie_sim.reports.stages_page import write_stages_page  # noqa: E402
 from bogie_sim.reports.trial_report import COVERAGE_RULE, MIN_COVERAGE, _save  # noqa: E402
-from bogie_sim.trials.seam_free import false_seam_counts, is_seam_free_row  # noqa: E402
+from bogie_sim.trials.seam_free import EDGE_MM, false_seam_counts, is_seam_free_row  # noqa: E402
 
 __all__ = ["succeeded", "success_label", "write_sweep_report", "sweep_document", "reliability"]
 
@@ -334,11 +334,12 @@ def _false_seam_blocks(rows) -> list:
     """A heading, the rule and the table of false seams per method and scene kind (seam-free scenes)."""
     columns = [Column("method", "method"), Column("scene_kind", "scenes of kind"), Column("scenes", "scenes"),
                Column("false_seam_scenes", "with a false seam"), Column("false_seams", "seams reported"),
-               Column("errors", "not built")]
+               Column("on_plate_edge", "of them along a plate's edge"), Column("errors", "not built")]
     return [Heading("False seams (seam-free scenes)"),
             Paragraph("A seam-free scene (a single plate, or the blank table) holds no seam: a trial on it "
-                      "succeeds when the detector reports none, and every seam reported is a false seam. The same "
-                      "counts are in `false_seams.json`."),
+                      "succeeds when the detector reports none, and every seam reported is a false seam: along a "
+                      f"plate's edge (its points within {EDGE_MM:g} mm of the plate's outline, at the median) or on a surface "
+                      "(scratches, markers, texture). The same counts are in `false_seams.json`."),
             Table(columns, false_seam_counts(rows))]
 
 

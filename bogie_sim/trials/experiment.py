@@ -316,7 +316,7 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
         # A seam-free scene (bogie_sim.trials.seam_free): nothing to weld, every seam reported is false.
         from bogie_sim.trials.seam_free import false_seam_metrics
 
-        result.metrics = false_seam_metrics(detection)
+        result.metrics = false_seam_metrics(detection, frame, scene.workpiece.surface_z_m)
     elif result.found:
         tic = time.perf_counter()
         seam = _seam_to_follow(detection) if program is None and scanned is None else None

@@ -18,7 +18,7 @@ from pathlib import Path
 from bogie_sim.config import ExperimentConfig
 
 __all__ = ["is_seam_free", "scene_kind", "seam_free_fields", "false_seam_metrics", "is_seam_free_row",
-           "false_seam_counts", "write_false_seams", "FALSE_SEAMS_FILE"]
+           "false_seam_counts", "write_false_seams", "FALSE_SEAMS_FILE", "EDGE_MM"]
 
 #: The sweep's summary of false seams, beside ``results.csv``.
 FALSE_SEAMS_FILE = "false_seams.json"
@@ -49,17 +49,60 @@ def seam_free_fields(config: ExperimentConfig) -> dict:
     return {"seam_free": True, "scene_kind": scene_kind(config)}
 
 
-def false_seam_metrics(detection) -> dict:
-    """A seam-free trial's metrics: the seams reported (all false) and the most confident one's confidence.
+def false_seam_metrics(detection, frame=None, plane_z_m: float = 0.0) -> dict:
+    """A seam-free trial's metrics: the seams reported (all false), how many follow a plate's edge, and the
+    most confident one's confidence.
+
+    Parameters
+    ----------
+    detection : pipeline.Detection
+    frame : bogie_sim.world.render.Frame, optional
+        Its labels tell where the plate's outline is: a false seam whose
+        points lie, at the median, within :data:`EDGE_MM` of it (on the
+        plane ``plane_z_m``) follows the plate's edge
+        (``false_seams_on_plate_edge``); the others lie on the plate's or
+        the table's surface (scratches, markers, texture).
+    plane_z_m : float
+        The plates' top, where a pixel's size is measured.
 
     The confidence goes where a seam trial's does, so that the sweep's
     reliability table holds the false seams too (confident and wrong).
     """
     metrics = {"false_seams": float(len(detection.seams))}
+    if frame is not None:
+        metrics["false_seams_on_plate_edge"] = float(sum(_on_plate_edge(s.points_px, frame, plane_z_m)
+                                                         for s in detection.seams))
     confidences = [s.confidence for s in detection.seams if s.confidence is not None]
     if confidences:
         metrics["confidence"] = float(max(confidences))
     return metrics
+
+
+#: A false seam within this of a plate's outline (median over its points, on the plates' plane) follows the edge.
+EDGE_MM = 2.0
+
+
+def _on_plate_edge(points_px, frame, plane_z_m: float) -> bool:
+    """Whether a seam's points lie, at the median, within :data:`EDGE_MM` of the plate's outline in the image."""
+    import cv2
+    import numpy as np
+
+    from bogie_sim.world.scene import LABELS
+
+    plate = (frame.labels == LABELS["core"]).astype(np.uint8)
+    if not plate.any():
+        return False
+    # The outline: plate pixels with a non-plate neighbour, and their neighbours outside.
+    kernel = np.ones((3, 3), np.uint8)
+    outline = cv2.dilate(plate, kernel) != cv2.erode(plate, kernel)
+    distance = cv2.distanceTransform((~outline).astype(np.uint8), cv2.DIST_L2, 5)
+    h, w = distance.shape
+    uv = np.rint(np.asarray(points_px, float)).astype(np.int64)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+    if not inside.any():
+        return False
+    pixel_mm = 1000.0 * frame.camera.footprint_m(plane_z_m)
+    return bool(np.median(distance[uv[inside, 1], uv[inside, 0]]) * pixel_mm <= EDGE_MM)
 
 
 def is_seam_free_row(row: dict) -> bool:
@@ -80,7 +123,8 @@ def false_seam_counts(rows: list[dict]) -> list[dict]:
     list of dict
         ``method``, ``scene_kind``, ``scenes``, ``false_seam_scenes`` (scenes
         where at least one seam was reported), ``false_seams`` (seams
-        reported in all), ``errors`` (scenes that could not be built or
+        reported in all), ``on_plate_edge`` (of those, the ones along a
+        plate's outline; the rest lie on a surface), ``errors`` (scenes that could not be built or
         detected on: neither right nor wrong), sorted by method, then
         ``all`` first and the kinds by name.
     """
@@ -95,6 +139,7 @@ def false_seam_counts(rows: list[dict]) -> list[dict]:
             out.append({"method": method, "scene_kind": kind, "scenes": len(group),
                         "false_seam_scenes": sum(bool(r["found"]) for r in group if not r["record"].get("error")),
                         "false_seams": int(sum(r["metrics"].get("false_seams", 0.0) for r in group)),
+                        "on_plate_edge": int(sum(r["metrics"].get("false_seams_on_plate_edge", 0.0) for r in group)),
                         "errors": len(errors)})
     return out
 
