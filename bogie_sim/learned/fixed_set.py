@@ -45,9 +45,12 @@ def write_fixed_set(data: Path, ids: list[str], out: Path, margin_px: float = 0.
         rgb = cv2.cvtColor(cv2.imread(str(data / record["file_name"])), cv2.COLOR_BGR2RGB)
         scale = SIZE[0] / rgb.shape[1]
         small = cv2.resize(rgb, SIZE, interpolation=cv2.INTER_AREA)
-        polyline = (np.asarray(record["seam"]["polyline"]) + 0.5) * scale - 0.5
         name = f"{item}.png"
         write_png_atomic(out / name, small)
+        if record["seam"] is None:  # a seam-free item (a single plate, the blank table): a negative as it is
+            entries[name] = {"seam": False, "lighting": record["point"].get("lighting.preset")}
+            continue
+        polyline = (np.asarray(record["seam"]["polyline"]) + 0.5) * scale - 0.5
         entries[name] = {"seam": True, "polyline_px": polyline.round(3).tolist(), "in_view": record["seam"]["in_view"],
                          "lighting": record["point"]["lighting.preset"], "joint": record["seam"]["joint_type"]}
         detection = pipeline.detect(small, method="learned")
