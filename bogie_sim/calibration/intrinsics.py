@@ -245,6 +245,6 @@ def calibrate_camera(config, camera: str = "fixed", views: int = 20, target: str
             registered = register_to_table(view, pose, board, K, dist, truth.width, truth.height)
             record["registration"] = {"board_centre_mm": [float(v) for v in config.camera.target_mm],
                                       "board_z_mm": z / MM, "corners": len(view),
-                                      **registration_errors(registered, truth, bench.scene.truth.surface_z_m)}
+                                      **registration_errors(registered, truth, bench.scene.workpiece.surface_z_m)}
             record["camera_file"] = "camera.json"
     return Calibration(record=record, camera=registered)

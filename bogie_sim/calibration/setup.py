@@ -115,6 +115,6 @@ def open_bench(config: ExperimentConfig, camera: str = "fixed", target: str = "c
 
 
 def table_top_z(scene) -> float:
-    """Height of the highest point of the workpiece (metres): where a board laid on it rests."""
-    return float(max(plate.vertices_m[:, 2].max() for plate in scene.workpiece.plates))
+    """Height of the highest point of the workpiece (metres): where a board laid on it rests (the table: 0)."""
+    return float(max((plate.vertices_m[:, 2].max() for plate in scene.workpiece.plates), default=0.0))
 
