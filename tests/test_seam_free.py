@@ -140,6 +140,7 @@ def test_a_seam_free_sweep_counts_false_seams_per_method_resumes_and_reports_the
     with ResultStore(out / "results.sqlite") as store:
         rows = store.rows()
     assert len(rows) == 4 and all(r["record"]["seam_free"] for r in rows)
+    assert {(r["record"]["joint"], r["record"]["joint_type"]) for r in rows} == {("none", "none")}
     assert {r["record"]["scene_kind"] for r in rows} == {"plate (default)", "blank table"}
     for r in rows:
         # A seam-free trial runs no robot: no weld metrics, and found exactly when seams were reported.

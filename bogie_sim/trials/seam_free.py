@@ -43,10 +43,15 @@ def scene_kind(config: ExperimentConfig) -> str:
 
 
 def seam_free_fields(config: ExperimentConfig) -> dict:
-    """The keys a trial record of a seam-free scene carries (``{}`` for a joint): ``seam_free``, ``scene_kind``."""
+    """The keys of a trial record that a seam-free scene sets (``{}`` for a joint).
+
+    ``seam_free`` and ``scene_kind``, and ``joint`` / ``joint_type`` as
+    ``"none"`` (they name a seam's profile and joint, and there is none), so
+    that nothing that groups trials by joint counts these as butt joints.
+    """
     if not is_seam_free(config):
         return {}
-    return {"seam_free": True, "scene_kind": scene_kind(config)}
+    return {"joint": "none", "joint_type": "none", "seam_free": True, "scene_kind": scene_kind(config)}
 
 
 def false_seam_metrics(detection, frame=None, plane_z_m: float = 0.0) -> dict:
