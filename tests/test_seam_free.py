@@ -198,3 +198,17 @@ def test_the_seam_free_sweeps_hold_every_finish_and_lamp_and_the_blank_table_on_
         assert any(c.surface.markers.count >= 1 and c.surface.markers.brightness <= -0.2 for c in plates)
     assert judging_seeds()["sweeps/seam_free.toml"].isdisjoint(dev_seeds())
     assert development[0].seed_start in dev_seeds()
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--limit", "0"], "--limit 0: expected a whole number of at least 1"),
+    (["--set", "camera.widht=1280"], "--set camera.widht=1280: field 'camera.widht': unknown key"),
+])
+def test_a_bad_limit_or_set_on_a_sweep_is_one_line_and_runs_nothing(tmp_path, capsys, extra, needle):
+    from bogie_sim.cli.main import main
+    from bogie_sim.resources import experiment_path
+
+    out = tmp_path / "out"
+    assert main(["compare", str(experiment_path("sweeps") / "seam_free.toml"), "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1 and not out.exists()

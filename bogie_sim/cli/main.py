@@ -339,10 +339,10 @@ def _sweep_and_report(args, sweep, base, report: bool = True) -> int:
     from bogie_sim.trials.budget import estimate_sweep
     from bogie_sim.trials.sweep import report_sweep, run_sweep
 
+    _check_count(args.limit, "--limit", 1)
     _check_budget(args, estimate_sweep(sweep, base, workers=args.workers, source=args.sweep))
     _check_scheduler(args.scheduler)
     output_dir(args.out, "--out")
-    _check_count(args.limit, "--limit", 1)
     store = run_sweep(sweep, base, args.out, workers=args.workers, scheduler=args.scheduler, source=args.sweep,
                       limit=args.limit)
     print(f"results: {store} (CSV: {Path(args.out) / 'results.csv'})")

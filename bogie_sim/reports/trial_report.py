@@ -20,6 +20,7 @@ from bogie_sim.provenance import provenance_line
 from bogie_sim.reports.stages_page import write_stages_page
 from bogie_sim.reports.trial_figures import pixel_footprint_mm, save_figure, trial_figures
 from bogie_sim.trials.reproduce import PAPER_BOUND_MM
+from bogie_sim.trials.seam_free import is_seam_free, scene_kind
 
 __all__ = ["trial_figures", "write_report", "report_document", "trial_rows", "PAPER_BOUND_MM",
            "COVERAGE_RULE", "MIN_COVERAGE"]
@@ -49,7 +50,8 @@ def trial_rows(results, paper_bounds: bool) -> list[dict]:
         m = r.metrics
         bound = PAPER_BOUND_MM.get(r.config.workpiece.profile) if paper_bounds else None
         rows.append({
-            "trial": r.trial, "joint": f"{r.config.workpiece.profile} {r.config.workpiece.joint}",
+            "trial": r.trial, "joint": (f"seam-free: {scene_kind(r.config)}" if is_seam_free(r.config) else
+                                        f"{r.config.workpiece.profile} {r.config.workpiece.joint}"),
             "profile": r.config.workpiece.profile, "method": r.method, "found": bool(r.found),
             **{key: m.get(key) for key in ("cte_rmse_mm", "cte_p95_mm", "cte_max_mm", "x_err_max_mm",
                                            "y_err_max_mm", "vision_cte_max_mm", "calibration_max_mm",
@@ -152,7 +154,11 @@ def _trial_section(out_dir: Path, result, row: dict, paper_bounds: bool) -> list
     rel = _trial_folder(out_dir, result)
     where = rel.as_posix()
     blocks = [Heading(f"{result.trial} ({result.method})")]
-    if not result.found:
+    if is_seam_free(result.config):
+        blocks.append(Paragraph(f"A seam-free scene ({row['joint'].removeprefix('seam-free: ')}): "
+                                + (f"{int(result.metrics.get('false_seams', 0))} false seam(s) reported."
+                                   if result.found else f"no seam reported, right ({result.reason}).")))
+    elif not result.found:
         blocks.append(Paragraph(f"No seam found: {result.reason}"))
     else:
         text = (f"{row['joint']} joint, seed {result.seed}: max CTE {format_value(row['cte_max_mm'], 2)} mm "

@@ -398,8 +398,9 @@ def _planner_cameras(config, scene, frame, data, timings, program) -> dict:
 def summary_record(result: TrialResult) -> dict:
     """One entry of ``summary.json``'s ``trials`` (docs/conventions.md, 'File contracts').
 
-    A seam-free scene's entry also has ``seam_free`` and ``scene_kind``
-    (:func:`bogie_sim.trials.seam_free.seam_free_fields`); its ``found`` is a false seam.
+    A seam-free scene's entry also has ``seam_free`` and ``scene_kind``, its
+    ``joint`` and ``joint_type`` are ``"none"``
+    (:func:`bogie_sim.trials.seam_free.seam_free_fields`) and its ``found`` is a false seam.
     """
     from bogie_sim.trials.seam_free import seam_free_fields
 
