@@ -51,7 +51,7 @@ from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.impulse import remove_impulses
 from ..stages.lines import hough_peaks, line_run, oriented_hough
-from ..stages.profile import noise_level, normal_profiles
+from ..stages.profile import noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
@@ -909,11 +909,8 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     window = max(4, int(round(p.flank_span_px)))
     if n < 4 * window:
         return points, width, trimmed
-    tangent = np.gradient(points, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-    normals = np.column_stack([-tangent[:, 1], tangent[:, 0]])
     near = 0.5 * float(np.median(width)) + 2.0
-    offsets, profiles = normal_profiles(grey, points, normals, near + p.flank_span_px, 1.0)
+    offsets, profiles = normal_profiles(grey, points, normals_of(points), near + p.flank_span_px, 1.0)
     h, w = grey.shape
     reach = near + p.flank_span_px
     inside = ((points[:, 0] >= reach) & (points[:, 0] <= w - 1 - reach) & (points[:, 1] >= reach)
