@@ -209,21 +209,25 @@ def cv2_blur(image):
     return cv2.GaussianBlur(image, (0, 0), 0.8)
 
 
+@pytest.mark.parametrize("with_camera", [True, False])
 @pytest.mark.parametrize("view_mm, gap_min_mm, gap_max_mm, width, height",
                          [(50.0, 2.5, 4.0, 640, 480), (40.0, 3.0, 5.0, 2000, 1500)])
-def test_a_close_up_whose_gap_fills_a_tenth_of_the_frame_is_found_with_the_camera(view_mm, gap_min_mm, gap_max_mm,
-                                                                                  width, height):
+def test_a_close_up_whose_gap_fills_a_tenth_of_the_frame_is_found(view_mm, gap_min_mm, gap_max_mm, width, height,
+                                                                  with_camera):
     # A close-up of a wide root gap: 6-10 % of the frame across, its floor flat black and noisy. With
     # the camera the widest band sought is the widest gap a weld bridges (max_gap_width_mm) in the
-    # frame's pixels; the edge pair is found across the whole floor. The seam leaves both sides of
-    # the frame, where the last profiles lose a flank: the worst point is asked to the paper's 0.5 mm,
-    # the seam as a whole to a pixel RMS.
+    # frame's pixels; without one (a photograph), a frame whose first pass finds nothing is searched
+    # again for that gap in the narrowest view a seam camera is set to (close_up_view_mm). Either way
+    # the edge pair is found across the whole floor. The seam leaves both sides of the frame, where
+    # the last profiles lose a flank: the worst point is asked to the paper's 0.5 mm, the seam as a
+    # whole to a pixel RMS.
     from pipeline.plane import SeamPlane
 
     scene = make_scene(view_mm=view_mm, length_mm=300.0, gap_min_mm=gap_min_mm, gap_max_mm=gap_max_mm,
                        plate_grey=0.25, plate_grey_delta=0.35, gap_grey=0.004, width=width, height=height,
                        blur_px=width / 640, noise_sigma=0.01)
-    detection = pipeline.detect(scene.rgb, method="robust", plane=SeamPlane(scene.camera, scene.plane_z_m))
+    plane = SeamPlane(scene.camera, scene.plane_z_m) if with_camera else None
+    detection = pipeline.detect(scene.rgb, method="robust", plane=plane)
     errors = _errors(scene, detection)
     assert errors["cte_max_px"] * scene.footprint_mm < 0.5, errors
     assert errors["cte_rmse_px"] < max(1.0, 0.02 * np.median(scene.gap_width_px)), errors

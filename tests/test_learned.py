@@ -64,6 +64,27 @@ def test_dataset_writes_images_masks_coco_and_resumes(tmp_path):
     assert main(["dataset-score", str(out), "--split", "all", "--methods", "robust", "--out", str(tmp_path / "s.json")]) == 0
     scored = json.loads((tmp_path / "s.json").read_text())
     assert [row["id"] for row in scored["rows"]] == [image["item"]] and scored["split"] == "all"
+    assert scored["camera_given"] is True
+    # --no-camera: the detector is not given the camera (as on a photograph); the scoring still maps
+    # any seam found through it.
+    import pipeline
+
+    planes = []
+    real_detect = pipeline.detect
+
+    def spy(rgb, method=None, params=None, plane=None, **kw):
+        planes.append(plane)
+        return real_detect(rgb, method=method, params=params, plane=plane, **kw)
+
+    pipeline.detect = spy
+    try:
+        assert main(["dataset-score", str(out), "--split", "all", "--methods", "robust", "--no-camera",
+                     "--out", str(tmp_path / "n.json")]) == 0
+    finally:
+        pipeline.detect = real_detect
+    blind = json.loads((tmp_path / "n.json").read_text())
+    assert planes == [None] and blind["camera_given"] is False
+    assert [row["id"] for row in blind["rows"]] == [image["item"]]
 
 
 def test_augmentations_are_seeded_and_change_the_photograph():

@@ -83,7 +83,8 @@ def cmd_dataset_score(args) -> int:
             make_params(get_method(methods[0]), params[methods[0]])
         except ValueError as err:
             raise UserError(f"--param: {err}") from None
-    result = score_split(args.data, args.split, methods, args.max_cte_mm, params=params)
+    result = score_split(args.data, args.split, methods, args.max_cte_mm, params=params,
+                         camera_given=not args.no_camera)
     for method, s in result["summary"].items():
         print(f"{method}: {s['success']}/{s['items']} within {args.max_cte_mm:g} mm "
               f"({100 * s['success_rate']:.0f} %), diffuse light {s['diffuse_success']}/{s['diffuse_items']}, "
@@ -119,5 +120,7 @@ def add_learned_parsers(sub) -> None:
     p.add_argument("--methods", default="learned,robust", help="comma-separated detectors (default learned,robust)")
     p.add_argument("--max-cte-mm", type=float, default=1.0, help="success bound on the max cross-track error (default 1)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="parameter of the first method (VALUE as JSON)")
+    p.add_argument("--no-camera", action="store_true",
+                   help="detect as on photographs, without the items' cameras (the seams are still scored in mm)")
     p.add_argument("--out", help="write every item's scores to this JSON file")
     p.set_defaults(func=cmd_dataset_score)

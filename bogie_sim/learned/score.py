@@ -22,8 +22,12 @@ from bogie_sim.trials.dataset import split_files
 __all__ = ["score_item", "score_split"]
 
 
-def score_item(data: Path, record: dict, method: str, params: dict | None = None) -> dict:
-    """One item's detection by ``method`` against its labels: found, CTE in px and mm, coverage, time."""
+def score_item(data: Path, record: dict, method: str, params: dict | None = None, camera_given: bool = True) -> dict:
+    """One item's detection by ``method`` against its labels: found, CTE in px and mm, coverage, time.
+
+    ``camera_given=False`` detects as on a photograph, without the camera and the seam plane; the
+    seam found is still mapped through the item's camera to be scored in mm.
+    """
     import pipeline
     from pipeline.camera import CameraModel
     from pipeline.plane import SeamPlane, seam_to_plane_mm
@@ -40,7 +44,8 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
         plane_z_m = float(np.mean(truth_mm[:, 2])) * 1e-3
     start = time.perf_counter()
     # As in a trial: the detector knows the camera and the seam plane (a method that uses them judges in mm).
-    detection = pipeline.detect(rgb, method=method, params=params, plane=SeamPlane(camera, plane_z_m))
+    plane = SeamPlane(camera, plane_z_m) if camera_given else None
+    detection = pipeline.detect(rgb, method=method, params=params, plane=plane)
     ms = 1000.0 * (time.perf_counter() - start)
     out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
            "lighting": record["point"].get("lighting.preset"), "reason": detection.reason}
@@ -59,16 +64,17 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
 
 
 def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: float = 1.0, progress=None,
-                params: dict | None = None) -> dict:
+                params: dict | None = None, camera_given: bool = True) -> dict:
     """Every item of ``split`` (``"all"``: train, val and test) through every method: per-item rows and
-    per-method summaries. ``"all"`` scores a data set that judges a network trained on another one."""
+    per-method summaries. ``"all"`` scores a data set that judges a network trained on another one;
+    ``camera_given=False`` detects without the camera, as on photographs (:func:`score_item`)."""
     data = Path(data)
     records = [json.loads((data / "items" / f"{line.strip()}.json").read_text())
                for listed in split_files(data, split) for line in listed.read_text().splitlines() if line.strip()]
     rows = []
     for record in records:
         for method in methods:
-            row = score_item(data, record, method, (params or {}).get(method))
+            row = score_item(data, record, method, (params or {}).get(method), camera_given)
             # A seam-free item succeeds when nothing is reported (every seam there is false).
             row["success"] = (not row["found"] if row.get("seam_free") else
                               bool(row["found"] and row["coverage"] >= 0.95 and row["cte_max_mm"] <= max_cte_mm))
@@ -90,7 +96,8 @@ def score_split(data: str | Path, split: str, methods: list[str], max_cte_mm: fl
             "median_ms": float(np.median([r["ms"] for r in mine])) if mine else float("nan"),
             "seam_free_items": len(free), "false_seam_items": sum(r["found"] for r in free),
         }
-    return {"data": str(data), "split": split, "max_cte_mm": max_cte_mm, "summary": summary, "rows": rows}
+    return {"data": str(data), "split": split, "max_cte_mm": max_cte_mm, "camera_given": camera_given,
+            "summary": summary, "rows": rows}
 
 
 def examples_figure(data: str | Path, ids: list[str], path: Path, title: str) -> Path:

@@ -90,6 +90,13 @@ class RobustParams(MethodParams):
         Widest band looked for, as a fraction of the image's long side; with a camera
         (``plane``), at least ``max_gap_width_mm`` where the plane's pixels are smallest (a
         close-up's gap can fill a tenth of the frame).
+    close_up_view_mm : float
+        Without a camera, an image in which the first pass finds no seam is searched again for
+        bands up to ``max_gap_width_mm`` over this field of view wide (0: never): the
+        narrowest view a seam camera is set to, the gap and a few millimetres of each plate
+        (40 mm: a 4.5 mm gap fills 11 % of the frame). Only then: in an overview the wider
+        scales add the plates' faces and shadows, bands wider than any gap there, as
+        candidates beside the seam.
     side_factor : float
         The filter's sides are this many sigmas from the centre.
     high_k, low_k : float
@@ -241,6 +248,7 @@ class RobustParams(MethodParams):
     fine_side_px: int = 1600
     sigmas: tuple[float, ...] = ()
     max_band_fraction: float = 0.025
+    close_up_view_mm: float = 40.0
     side_factor: float = 2.5
     high_k: float = 4.0
     low_k: float = 2.0
@@ -314,6 +322,8 @@ class RobustParams(MethodParams):
             (0.0 <= self.min_likeness <= 1.0, "min_likeness must be in [0, 1]"),
             (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
+            (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
+             "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
@@ -1140,6 +1150,27 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         ``found=False`` with a reason when no candidate passes the checks.
     """
     p = params or RobustParams()
+    first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction)
+    if first.found or plane is not None or p.close_up_view_mm <= 0.0:
+        return first
+    # No camera and no seam: perhaps a close-up, its gap wider than an overview's band. A second
+    # pass with the wider scales, its verdict kept only if it finds one; the first pass's
+    # reason otherwise (a seam-free frame stays reported as the first pass saw it).
+    wide = min(0.2, p.max_gap_width_mm / p.close_up_view_mm)
+    if wide <= p.max_band_fraction:
+        return first
+    second = _detect_pass(rgb, p, keep_stages, plane, wide)
+    if not second.found:
+        return first
+    second.diagnostics["close_up_pass"] = {"first_reason": first.reason, "band_fraction": wide}
+    # Both passes are this detection's time.
+    second.timings_ms["first_pass"] = first.timings_ms["total"]
+    second.timings_ms["total"] += first.timings_ms["total"]
+    return second
+
+
+def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float) -> Detection:
+    """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side."""
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
 
@@ -1164,7 +1195,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # The widest band sought: a fraction of the long side, or with a camera the widest gap a weld
     # bridges (max_gap_width_mm) where the plane's pixels are smallest, if that is wider (a
     # close-up's gap can fill a tenth of the frame).
-    band_fraction = p.max_band_fraction
+    band_fraction = max_band_fraction
     if plane is not None:
         footprint = plane.finest_footprint_mm(w0, h0)
         if np.isfinite(footprint):
