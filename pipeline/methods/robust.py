@@ -91,12 +91,14 @@ class RobustParams(MethodParams):
         (``plane``), at least ``max_gap_width_mm`` where the plane's pixels are smallest (a
         close-up's gap can fill a tenth of the frame).
     close_up_view_mm : float
-        Without a camera, an image in which the first pass finds no seam is searched again for
-        bands up to ``max_gap_width_mm`` over this field of view wide (0: never): the
-        narrowest view a seam camera is set to, the gap and a few millimetres of each plate
-        (40 mm: a 4.5 mm gap fills 11 % of the frame). Only then: in an overview the wider
-        scales add the plates' faces and shadows, bands wider than any gap there, as
-        candidates beside the seam.
+        Without a camera, the image is searched a second time for bands up to
+        ``max_gap_width_mm`` over this field of view wide (0: never): the narrowest view a
+        seam camera is set to, the gap and a few millimetres of each plate (40 mm: a 4.5 mm
+        gap fills 11 % of the frame). Its seam is taken where the first pass found none, or
+        where the first pass's seam lies inside its band (a close-up's wide gap, of which the
+        first pass saw only the darkest strip along one wall); otherwise the first pass's
+        stands: in an overview the wider scales add the plates' faces and shadows, bands
+        wider than any gap there, as candidates beside the seam.
     side_factor : float
         The filter's sides are this many sigmas from the centre.
     high_k, low_k : float
@@ -1151,22 +1153,38 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     """
     p = params or RobustParams()
     first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction)
-    if first.found or plane is not None or p.close_up_view_mm <= 0.0:
+    if plane is not None or p.close_up_view_mm <= 0.0:
         return first
-    # No camera and no seam: perhaps a close-up, its gap wider than an overview's band. A second
-    # pass with the wider scales, its verdict kept only if it finds one; the first pass's
-    # reason otherwise (a seam-free frame stays reported as the first pass saw it).
+    # No camera: perhaps a close-up, its gap wider than an overview's band. A second pass with the
+    # wider scales. Where the first found nothing, its seam is taken; where the first found a band
+    # inside the second's (the darkest strip along one wall of a wide gap), the wide band is the
+    # gap; otherwise the first pass stands (in an overview the wide scales add the plates' faces
+    # and shadows, bands wider than any gap there).
     wide = min(0.2, p.max_gap_width_mm / p.close_up_view_mm)
     if wide <= p.max_band_fraction:
         return first
     second = _detect_pass(rgb, p, keep_stages, plane, wide)
     if not second.found:
         return first
-    second.diagnostics["close_up_pass"] = {"first_reason": first.reason, "band_fraction": wide}
+    if first.found and not _holds_inside(second.seams[0], first.seams[0]):
+        return first
+    second.diagnostics["close_up_pass"] = {"first_reason": first.reason, "band_fraction": wide,
+                                           "first_seams": len(first.seams)}
     # Both passes are this detection's time.
     second.timings_ms["first_pass"] = first.timings_ms["total"]
     second.timings_ms["total"] += first.timings_ms["total"]
     return second
+
+
+def _holds_inside(wide: Seam, narrow: Seam, share: float = 0.8) -> bool:
+    """``narrow`` lies within ``wide``'s band along ``share`` of its length, and ``wide`` is wider.
+
+    The band's half-width, plus a pixel for the edges' location, is the tolerance.
+    """
+    w_wide, w_narrow = float(np.median(wide.gap_width_px)), float(np.median(narrow.gap_width_px))
+    if not w_wide > 1.5 * w_narrow:
+        return False
+    return _overlap(narrow.points_px, wide.points_px, 0.5 * w_wide + 1.0) >= share
 
 
 def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float) -> Detection:

@@ -1,0 +1,34 @@
+"""Close-ups of wide butt gaps seen without a camera, as in a photograph.
+
+The scenes are two of the development sweep ``experiments/dev_sweeps/closeup_dev.toml``
+(never a judging scene): the camera 110 and 270 mm above the plates, a pixel
+0.07 and 0.18 mm, gaps 2-4 mm wide (17 and 46 px at the middle), wider than
+the valley scales an overview needs (2.5 % of the long side). The first pass
+finds only the darkest strip along one wall of the gap, 1.3-1.4 mm off its
+centre; the second pass's wide band holds that strip, and its centre is the
+seam's. The bound is the shop sweep's 1 mm, under half of these gaps' width:
+a seam on a wall fails it.
+"""
+
+import pytest
+
+from bogie_sim.learned.score import score_item
+from dev_scenes import render_dev_scenes
+
+CLOSEUP_DEV = "experiments/dev_sweeps/closeup_dev.toml"
+
+
+@pytest.fixture(scope="module")
+def items(tmp_path_factory):
+    out = tmp_path_factory.mktemp("close_up")
+    return out, render_dev_scenes(out, {"p0018-s73000", "p0022-s73000"}, CLOSEUP_DEV)
+
+
+def test_a_close_up_gap_is_found_at_its_centre_without_a_camera(items):
+    out, records = items
+    for record in records:
+        blind = score_item(out, record, "robust", camera_given=False)
+        assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, (record["id"], blind)
+        # The overview's scales alone take the strip along one wall: the test can fail.
+        narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
+        assert narrow["found"] and narrow["cte_max_mm"] > 1.0, (record["id"], narrow)
