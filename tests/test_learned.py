@@ -85,6 +85,22 @@ def test_dataset_writes_images_masks_coco_and_resumes(tmp_path):
     blind = json.loads((tmp_path / "n.json").read_text())
     assert planes == [None] and blind["camera_given"] is False
     assert [row["id"] for row in blind["rows"]] == [image["item"]]
+    # --figure draws the failing items (here none or the one) to a PNG.
+    figure = tmp_path / "failures.png"
+    assert main(["dataset-score", str(out), "--split", "all", "--methods", "robust", "--figure", str(figure)]) == 0
+    assert cv2.imread(str(figure)) is not None
+
+
+def test_the_failures_figure_takes_wrong_seams_first_then_misses_of_its_method_only():
+    from bogie_sim.reports.dataset_figure import pick_failures
+
+    rows = [{"id": "ok", "method": "robust", "success": True, "found": True, "cte_max_mm": 0.2},
+            {"id": "miss", "method": "robust", "success": False, "found": False, "cte_max_mm": float("nan")},
+            {"id": "near", "method": "robust", "success": False, "found": True, "cte_max_mm": 1.4},
+            {"id": "far", "method": "robust", "success": False, "found": True, "cte_max_mm": 60.0},
+            {"id": "other", "method": "paper", "success": False, "found": True, "cte_max_mm": 90.0}]
+    assert [r["id"] for r in pick_failures(rows, "robust", 8)] == ["far", "near", "miss"]
+    assert [r["id"] for r in pick_failures(rows, "robust", 2)] == ["far", "near"]
 
 
 def test_augmentations_are_seeded_and_change_the_photograph():

@@ -8,6 +8,11 @@ finds only the darkest strip along one wall of the gap, 1.3-1.4 mm off its
 centre; the second pass's wide band holds that strip, and its centre is the
 seam's. The bound is the shop sweep's 1 mm, under half of these gaps' width:
 a seam on a wall fails it.
+
+A third, ``p0020-s73000`` (126 mm away, gap 1.2-4.3 mm), shows the gap's far
+wall with the cut face's drag lines, so one edge of the dark floor is rough:
+judged by that roughness (as in an overview, where a shadow-mapped border is
+stepped) it is no seam, and the overview's scales find nothing else.
 """
 
 import pytest
@@ -21,14 +26,23 @@ CLOSEUP_DEV = "experiments/dev_sweeps/closeup_dev.toml"
 @pytest.fixture(scope="module")
 def items(tmp_path_factory):
     out = tmp_path_factory.mktemp("close_up")
-    return out, render_dev_scenes(out, {"p0018-s73000", "p0022-s73000"}, CLOSEUP_DEV)
+    return out, render_dev_scenes(out, {"p0018-s73000", "p0020-s73000", "p0022-s73000"}, CLOSEUP_DEV)
 
 
 def test_a_close_up_gap_is_found_at_its_centre_without_a_camera(items):
     out, records = items
-    for record in records:
+    for record in (r for r in records if r["id"] != "p0020-s73000"):
         blind = score_item(out, record, "robust", camera_given=False)
         assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, (record["id"], blind)
         # The overview's scales alone take the strip along one wall: the test can fail.
         narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
         assert narrow["found"] and narrow["cte_max_mm"] > 1.0, (record["id"], narrow)
+
+
+def test_a_close_up_gap_with_a_rough_far_wall_is_found_without_a_camera(items):
+    out, records = items
+    record = next(r for r in records if r["id"] == "p0020-s73000")
+    blind = score_item(out, record, "robust", camera_given=False)
+    assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, blind
+    narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
+    assert not narrow["found"] and "not seam-like" in narrow["reason"], narrow

@@ -73,6 +73,9 @@ def cmd_dataset_score(args) -> int:
         if not listed.is_file():
             raise UserError(f"{args.data}: no {listed.name} (expected a folder written by `bogie-sim dataset`)")
     out = output_file(args.out, "--out") if args.out else None
+    figure = output_file(args.figure, "--figure") if args.figure else None
+    if args.figure_items < 1:
+        raise UserError(f"--figure-items {args.figure_items}: expected a count of at least 1")
     from bogie_sim.cli.main import _parse_params
 
     from pipeline.methods import get_method, make_params
@@ -93,6 +96,12 @@ def cmd_dataset_score(args) -> int:
                  if s["seam_free_items"] else ""))
     if out is not None:
         write_json_atomic(out, result)
+    if figure is not None:
+        from bogie_sim.reports.dataset_figure import failures_figure
+
+        drawn = failures_figure(args.data, result["rows"], methods[0], figure, camera_given=not args.no_camera,
+                                count=args.figure_items, params=(params or {}).get(methods[0]))
+        print(f"{figure}: {len(drawn)} failures of {methods[0]}")
     return 0
 
 
@@ -123,4 +132,6 @@ def add_learned_parsers(sub) -> None:
     p.add_argument("--no-camera", action="store_true",
                    help="detect as on photographs, without the items' cameras (the seams are still scored in mm)")
     p.add_argument("--out", help="write every item's scores to this JSON file")
+    p.add_argument("--figure", help="draw the first method's failing items to this PNG (truth green, detection red)")
+    p.add_argument("--figure-items", type=int, default=8, help="failing items drawn (default 8)")
     p.set_defaults(func=cmd_dataset_score)

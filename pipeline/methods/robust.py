@@ -781,7 +781,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["edge_roughness_predicted_px"] = predicted
     features = {
         "shallowness": max(0.0, full_contrast - contrast),
-        "roughness_asymmetry": float(np.log((max(excess) + own) / (min(excess) + own))),
+        "roughness_asymmetry": (0.0 if width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast
+                                else float(np.log((max(excess) + own) / (min(excess) + own)))),
         "sharpness_asymmetry": abs(float(np.log(max(spread[0], 0.5) / max(spread[1], 0.5)))),
         "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
     }
@@ -892,6 +893,10 @@ class _Context:
     # Camera and seam plane (or None), and the factor from ``grey``'s pixels to the input image's.
     plane: object = None
     fine: int = 1
+    # Holes (floor at least full_contrast below the darker flank) at least this wide (``grey`` px)
+    # are not judged by the roughness of their edges (the close-up pass: bands wider than an
+    # overview's); inf: every band is.
+    roughness_exempt_px: float = float("inf")
 
 
 def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float,
@@ -1163,7 +1168,13 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     wide = min(0.2, p.max_gap_width_mm / p.close_up_view_mm)
     if wide <= p.max_band_fraction:
         return first
-    second = _detect_pass(rgb, p, keep_stages, plane, wide)
+    # In a close-up a gap's far wall is resolved, its cut face's drag lines with it, so the edge of
+    # the band where that wall meets the dark floor is rough: roughness is no cue there. A cast
+    # shadow is still told by its penumbra, which grows with the magnification (a lamp 20-50 mm
+    # across, 300 mm from an edge 10 mm up: 0.7-1.7 mm, several pixels of a close-up).
+    # So holes wider than the first pass could see are not judged by it (a plate's face, a lit
+    # surface, still is).
+    second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction)
     if not second.found:
         return first
     if first.found and not _holds_inside(second.seams[0], first.seams[0]):
@@ -1187,8 +1198,14 @@ def _holds_inside(wide: Seam, narrow: Seam, share: float = 0.8) -> bool:
     return _overlap(narrow.points_px, wide.points_px, 0.5 * w_wide + 1.0) >= share
 
 
-def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float) -> Detection:
-    """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side."""
+def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float,
+                 roughness_exempt_fraction: float = float("inf")) -> Detection:
+    """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
+
+    Holes (floor at least ``full_contrast`` below the darker flank) wider than
+    ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry of
+    their edges.
+    """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
 
@@ -1277,7 +1294,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     min_len = p.min_seam_fraction * diagonal
     # The candidates' profiles sample a float image: converted here once, not on every profile.
     ctx = _Context(p, grey.astype(np.float32), small, valley, factor, smoothing_px, threshold, diagonal, min_len,
-                   noise, plane, fine)
+                   noise, plane, fine, roughness_exempt_fraction * max(h, w))
     accepted_strength = 0.0
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
