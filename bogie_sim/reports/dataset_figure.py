@@ -60,7 +60,7 @@ def failures_figure(data: str | Path, rows: list[dict], method: str, path: Path,
     chosen = pick_failures(rows, method, count)
     columns = 2 if len(chosen) > 1 else 1
     lines = max(1, math.ceil(len(chosen) / columns))
-    fig, axes = plt.subplots(lines, columns, figsize=(5.0 * columns, 3.9 * lines), squeeze=False)
+    fig, axes = plt.subplots(lines, columns, figsize=(5.0 * columns, 3.9 * lines), squeeze=False, layout="constrained")
     for ax in axes.ravel():
         ax.set_axis_off()
     for ax, row in zip(axes.ravel(), chosen):
