@@ -10,8 +10,10 @@ setup(
             "pipeline._native",
             ["pipeline/_native.c"],
             include_dirs=[numpy.get_include()],
-            # No fast-math and no fused multiply-adds: the same bits on every machine and build.
-            extra_compile_args=["-O3", "-ffp-contract=off"],
+            # No fast-math and no fused multiply-adds: the same bits on every machine and build. No errno
+            # from sqrt and no trapping comparisons (the values are the same): then the valley filter's
+            # row loop vectorises.
+            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math"],
         ),
         Extension(
             "bogie_sim.world._raster",

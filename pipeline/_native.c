@@ -109,6 +109,60 @@ bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
     return top * (1.0 - fy) + bottom * fy;
 }
 
+/* On x86-64 Linux the row loop is built twice, for AVX2 and for the baseline (SSE2), and the loader
+ * picks one: the same IEEE operations either way (no FMA: -ffp-contract=off), four lanes or two. */
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
+#define ROW_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define ROW_CLONES
+#endif
+
+/* The bar test's per-pixel arithmetic for ``n`` pixels of a row (``row``, the rows above and below):
+ * unit normal ``(vx, vy)``, the side offsets ``rint(side * v)`` and whether the pixel is a valley's
+ * (``l1 > 0``, ``mean > 0``, a non-degenerate eigenvector; 1.0 or 0.0 in ``ok``, the offsets 0 where
+ * not). Branch-free and in one type per loop, so that both loops vectorise (``mixed``: n floats of
+ * scratch). */
+ROW_CLONES static void
+valley_row(const float *restrict row, const float *restrict up, const float *restrict down, npy_intp n,
+           double side, float *restrict mixed, double *restrict VX, double *restrict VY, double *restrict OX,
+           double *restrict OY, double *restrict ok)
+{
+    /* The mixed difference sums float32 samples in float32 (then scales in float64). */
+    for (npy_intp q = 0; q < n; q++)
+        mixed[q] = ((down[q + 1] - down[q - 1]) - up[q + 1]) + up[q - 1];
+    for (npy_intp q = 0; q < n; q++) {
+        float c = row[q];
+        /* 2.0 is a float64 literal: the second differences are float64. */
+        double dxx = ((double)row[q + 1] - 2.0 * (double)c) + (double)row[q - 1];
+        double dyy = ((double)down[q] - 2.0 * (double)c) + (double)up[q];
+        double dxy = 0.25 * (double)mixed[q];
+        double half = 0.5 * (dxx - dyy);
+        double root = sqrt(half * half + dxy * dxy);
+        double mean = 0.5 * (dxx + dyy);
+        double l1 = mean + root;
+        double ax = l1 - dyy, ay = dxy, bx = dxy, by = l1 - dxx;
+        int first = ax * ax + ay * ay >= bx * bx + by * by;
+        double vx = first ? ax : bx;
+        double vy = first ? ay : by;
+        double norm = sqrt(vx * vx + vy * vy);
+        /* l1 > |l2| is mean > 0 given l1 > 0: a valley, not a ridge or a saddle. */
+        int good = (l1 > 0.0) & (mean > 0.0) & (norm > 1e-12);
+        double safe = good ? norm : 1.0;
+        vx /= safe;
+        vy /= safe;
+        /* rint (round half to even) for |x| < 2^51, without a call: adding 1.5 * 2^52 leaves no
+         * fraction bits, rounding the sum to an integer as rint does in the default rounding mode,
+         * and taking it off again is exact. |side| <= 1e6. */
+        double ox = (side * vx + 6755399441055744.0) - 6755399441055744.0;
+        double oy = (side * vy + 6755399441055744.0) - 6755399441055744.0;
+        VX[q] = vx;
+        VY[q] = vy;
+        OX[q] = good ? ox : 0.0;
+        OY[q] = good ? oy : 0.0;
+        ok[q] = good ? 1.0 : 0.0;
+    }
+}
+
 static PyObject *
 valley_scale(PyObject *self, PyObject *args)
 {
@@ -128,52 +182,44 @@ valley_scale(PyObject *self, PyObject *args)
     }
     const float *G = maps[0];
     float *R = maps[1], *NX = maps[2], *NY = maps[3], *S = maps[4];
-    Py_BEGIN_ALLOW_THREADS
     npy_intp m = (npy_intp)side + 2;
+    if (h - 2 * m <= 0 || w - 2 * m <= 0)
+        Py_RETURN_NONE;
+    /* Per row, two passes: the Hessian, its eigenvector and the side offsets for every pixel with
+     * no branch (so the compiler vectorises it), then the side reads and the maximum where the
+     * Hessian is a valley's. Each pixel's arithmetic is the one-pixel-at-a-time loop's, operation
+     * for operation, so the maps are the same bits (tests/test_native_kernels.py). */
+    npy_intp n = w - 2 * m;
+    double *buf = (double *)malloc((size_t)n * 5 * sizeof(double));
+    float *mixed = (float *)malloc((size_t)n * sizeof(float));
+    if (!buf || !mixed) {
+        free(buf);
+        free(mixed);
+        return PyErr_NoMemory();
+    }
+    double *VX = buf, *VY = buf + n, *OX = buf + 2 * n, *OY = buf + 3 * n, *OK = buf + 4 * n;
+    const double side_d = (double)side;
+    Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = m; i < h - m; i++) {
-        for (npy_intp j = m; j < w - m; j++) {
-            const float *row = G + i * w, *up = row - w, *down = row + w;
-            float c = row[j];
-            /* 2.0 is a float64 literal: the second differences are float64. */
-            double dxx = ((double)row[j + 1] - 2.0 * (double)c) + (double)row[j - 1];
-            double dyy = ((double)down[j] - 2.0 * (double)c) + (double)up[j];
-            /* The mixed difference sums float32 samples in float32, then scales in float64. */
-            float mixed = ((down[j + 1] - down[j - 1]) - up[j + 1]) + up[j - 1];
-            double dxy = 0.25 * (double)mixed;
-            double half = 0.5 * (dxx - dyy);
-            double root = sqrt(half * half + dxy * dxy);
-            double mean = 0.5 * (dxx + dyy);
-            double l1 = mean + root;
-            if (l1 <= 0.0 || mean <= 0.0)
-                continue;
-            double ax = l1 - dyy, ay = dxy, bx = dxy, by = l1 - dxx;
-            double vx, vy;
-            if (ax * ax + ay * ay >= bx * bx + by * by) {
-                vx = ax;
-                vy = ay;
-            } else {
-                vx = bx;
-                vy = by;
-            }
-            double norm = sqrt(vx * vx + vy * vy);
-            if (norm <= 1e-12)
-                continue;
-            vx /= norm;
-            vy /= norm;
-            npy_intp ox = (npy_intp)rint((double)side * vx);
-            npy_intp oy = (npy_intp)rint((double)side * vy);
-            float sa = G[(i + oy) * w + j + ox], sb = G[(i - oy) * w + j - ox];
-            float bar = (sa < sb ? sa : sb) - c;
-            npy_intp k = i * w + j;
-            if (bar > R[k]) {
-                R[k] = bar;
-                NX[k] = (float)vx;
-                NY[k] = (float)vy;
-                S[k] = sigma;
-            }
+        const float *row = G + i * w + m, *up = row - w, *down = row + w;
+        valley_row(row, up, down, n, side_d, mixed, VX, VY, OX, OY, OK);
+        /* Every pixel reads its sides (not a valley's: offsets 0, its own value twice), so that the
+         * loop has no branch to mispredict; only a valley's deeper bar is kept. */
+        float *r = R + i * w + m, *nx = NX + i * w + m, *ny = NY + i * w + m, *s = S + i * w + m;
+        for (npy_intp q = 0; q < n; q++) {
+            npy_intp ox = (npy_intp)OX[q], oy = (npy_intp)OY[q];
+            float sa = row[oy * w + q + ox], sb = row[q - oy * w - ox];
+            float bar = (sa < sb ? sa : sb) - row[q];
+            int keep = (OK[q] != 0.0) & (bar > r[q]);
+            r[q] = keep ? bar : r[q];
+            nx[q] = keep ? (float)VX[q] : nx[q];
+            ny[q] = keep ? (float)VY[q] : ny[q];
+            s[q] = keep ? sigma : s[q];
         }
     }
     Py_END_ALLOW_THREADS
+    free(buf);
+    free(mixed);
     Py_RETURN_NONE;
 }
 
