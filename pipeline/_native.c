@@ -758,6 +758,40 @@ check_design(const char *func, PyObject *ofirst, PyObject *ovalues, Py_ssize_t n
     return 0;
 }
 
+/* B^T W B (upper band storage, ``width`` rows of ``n_coef``) and B^T W P, added into ``B`` and ``Rh``
+ * (zeroed by the caller). */
+static void
+assemble_into(const int64_t *f, const double *V, npy_intp n, npy_intp width, const double *weights, const double *P,
+              npy_intp n_coef, double *B, double *Rh)
+{
+    for (npy_intp i = 0; i < n; i++) {
+        double w = weights[i];
+        if (w == 0.0)
+            continue;
+        npy_intp j0 = f[i];
+        const double *v = V + i * width;
+        for (npy_intp a = 0; a < width; a++) {
+            double va = w * v[a];
+            Rh[(j0 + a) * 2] += va * P[i * 2];
+            Rh[(j0 + a) * 2 + 1] += va * P[i * 2 + 1];
+            for (npy_intp c = a; c < width; c++)
+                B[(width - 1 - (c - a)) * n_coef + j0 + c] += va * v[c];
+        }
+    }
+}
+
+/* sum_a V[i, a] * C[f[i] + a] into ``O`` (n, 2), zeroed by the caller. */
+static void
+evaluate_into(const int64_t *f, const double *V, npy_intp n, npy_intp width, const double *C, double *O)
+{
+    for (npy_intp i = 0; i < n; i++) {
+        for (npy_intp a = 0; a < width; a++) {
+            O[i * 2] += V[i * width + a] * C[(f[i] + a) * 2];
+            O[i * 2 + 1] += V[i * width + a] * C[(f[i] + a) * 2 + 1];
+        }
+    }
+}
+
 static PyObject *
 spline_assemble(PyObject *self, PyObject *args)
 {
@@ -790,20 +824,7 @@ spline_assemble(PyObject *self, PyObject *args)
     const double *V = DATA(values, double), *weights = DATA(aw, double), *P = DATA(ap, double);
     double *B = DATA(band, double), *Rh = DATA(rhs, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        double w = weights[i];
-        if (w == 0.0)
-            continue;
-        npy_intp j0 = f[i];
-        const double *v = V + i * width;
-        for (npy_intp a = 0; a < width; a++) {
-            double va = w * v[a];
-            Rh[(j0 + a) * 2] += va * P[i * 2];
-            Rh[(j0 + a) * 2 + 1] += va * P[i * 2 + 1];
-            for (npy_intp c = a; c < width; c++)
-                B[(width - 1 - (c - a)) * n_coef + j0 + c] += va * v[c];
-        }
-    }
+    assemble_into(f, V, n, width, weights, P, n_coef, B, Rh);
     Py_END_ALLOW_THREADS
     return Py_BuildValue("NN", band, rhs);
 }
@@ -828,56 +849,21 @@ spline_evaluate(PyObject *self, PyObject *args)
     const double *V = DATA(values, double), *C = DATA(coef, double);
     double *O = DATA(out, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        for (npy_intp a = 0; a < width; a++) {
-            O[i * 2] += V[i * width + a] * C[(f[i] + a) * 2];
-            O[i * 2 + 1] += V[i * width + a] * C[(f[i] + a) * 2 + 1];
-        }
-    }
+    evaluate_into(f, V, n, width, C, O);
     Py_END_ALLOW_THREADS
     return (PyObject *)out;
 }
 
-/* Solve A x = b for symmetric positive definite banded A in upper band storage
- * (ab[u + i - j, j] = A[i, j], i <= j), as LAPACK's dpbsv: the banded Cholesky A = U^T U
- * column by column (dpbtf2: scale the row right of the pivot, rank-1 update of the block
- * below it), then U^T y = b and U x = y (dpbtrs, two dtbsv). */
-static PyObject *
-solveh_banded_upper(PyObject *self, PyObject *args)
+/* The banded Cholesky solve of :func:`solveh_banded_upper` (ab row-major, ``kd + 1`` rows of ``n``; b (n, nrhs)
+ * row-major) into ``X``; ``u`` ((kd + 1) * n) and ``x`` (n) are scratch. Returns LAPACK's info (0: solved);
+ * ``*nonfinite`` is set when ab or b holds a NaN or inf (nothing solved). */
+static npy_intp
+solve_banded_into(const double *AB, npy_intp kd, npy_intp n, const double *Bv, npy_intp nrhs, double *X, double *u,
+                  double *x, int *nonfinite_out)
 {
-    PyObject *oab, *ob;
-    if (!PyArg_ParseTuple(args, "OO:solveh_banded_upper", &oab, &ob))
-        return NULL;
-    npy_intp any2[2] = {-1, -1};
-    PyArrayObject *aab = check_array("solveh_banded_upper", "ab", oab, NPY_FLOAT64, 2, any2, 0);
-    if (!aab) return NULL;
-    npy_intp kd = PyArray_DIM(aab, 0) - 1, n = PyArray_DIM(aab, 1);
-    if (kd < 0) {
-        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab needs at least one row (the diagonal)");
-        return NULL;
-    }
-    npy_intp bshape[2] = {n, -1};
-    PyArrayObject *ab_ = check_array("solveh_banded_upper", "b", ob, NPY_FLOAT64, 2, bshape, 0);
-    if (!ab_) return NULL;
-    npy_intp nrhs = PyArray_DIM(ab_, 1);
     npy_intp ld = kd + 1;
-    /* U overwrites a column-major copy of ab (LAPACK's layout: u[r + j * ld] = ab[r, j]);
-     * the right-hand sides are solved in place in a copy, column by column. */
-    double *u = (double *)malloc((size_t)(ld * (n > 0 ? n : 1)) * sizeof(double));
-    if (!u) return PyErr_NoMemory();
-    npy_intp dims[2] = {n, nrhs};
-    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
-    double *x = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
-    if (!result || !x) {
-        free(u);
-        free(x);
-        Py_XDECREF(result);
-        return result ? PyErr_NoMemory() : NULL;
-    }
-    const double *AB = DATA(aab, double), *Bv = DATA(ab_, double);
-    double *X = DATA(result, double);
-    npy_intp info = 0, nonfinite = 0;
-    Py_BEGIN_ALLOW_THREADS
+    npy_intp info = 0;
+    int nonfinite = 0;
     for (npy_intp r = 0; r < ld; r++)
         for (npy_intp j = 0; j < n; j++) {
             u[r + j * ld] = AB[r * n + j];
@@ -938,6 +924,52 @@ solveh_banded_upper(PyObject *self, PyObject *args)
         }
     }
 #undef U
+    *nonfinite_out = nonfinite;
+    return info;
+}
+
+/* Solve A x = b for symmetric positive definite banded A in upper band storage
+ * (ab[u + i - j, j] = A[i, j], i <= j), as LAPACK's dpbsv: the banded Cholesky A = U^T U
+ * column by column (dpbtf2: scale the row right of the pivot, rank-1 update of the block
+ * below it), then U^T y = b and U x = y (dpbtrs, two dtbsv). */
+static PyObject *
+solveh_banded_upper(PyObject *self, PyObject *args)
+{
+    PyObject *oab, *ob;
+    if (!PyArg_ParseTuple(args, "OO:solveh_banded_upper", &oab, &ob))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *aab = check_array("solveh_banded_upper", "ab", oab, NPY_FLOAT64, 2, any2, 0);
+    if (!aab) return NULL;
+    npy_intp kd = PyArray_DIM(aab, 0) - 1, n = PyArray_DIM(aab, 1);
+    if (kd < 0) {
+        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab needs at least one row (the diagonal)");
+        return NULL;
+    }
+    npy_intp bshape[2] = {n, -1};
+    PyArrayObject *ab_ = check_array("solveh_banded_upper", "b", ob, NPY_FLOAT64, 2, bshape, 0);
+    if (!ab_) return NULL;
+    npy_intp nrhs = PyArray_DIM(ab_, 1);
+    npy_intp ld = kd + 1;
+    /* U overwrites a column-major copy of ab (LAPACK's layout: u[r + j * ld] = ab[r, j]);
+     * the right-hand sides are solved in place in a copy, column by column. */
+    double *u = (double *)malloc((size_t)(ld * (n > 0 ? n : 1)) * sizeof(double));
+    if (!u) return PyErr_NoMemory();
+    npy_intp dims[2] = {n, nrhs};
+    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
+    double *x = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (!result || !x) {
+        free(u);
+        free(x);
+        Py_XDECREF(result);
+        return result ? PyErr_NoMemory() : NULL;
+    }
+    const double *AB = DATA(aab, double), *Bv = DATA(ab_, double);
+    double *X = DATA(result, double);
+    npy_intp info = 0;
+    int nonfinite = 0;
+    Py_BEGIN_ALLOW_THREADS
+    info = solve_banded_into(AB, kd, n, Bv, nrhs, X, u, x, &nonfinite);
     Py_END_ALLOW_THREADS
     free(u);
     free(x);
@@ -954,6 +986,150 @@ solveh_banded_upper(PyObject *self, PyObject *args)
         return NULL;
     }
     return (PyObject *)result;
+}
+
+
+/* spline.fit_spline_curve's reweighting loop: ``iterations + 1`` weighted penalised fits, each followed
+ * by the residuals across the fitted curve and (but the last) Tukey's biweight on them, the same
+ * operations in the same order as the NumPy loop it replaces (tests/test_native_kernels.py):
+ *   w = prior * robust (prior + 1e-12 if all zero); coef = solve(B^T W B + penalty, B^T W P);
+ *   fitted = B coef; tangent = np.gradient(fitted, axis=0) / its norm (at least 1e-12);
+ *   residual = (P - fitted) . (-t_v, t_u); scale = max(1.4826 median |residual| over prior > 0, min_scale);
+ *   u = residual / (tukey_c scale); robust = (1 - u^2)^2 where |u| < 1, else 0.
+ * Returns (coef (n_coef, 2), residuals (n,), robust (n,)). */
+static PyObject *
+spline_irls(PyObject *self, PyObject *args)
+{
+    PyObject *ofirst, *ovalues, *oprior, *opoints, *openalty;
+    Py_ssize_t iterations;
+    double tukey_c, min_scale;
+    if (!PyArg_ParseTuple(args, "OOOOOndd:spline_irls", &ofirst, &ovalues, &oprior, &opoints, &openalty, &iterations,
+                          &tukey_c, &min_scale))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *apen = check_array("spline_irls", "penalty", openalty, NPY_FLOAT64, 2, any2, 0);
+    if (!apen) return NULL;
+    npy_intp width = PyArray_DIM(apen, 0), n_coef = PyArray_DIM(apen, 1);
+    PyArrayObject *first, *values;
+    if (check_design("spline_irls", ofirst, ovalues, n_coef, &first, &values) < 0)
+        return NULL;
+    npy_intp n = PyArray_DIM(values, 0);
+    if (PyArray_DIM(values, 1) != width || width < 1) {
+        PyErr_Format(PyExc_ValueError, "spline_irls: values have %zd columns, the penalty band %zd rows",
+                     (Py_ssize_t)PyArray_DIM(values, 1), (Py_ssize_t)width);
+        return NULL;
+    }
+    if (n < 2 || iterations < 0) {
+        PyErr_Format(PyExc_ValueError, "spline_irls: needs at least 2 points and iterations >= 0, got %zd and %zd",
+                     (Py_ssize_t)n, iterations);
+        return NULL;
+    }
+    npy_intp wshape[1] = {n}, pshape[2] = {n, 2};
+    PyArrayObject *aprior = check_array("spline_irls", "prior", oprior, NPY_FLOAT64, 1, wshape, 0);
+    if (!aprior) return NULL;
+    PyArrayObject *ap = check_array("spline_irls", "points", opoints, NPY_FLOAT64, 2, pshape, 0);
+    if (!ap) return NULL;
+    npy_intp cdims[2] = {n_coef, 2};
+    PyArrayObject *coef = (PyArrayObject *)PyArray_ZEROS(2, cdims, NPY_FLOAT64, 0);
+    PyArrayObject *ares = (PyArrayObject *)PyArray_ZEROS(1, wshape, NPY_FLOAT64, 0);
+    PyArrayObject *arob = (PyArrayObject *)PyArray_ZEROS(1, wshape, NPY_FLOAT64, 0);
+    size_t scratch = (size_t)(2 * width * n_coef + 2 * n_coef + n_coef + 5 * n) * sizeof(double);
+    double *mem = (double *)malloc(scratch > 0 ? scratch : 1);
+    if (!coef || !ares || !arob || !mem) {
+        Py_XDECREF(coef);
+        Py_XDECREF(ares);
+        Py_XDECREF(arob);
+        free(mem);
+        return (coef && ares && arob) ? PyErr_NoMemory() : NULL;
+    }
+    double *band = mem, *u = band + width * n_coef, *rhs = u + width * n_coef, *x = rhs + 2 * n_coef;
+    double *w = x + n_coef, *fitted = w + n, *work = fitted + 2 * n;
+    const int64_t *f = DATA(first, int64_t);
+    const double *V = DATA(values, double), *prior = DATA(aprior, double), *P = DATA(ap, double);
+    const double *pen = DATA(apen, double);
+    double *C = DATA(coef, double), *res = DATA(ares, double), *rob = DATA(arob, double);
+    npy_intp info = 0;
+    int nonfinite = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++)
+        rob[i] = 1.0;
+    for (npy_intp it = 0; it <= iterations; it++) {
+        int all_zero = 1;
+        for (npy_intp i = 0; i < n; i++) {
+            w[i] = prior[i] * rob[i];
+            /* w >= 0: its sum is <= 0 only when every term is 0 (a NaN sum is not). */
+            if (!(w[i] == 0.0)) all_zero = 0;
+        }
+        if (all_zero)
+            for (npy_intp i = 0; i < n; i++)
+                w[i] = prior[i] + 1e-12;
+        memset(band, 0, (size_t)(width * n_coef) * sizeof(double));
+        memset(rhs, 0, (size_t)(2 * n_coef) * sizeof(double));
+        assemble_into(f, V, n, width, w, P, n_coef, band, rhs);
+        for (npy_intp k = 0; k < width * n_coef; k++)
+            band[k] = band[k] + pen[k];
+        info = solve_banded_into(band, width - 1, n_coef, rhs, 2, C, u, x, &nonfinite);
+        if (info || nonfinite)
+            break;
+        memset(fitted, 0, (size_t)(2 * n) * sizeof(double));
+        evaluate_into(f, V, n, width, C, fitted);
+        for (npy_intp i = 0; i < n; i++) {
+            /* np.gradient, edge_order 1: one-sided at the ends, central (over 2.0) inside. */
+            double tu, tv;
+            if (i == 0) {
+                tu = fitted[2] - fitted[0];
+                tv = fitted[3] - fitted[1];
+            } else if (i == n - 1) {
+                tu = fitted[2 * i] - fitted[2 * i - 2];
+                tv = fitted[2 * i + 1] - fitted[2 * i - 1];
+            } else {
+                tu = (fitted[2 * i + 2] - fitted[2 * i - 2]) / 2.0;
+                tv = (fitted[2 * i + 3] - fitted[2 * i - 1]) / 2.0;
+            }
+            double norm = sqrt(tu * tu + tv * tv);
+            if (!isnan(norm) && !(norm >= 1e-12)) norm = 1e-12; /* np.maximum: NaN stays */
+            tu = tu / norm;
+            tv = tv / norm;
+            res[i] = (P[2 * i] - fitted[2 * i]) * (-tv) + (P[2 * i + 1] - fitted[2 * i + 1]) * tu;
+        }
+        if (it == iterations)
+            break;
+        npy_intp m = 0;
+        int nan = 0;
+        for (npy_intp i = 0; i < n; i++)
+            if (prior[i] > 0.0) {
+                work[m] = fabs(res[i]);
+                nan |= isnan(work[m]);
+                m++;
+            }
+        double scale = 0.0;
+        if (m > 0) {
+            double med = nan ? NAN : median_of(work, m, work + n);
+            scale = 1.4826 * med;
+        }
+        if (min_scale > scale) scale = min_scale; /* Python's max(scale, min_scale) */
+        double denom = tukey_c * scale;
+        for (npy_intp i = 0; i < n; i++) {
+            double uu = res[i] / denom;
+            double v = 1.0 - uu * uu;
+            rob[i] = fabs(uu) < 1.0 ? v * v : 0.0;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    free(mem);
+    if (info || nonfinite) {
+        Py_DECREF(coef);
+        Py_DECREF(ares);
+        Py_DECREF(arob);
+        if (nonfinite)
+            PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab and b must be finite (no NaN or inf)");
+        else
+            PyErr_Format(PyExc_ValueError,
+                         "solveh_banded_upper: the matrix is not positive definite (leading minor %zd)",
+                         (Py_ssize_t)info);
+        return NULL;
+    }
+    return Py_BuildValue("NNN", coef, ares, arob);
 }
 
 /* ------------------------------------------------------------------ robust.py */
@@ -1061,6 +1237,9 @@ static PyMethodDef methods[] = {
      "(width, n_coef) of B^T W B and B^T W P for a B-spline design."},
     {"spline_evaluate", spline_evaluate, METH_VARARGS,
      "spline_evaluate(first, values, coef) -> (N, 2): the design times the coefficients."},
+    {"spline_irls", spline_irls, METH_VARARGS,
+     "spline_irls(first, values, prior, points, penalty, iterations, tukey_c, min_scale) -> (coef, residuals, "
+     "robust): pipeline.stages.spline.fit_spline_curve's reweighted penalised fits (penalty: upper band storage)."},
     {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
      "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
      "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},

@@ -345,6 +345,43 @@ def test_solveh_banded_upper_is_scipys_and_refuses_an_indefinite_matrix():
         solveh_banded_upper(np.full((2, 3), np.nan), np.ones((3, 1)))
 
 
+def test_spline_irls_is_the_numpy_reweighting_loop_bit_for_bit(monkeypatch):
+    """``fit_spline_curve``'s reweighted fits in C against the NumPy loop (``spline._reweighted_fits``) on the
+    systems the fit itself sets up: outliers, zero-prior points, all weights zero, no reweighting, 4 points."""
+    import types
+
+    import pipeline.stages.spline as spline
+    from pipeline import _native
+
+    calls = []
+
+    def spy(*args):
+        out = _native.spline_irls(*args)
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(spline, "native", types.SimpleNamespace(**{k: getattr(_native, k) for k in dir(_native)
+                                                                   if not k.startswith("__")}))
+    monkeypatch.setattr(spline.native, "spline_irls", spy)
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 600.0, 301)
+    points = np.column_stack([t, 0.002 * (t - 300.0) ** 2 + rng.normal(0.0, 0.4, t.size)])
+    points[::37, 1] += 15.0  # outliers the biweight drops
+    prior = rng.uniform(5.0, 50.0, t.size)
+    prior[100:120] = 0.0
+    spline.fit_spline_curve(points, weights=prior, smoothing_px=40.0)
+    spline.fit_spline_curve(points, weights=np.zeros(t.size), smoothing_px=40.0)
+    spline.fit_spline_curve(points, smoothing_px=25.0, iterations=0)
+    spline.fit_spline_curve(points[:4], smoothing_px=40.0)
+    assert len(calls) == 4
+    for (first, values, w, p, penalty, iterations, tukey_c, min_scale), out in calls:
+        want = spline._reweighted_fits(first, values, w, p, penalty, penalty.shape[1], iterations, tukey_c,
+                                       min_scale)
+        for got, expected in zip(out, want):
+            np.testing.assert_array_equal(got, expected)
+    assert (calls[0][1][2][::37] == 0.0).all() and (calls[0][1][2] > 0.5).mean() > 0.8  # outliers out, the rest in
+
+
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
     image = np.zeros((8, 9), np.float32)
     maps = [np.zeros((8, 9), np.float32) for _ in range(4)]

@@ -255,6 +255,25 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
     # outside would fill with subnormal numbers, slow in some BLAS builds).
     penalty = lam * _band_penalty(n_coef, order, width)
     penalty[-1] += 1e-9
+    # The reweighting loop in C (pipeline/_native.c, spline_irls): the same operations as
+    # _reweighted_fits, which tests/test_native_kernels.py checks it against bit for bit.
+    coef, residuals, robust = native.spline_irls(
+        np.ascontiguousarray(first, np.int64), np.ascontiguousarray(values, np.float64), np.ascontiguousarray(prior),
+        np.ascontiguousarray(points), np.ascontiguousarray(penalty), int(iterations), float(tukey_c),
+        float(min_scale_px))
+    final = prior * robust
+    kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
+    rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
+    kept_t = t[final > 0] if (final > 0).any() else t
+    return SplineCurve(coef=coef, knot_spacing_px=spacing, t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
+                       weights=final, residuals=residuals, params=t)
+
+
+def _reweighted_fits(first, values, prior, points, penalty, n_coef, iterations, tukey_c, min_scale_px):
+    """The reweighting loop of :func:`fit_spline_curve` in NumPy: the reference ``native.spline_irls`` is held to.
+
+    Returns ``(coef, residuals, robust)``.
+    """
     robust = np.ones(len(points))
     residuals = np.zeros(len(points))
     coef = None
@@ -277,9 +296,4 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
         scale = max(scale, min_scale_px)
         u = residuals / (tukey_c * scale)
         robust = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
-    final = prior * robust
-    kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
-    rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
-    kept_t = t[final > 0] if (final > 0).any() else t
-    return SplineCurve(coef=coef, knot_spacing_px=spacing, t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
-                       weights=final, residuals=residuals, params=t)
+    return coef, residuals, robust
