@@ -1132,6 +1132,101 @@ spline_irls(PyObject *self, PyObject *args)
     return Py_BuildValue("NNN", coef, ares, arob);
 }
 
+
+/* ------------------------------------------------------------------ profile.py, gap_edges.py */
+
+/* profile.normal_profiles' sampling maps: map_u[i, k] = float32(u_i + offsets[k] * nu_i), map_v likewise
+ * (float64 arithmetic, then the cast, as the NumPy expression). Returns (map_u, map_v) float32 (N, K). */
+static PyObject *
+profile_maps(PyObject *self, PyObject *args)
+{
+    PyObject *opoints, *onormals, *ooffsets;
+    if (!PyArg_ParseTuple(args, "OOO:profile_maps", &opoints, &onormals, &ooffsets))
+        return NULL;
+    npy_intp pshape[2] = {-1, 2}, any1[1] = {-1};
+    PyArrayObject *ap = check_array("profile_maps", "points", opoints, NPY_FLOAT64, 2, pshape, 0);
+    if (!ap) return NULL;
+    pshape[0] = PyArray_DIM(ap, 0);
+    PyArrayObject *an = check_array("profile_maps", "normals", onormals, NPY_FLOAT64, 2, pshape, 0);
+    if (!an) return NULL;
+    PyArrayObject *ao = check_array("profile_maps", "offsets", ooffsets, NPY_FLOAT64, 1, any1, 0);
+    if (!ao) return NULL;
+    npy_intp n = PyArray_DIM(ap, 0), k = PyArray_DIM(ao, 0);
+    npy_intp dims[2] = {n, k};
+    PyArrayObject *mu = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT32);
+    PyArrayObject *mv = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT32);
+    if (!mu || !mv) {
+        Py_XDECREF(mu);
+        Py_XDECREF(mv);
+        return NULL;
+    }
+    const double *P = DATA(ap, double), *N = DATA(an, double), *O = DATA(ao, double);
+    float *U = DATA(mu, float), *V = DATA(mv, float);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double pu = P[2 * i], pv = P[2 * i + 1], nu = N[2 * i], nv = N[2 * i + 1];
+        for (npy_intp q = 0; q < k; q++) {
+            U[i * k + q] = (float)(pu + O[q] * nu);
+            V[i * k + q] = (float)(pv + O[q] * nv);
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return Py_BuildValue("NN", mu, mv);
+}
+
+/* gap_edges.smooth_along for window > 1: the running mean of ``window`` (odd) consecutive rows, the end
+ * rows repeated, as NumPy computes it: the column sums accumulated row by row from 0 over the padded
+ * rows, out[i] = (csum[i + window] - csum[i]) / window. float32 or float64 (N, K) in, float64 out. */
+static PyObject *
+smooth_rows(PyObject *self, PyObject *args)
+{
+    PyObject *oprof;
+    Py_ssize_t window;
+    if (!PyArg_ParseTuple(args, "On:smooth_rows", &oprof, &window))
+        return NULL;
+    if (window < 1 || window % 2 == 0) {
+        PyErr_Format(PyExc_ValueError, "smooth_rows: window must be odd and >= 1, got %zd", window);
+        return NULL;
+    }
+    npy_intp any2[2] = {-1, -1};
+    int is32 = PyArray_Check(oprof) && PyArray_TYPE((PyArrayObject *)oprof) == NPY_FLOAT32;
+    PyArrayObject *ap = check_array("smooth_rows", "profiles", oprof, is32 ? NPY_FLOAT32 : NPY_FLOAT64, 2, any2, 0);
+    if (!ap) return NULL;
+    npy_intp n = PyArray_DIM(ap, 0), k = PyArray_DIM(ap, 1), half = window / 2;
+    npy_intp dims[2] = {n, k};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
+    if (!out) return NULL;
+    npy_intp rows = n + 2 * half + 1;
+    double *csum = (double *)malloc((size_t)(rows * k > 0 ? rows * k : 1) * sizeof(double));
+    if (!csum) {
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const float *F = is32 ? DATA(ap, float) : NULL;
+    const double *D = is32 ? NULL : DATA(ap, double);
+    double *O = DATA(out, double);
+    const double divisor = (double)window;
+    Py_BEGIN_ALLOW_THREADS
+    if (n > 0) {
+        for (npy_intp q = 0; q < k; q++)
+            csum[q] = 0.0;
+        for (npy_intp r = 0; r < n + 2 * half; r++) {
+            npy_intp src = r - half < 0 ? 0 : (r - half > n - 1 ? n - 1 : r - half);
+            double *c = csum + (r + 1) * k, *prev = csum + r * k;
+            if (is32)
+                for (npy_intp q = 0; q < k; q++) c[q] = prev[q] + (double)F[src * k + q];
+            else
+                for (npy_intp q = 0; q < k; q++) c[q] = prev[q] + D[src * k + q];
+        }
+        for (npy_intp i = 0; i < n; i++)
+            for (npy_intp q = 0; q < k; q++)
+                O[i * k + q] = (csum[(i + window) * k + q] - csum[i * k + q]) / divisor;
+    }
+    Py_END_ALLOW_THREADS
+    free(csum);
+    return (PyObject *)out;
+}
+
 /* ------------------------------------------------------------------ robust.py */
 
 /* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
@@ -1240,6 +1335,12 @@ static PyMethodDef methods[] = {
     {"spline_irls", spline_irls, METH_VARARGS,
      "spline_irls(first, values, prior, points, penalty, iterations, tukey_c, min_scale) -> (coef, residuals, "
      "robust): pipeline.stages.spline.fit_spline_curve's reweighted penalised fits (penalty: upper band storage)."},
+    {"profile_maps", profile_maps, METH_VARARGS,
+     "profile_maps(points, normals, offsets) -> (map_u, map_v): float32 (N, K) sampling maps along the normals "
+     "(pipeline.stages.profile.normal_profiles)."},
+    {"smooth_rows", smooth_rows, METH_VARARGS,
+     "smooth_rows(profiles, window) -> float64 (N, K): running mean of window (odd) rows, ends repeated "
+     "(pipeline.stages.gap_edges.smooth_along)."},
     {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
      "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
      "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},

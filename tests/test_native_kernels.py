@@ -382,6 +382,29 @@ def test_spline_irls_is_the_numpy_reweighting_loop_bit_for_bit(monkeypatch):
     assert (calls[0][1][2][::37] == 0.0).all() and (calls[0][1][2] > 0.5).mean() > 0.8  # outliers out, the rest in
 
 
+def test_profile_maps_and_smooth_rows_are_the_numpy_expressions_bit_for_bit():
+    from pipeline._native import profile_maps, smooth_rows
+
+    rng = np.random.default_rng(12)
+    for n, k in ((300, 65), (1, 9), (0, 5)):
+        points = rng.uniform(-5.0, 1300.0, (n, 2))
+        angle = rng.uniform(0.0, 2.0 * np.pi, n)
+        normals = np.column_stack([np.cos(angle), np.sin(angle)])
+        offsets = np.arange(k) * 0.5 - (k // 2) * 0.5
+        map_u, map_v = profile_maps(points, normals, offsets)
+        np.testing.assert_array_equal(map_u, (points[:, 0:1] + offsets[None, :] * normals[:, 0:1]).astype(np.float32))
+        np.testing.assert_array_equal(map_v, (points[:, 1:2] + offsets[None, :] * normals[:, 1:2]).astype(np.float32))
+    for n, window in ((300, 7), (300, 3), (2, 7), (5, 1), (1, 3)):
+        profiles = rng.uniform(0.0, 255.0, (n, 41)).astype(np.float32)
+        for values in (profiles, profiles.astype(np.float64) / 3.0):
+            half = window // 2
+            padded = np.pad(values.astype(np.float64), ((half, half), (0, 0)), mode="edge")
+            csum = np.cumsum(np.vstack([np.zeros((1, values.shape[1])), padded]), axis=0)
+            np.testing.assert_array_equal(smooth_rows(values, window), (csum[window:] - csum[:-window]) / window)
+    with pytest.raises(ValueError, match="odd"):
+        smooth_rows(profiles, 4)
+
+
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
     image = np.zeros((8, 9), np.float32)
     maps = [np.zeros((8, 9), np.float32) for _ in range(4)]

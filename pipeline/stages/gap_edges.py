@@ -136,11 +136,12 @@ def smooth_along(profiles: np.ndarray, window: int) -> np.ndarray:
     -------
     ndarray, shape (N, K), float64
     """
-    profiles = np.asarray(profiles, dtype=np.float64)
+    profiles = np.asarray(profiles)
+    if profiles.dtype != np.float32:
+        profiles = profiles.astype(np.float64, copy=False)
     window = max(1, int(window) | 1)
     if window == 1 or len(profiles) < 2:
-        return profiles.copy()
-    half = window // 2
-    padded = np.pad(profiles, ((half, half), (0, 0)), mode="edge")
-    csum = np.cumsum(np.vstack([np.zeros((1, profiles.shape[1])), padded]), axis=0)
-    return (csum[window:] - csum[:-window]) / window
+        return profiles.astype(np.float64)
+    # The cumulative sums over the rows, padded with the end rows, in C (pipeline/_native.c, smooth_rows): the
+    # same additions as np.cumsum of np.pad(profiles, mode="edge") (tests/test_native_kernels.py).
+    return native.smooth_rows(np.ascontiguousarray(profiles), window)

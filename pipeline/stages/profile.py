@@ -11,6 +11,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..kernels import native
 from ..ranks import values_at_ranks
 
 __all__ = ["normals_of", "normal_profiles", "band_contrast", "gap_width", "noise_level"]
@@ -61,8 +62,9 @@ def normal_profiles(image: np.ndarray, points: np.ndarray, normals: np.ndarray, 
     profiles = np.empty((len(points), len(offsets)), np.float32)
     for a in range(0, len(points), block):
         b = min(a + block, len(points))
-        map_u = (points[a:b, 0:1] + offsets[None, :] * normals[a:b, 0:1]).astype(np.float32)
-        map_v = (points[a:b, 1:2] + offsets[None, :] * normals[a:b, 1:2]).astype(np.float32)
+        # (points[:, 0:1] + offsets * normals[:, 0:1]).astype(np.float32), and for v, in C (pipeline/_native.c).
+        map_u, map_v = native.profile_maps(np.ascontiguousarray(points[a:b]), np.ascontiguousarray(normals[a:b]),
+                                           np.ascontiguousarray(offsets))
         profiles[a:b] = cv2.remap(src, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     return offsets, profiles
 
