@@ -1256,14 +1256,63 @@ running_median(PyObject *self, PyObject *args)
     const double *V = DATA(v, double);
     double *O = DATA(out, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        int nan = 0;
-        for (npy_intp k = -half; k <= half; k++) {
-            npy_intp j = i + k < 0 ? 0 : (i + k > n - 1 ? n - 1 : i + k);
-            work[k + half] = V[j];
-            nan |= isnan(V[j]);
+    /* NaN, or zeros of either sign (equal, but not the same bits): the selection, window by window. */
+    int select = 0;
+    for (npy_intp i = 0; i < n; i++)
+        select |= isnan(V[i]) | (V[i] == 0.0);
+    if (!select && n > 0) {
+        /* The window kept sorted as it slides: the value leaving is found by binary search and the
+         * one entering put in its place, so each step moves at most a window of doubles; the median
+         * is the middle of the sorted window, the same value the selection below picks. */
+        for (npy_intp k = -half; k <= half; k++)
+            work[k + half] = V[k < 0 ? 0 : (k > n - 1 ? n - 1 : k)];
+        for (npy_intp a = 1; a < window; a++) { /* insertion sort of the first window */
+            double x = work[a];
+            npy_intp b = a - 1;
+            while (b >= 0 && work[b] > x) {
+                work[b + 1] = work[b];
+                b--;
+            }
+            work[b + 1] = x;
         }
-        O[i] = nan ? NAN : select_kth(work, window, half);
+        O[0] = work[half];
+        for (npy_intp i = 1; i < n; i++) {
+            npy_intp jo = i - 1 - half, ji = i + half;
+            double gone = V[jo < 0 ? 0 : (jo > n - 1 ? n - 1 : jo)];
+            double come = V[ji < 0 ? 0 : (ji > n - 1 ? n - 1 : ji)];
+            if (gone != come) {
+                npy_intp lo = 0, hi = window - 1; /* an index holding ``gone`` */
+                while (lo < hi) {
+                    npy_intp mid = lo + (hi - lo) / 2;
+                    if (work[mid] < gone) lo = mid + 1;
+                    else hi = mid;
+                }
+                npy_intp p = lo;
+                if (come > gone) {
+                    while (p + 1 < window && work[p + 1] < come) {
+                        work[p] = work[p + 1];
+                        p++;
+                    }
+                } else {
+                    while (p > 0 && work[p - 1] > come) {
+                        work[p] = work[p - 1];
+                        p--;
+                    }
+                }
+                work[p] = come;
+            }
+            O[i] = work[half];
+        }
+    } else {
+        for (npy_intp i = 0; i < n; i++) {
+            int nan = 0;
+            for (npy_intp k = -half; k <= half; k++) {
+                npy_intp j = i + k < 0 ? 0 : (i + k > n - 1 ? n - 1 : i + k);
+                work[k + half] = V[j];
+                nan |= isnan(V[j]);
+            }
+            O[i] = nan ? NAN : select_kth(work, window, half);
+        }
     }
     Py_END_ALLOW_THREADS
     free(work);

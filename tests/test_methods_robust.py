@@ -261,6 +261,14 @@ def test_running_median_and_overlap_are_scipys():
     for window in (1, 2, 9, 15, 41, 301, 999):
         expected = values if (window | 1) == 1 else ndimage.median_filter(values, size=window | 1, mode="nearest")
         np.testing.assert_array_equal(_running_median(values, window), expected)
+    # Ties (widths on a half-pixel grid), zeros of both signs and a NaN (the sliding window's cases)
+    # against np.median of each window: NaN where a window holds one (np.median's rule, not ndimage's).
+    for steps in (np.round(rng.normal(size=400) * 4) / 2, np.array([0.0, -0.0, 1.0, 0.0, 2.0] * 20),
+                  np.where(np.arange(200) == 50, np.nan, rng.normal(size=200))):
+        for window in (3, 15, 41):
+            padded = np.pad(steps, window // 2, mode="edge")
+            expected = np.median(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
+            np.testing.assert_array_equal(_running_median(steps, window), expected)
     t = np.linspace(0.0, 1.0, 700)
     b = np.column_stack([600 * t, 200 + 80 * np.sin(6 * t)])
     for a, tol in [(b[::3] + rng.normal(0, 2.0, b[::3].shape), 2.0), (b[:200] + [0.0, 3.5], 3.0),
