@@ -1227,6 +1227,55 @@ smooth_rows(PyObject *self, PyObject *args)
     return (PyObject *)out;
 }
 
+
+/* ------------------------------------------------------------------ impulse.py */
+
+/* impulse.isolated_extremes: pixels more than ``step`` above the brightest or below the darkest of their
+ * eight neighbours, the borders reflected as np.pad(mode="reflect") (index -1 is 1, index h is h - 2).
+ * uint8 (H, W) with H, W >= 2 in, bool (H, W) out. */
+static PyObject *
+isolated_extremes(PyObject *self, PyObject *args)
+{
+    PyObject *og;
+    long step;
+    if (!PyArg_ParseTuple(args, "Ol:isolated_extremes", &og, &step))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *ag = check_array("isolated_extremes", "grey", og, NPY_UINT8, 2, any2, 0);
+    if (!ag) return NULL;
+    npy_intp h = PyArray_DIM(ag, 0), w = PyArray_DIM(ag, 1);
+    if (h < 2 || w < 2) {
+        PyErr_Format(PyExc_ValueError, "isolated_extremes: the image must be at least 2 x 2, got %zd x %zd",
+                     (Py_ssize_t)h, (Py_ssize_t)w);
+        return NULL;
+    }
+    if (step < -1000 || step > 1000) step = step < 0 ? -1000 : 1000; /* beyond any uint8 difference */
+    npy_intp dims[2] = {h, w};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_BOOL);
+    if (!out) return NULL;
+    const unsigned char *G = DATA(ag, unsigned char);
+    npy_bool *O = DATA(out, npy_bool);
+    const int s = (int)step;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < h; i++) {
+        const unsigned char *up = G + (i == 0 ? 1 : i - 1) * w, *row = G + i * w,
+                            *down = G + (i == h - 1 ? h - 2 : i + 1) * w;
+        for (npy_intp j = 0; j < w; j++) {
+            npy_intp l = j == 0 ? 1 : j - 1, r = j == w - 1 ? w - 2 : j + 1;
+            int v[8] = {up[l], up[j], up[r], row[l], row[r], down[l], down[j], down[r]};
+            int hi = v[0], lo = v[0];
+            for (int k = 1; k < 8; k++) {
+                hi = v[k] > hi ? v[k] : hi;
+                lo = v[k] < lo ? v[k] : lo;
+            }
+            int g = row[j];
+            O[i * w + j] = (npy_bool)((g > hi + s) | (g < lo - s));
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return (PyObject *)out;
+}
+
 /* ------------------------------------------------------------------ robust.py */
 
 /* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
@@ -1390,6 +1439,9 @@ static PyMethodDef methods[] = {
     {"smooth_rows", smooth_rows, METH_VARARGS,
      "smooth_rows(profiles, window) -> float64 (N, K): running mean of window (odd) rows, ends repeated "
      "(pipeline.stages.gap_edges.smooth_along)."},
+    {"isolated_extremes", isolated_extremes, METH_VARARGS,
+     "isolated_extremes(grey, step) -> bool (H, W): pixels more than step beyond all eight neighbours, borders "
+     "reflected (pipeline.stages.impulse)."},
     {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
      "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
      "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},

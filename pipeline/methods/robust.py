@@ -1146,7 +1146,10 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     grey_full = to_grey(rgb, p.grey_weights)
     # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
     # seam and would be dark dots for the valley filter to chain; lines are left alone.
-    grey_full, impulses = remove_impulses(grey_full)
+    # The noise level of the image as it comes sets the impulses' margin and, when none is replaced and the
+    # image is not reduced (the same pixels), the depth threshold below: computed once.
+    noise_in = noise_level(grey_full)
+    grey_full, impulses = remove_impulses(grey_full, noise=noise_in)
     diag["impulses"] = impulses.to_dict()
     timer.lap("grey")
     # Locate on an image of at most ~fine_side_px (integer factor, exact pixel mapping back).
@@ -1218,7 +1221,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     if not chains and not p.hough_fallback:
         return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
 
-    noise = noise_level(grey)
+    noise = noise_in if fine == 1 and impulses.passes == 0 else noise_level(grey)
     threshold = max(p.min_depth, p.depth_k * noise)
     smoothing_px = p.smoothing_fraction * diagonal
     diag.update(noise_level=noise, depth_threshold=threshold)

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import cv2
 import numpy as np
 
+from ..kernels import native
 from .profile import noise_level
 
 __all__ = ["ImpulseRemoval", "remove_impulses", "isolated_extremes", "isolated_extremes_reference"]
@@ -41,27 +41,14 @@ class ImpulseRemoval:
         return asdict(self)
 
 
-def _ring(grey: np.ndarray, brightest: bool) -> np.ndarray:
-    """The brightest (or darkest) of each pixel's eight neighbours, borders reflected as ``np.pad(mode="reflect")``."""
-    op, pick = (cv2.dilate, np.maximum) if brightest else (cv2.erode, np.minimum)
-    # The row above and below (three wide each), then left and right: four uint8 passes.
-    row3 = op(grey, np.ones((1, 3), np.uint8), borderType=cv2.BORDER_REFLECT_101)
-    ring = pick(np.vstack([row3[1:2], row3[:-1]]), np.vstack([row3[1:], row3[-2:-1]]))
-    pick(ring, np.hstack([grey[:, 1:2], grey[:, :-1]]), out=ring)
-    pick(ring, np.hstack([grey[:, 1:], grey[:, -2:-1]]), out=ring)
-    return ring
-
-
 def isolated_extremes(grey: np.ndarray, margin: float) -> np.ndarray:
     """Pixels more than ``margin`` above the brightest or below the darkest of their eight neighbours."""
     grey = np.ascontiguousarray(grey, dtype=np.uint8)
     if min(grey.shape) < 2:
         return np.zeros(grey.shape, bool)
     step = int(np.ceil(margin))
-    # Saturating uint8 arithmetic: 255 + step stays 255, and nothing is above it.
-    above = cv2.compare(grey, cv2.add(_ring(grey, True), step), cv2.CMP_GT)
-    below = cv2.compare(grey, cv2.subtract(_ring(grey, False), step), cv2.CMP_LT)
-    return cv2.bitwise_or(above, below) > 0
+    # One pass over the image in C (pipeline/_native.c): the eight neighbours' extremes and both tests.
+    return native.isolated_extremes(grey, step)
 
 
 def isolated_extremes_reference(grey: np.ndarray, margin: float) -> np.ndarray:
@@ -92,13 +79,21 @@ def _median_at(grey: np.ndarray, hits: np.ndarray) -> np.ndarray:
     return np.median(windows, axis=0).astype(np.uint8)
 
 
-def remove_impulses(grey: np.ndarray, max_passes: int = 3) -> tuple[np.ndarray, ImpulseRemoval]:
+def remove_impulses(grey: np.ndarray, max_passes: int = 3, noise: float | None = None
+                    ) -> tuple[np.ndarray, ImpulseRemoval]:
     """Replace isolated extreme pixels of a uint8 grey image by their 3x3 median.
 
     Dense impulse noise leaves pairs of neighbouring impulses that are not
     isolated in the first pass; once their partners are replaced they are,
     so while a pass finds more than :data:`DENSE_FRACTION` of the pixels the
     filter runs again (at most ``max_passes``).
+
+    Parameters
+    ----------
+    grey : ndarray, shape (H, W), uint8
+    max_passes : int
+    noise : float, optional
+        ``noise_level(grey)`` when the caller has it already (it sets the margin).
 
     Returns
     -------
@@ -108,7 +103,7 @@ def remove_impulses(grey: np.ndarray, max_passes: int = 3) -> tuple[np.ndarray, 
         The fraction of pixels replaced over all passes.
     """
     grey = np.ascontiguousarray(grey, dtype=np.uint8)
-    margin = max(IMPULSE_K * noise_level(grey), MIN_MARGIN)
+    margin = max(IMPULSE_K * (noise_level(grey) if noise is None else noise), MIN_MARGIN)
     out, replaced, passes = grey, 0, 0
     for _ in range(max_passes):
         hits = isolated_extremes(out, margin)
