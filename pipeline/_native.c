@@ -572,6 +572,40 @@ vote(PyObject *self, PyObject *args)
 
 /* ------------------------------------------------------------------ skeleton.py */
 
+/* skeleton._diameter_path's breadth-first hops (8 neighbours) from (start_r, start_c) over ``skel``: dist and
+ * pred of every pixel reached (dist < 0 marks the unvisited), the flat index of the last one reached.
+ * ``queue`` holds h * w. */
+static int64_t
+bfs_into(const npy_bool *skel, npy_intp h, npy_intp w, npy_intp start_r, npy_intp start_c, int64_t *dist,
+         int64_t *pred, int64_t *queue)
+{
+    int64_t last;
+    npy_intp head = 0, tail = 0;
+    dist[start_r * w + start_c] = 0;
+    pred[start_r * w + start_c] = -1;
+    queue[tail++] = start_r * w + start_c;
+    last = queue[0];
+    while (head < tail) {
+        int64_t idx = queue[head++];
+        last = idx;
+        npy_intp r = idx / w, c = idx % w;
+        for (int dr = -1; dr <= 1; dr++) {
+            for (int dc = -1; dc <= 1; dc++) {
+                npy_intp rr = r + dr, cc = c + dc;
+                if ((dr != 0 || dc != 0) && rr >= 0 && rr < h && cc >= 0 && cc < w && skel[rr * w + cc] &&
+                    dist[rr * w + cc] < 0) {
+                    if (tail >= h * w) /* each pixel is queued once at most: never, kept as a guard */
+                        continue;
+                    dist[rr * w + cc] = dist[r * w + c] + 1;
+                    pred[rr * w + cc] = idx;
+                    queue[tail++] = rr * w + cc;
+                }
+            }
+        }
+    }
+    return last;
+}
+
 static PyObject *
 bfs(PyObject *self, PyObject *args)
 {
@@ -599,32 +633,65 @@ bfs(PyObject *self, PyObject *args)
     int64_t *dist = DATA(adist, int64_t), *pred = DATA(apred, int64_t);
     int64_t last;
     Py_BEGIN_ALLOW_THREADS
-    npy_intp head = 0, tail = 0;
-    dist[start_r * w + start_c] = 0;
-    pred[start_r * w + start_c] = -1;
-    queue[tail++] = start_r * w + start_c;
-    last = queue[0];
-    while (head < tail) {
-        int64_t idx = queue[head++];
-        last = idx;
-        npy_intp r = idx / w, c = idx % w;
-        for (int dr = -1; dr <= 1; dr++) {
-            for (int dc = -1; dc <= 1; dc++) {
-                npy_intp rr = r + dr, cc = c + dc;
-                if ((dr != 0 || dc != 0) && rr >= 0 && rr < h && cc >= 0 && cc < w && skel[rr * w + cc] &&
-                    dist[rr * w + cc] < 0) {
-                    if (tail >= h * w) /* each pixel is queued once at most: never, kept as a guard */
-                        continue;
-                    dist[rr * w + cc] = dist[r * w + c] + 1;
-                    pred[rr * w + cc] = idx;
-                    queue[tail++] = rr * w + cc;
-                }
-            }
-        }
-    }
+    last = bfs_into(skel, h, w, start_r, start_c, dist, pred, queue);
     Py_END_ALLOW_THREADS
     free(queue);
     return PyLong_FromLongLong((long long)last);
+}
+
+
+/* skeleton._diameter_path: the longest shortest path of a connected skeleton piece, (N, 2) int64 (row, col)
+ * in order: hops from the piece's first pixel (raster order) to the last one reached, from there again,
+ * and the predecessors walked back from the last one reached. */
+static PyObject *
+diameter_path(PyObject *self, PyObject *args)
+{
+    PyObject *oskel;
+    if (!PyArg_ParseTuple(args, "O:diameter_path", &oskel))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *askel = check_array("diameter_path", "piece", oskel, NPY_BOOL, 2, any2, 0);
+    if (!askel) return NULL;
+    npy_intp h = PyArray_DIM(askel, 0), w = PyArray_DIM(askel, 1), size = h * w;
+    const npy_bool *skel = DATA(askel, npy_bool);
+    npy_intp first = -1;
+    for (npy_intp k = 0; k < size && first < 0; k++)
+        if (skel[k]) first = k;
+    if (first < 0) {
+        PyErr_SetString(PyExc_ValueError, "diameter_path: the piece has no pixel");
+        return NULL;
+    }
+    int64_t *mem = (int64_t *)malloc((size_t)(4 * size) * sizeof(int64_t));
+    if (!mem) return PyErr_NoMemory();
+    int64_t *dist = mem, *pred = mem + size, *queue = mem + 2 * size, *path = mem + 3 * size;
+    npy_intp count = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp k = 0; k < size; k++) {
+        dist[k] = -1;
+        pred[k] = -1;
+    }
+    int64_t far = bfs_into(skel, h, w, first / w, first % w, dist, pred, queue);
+    for (npy_intp k = 0; k < size; k++)
+        dist[k] = -1;
+    int64_t idx = bfs_into(skel, h, w, far / w, far % w, dist, pred, queue);
+    while (idx >= 0 && count < size) {
+        path[count++] = idx;
+        idx = pred[idx];
+    }
+    Py_END_ALLOW_THREADS
+    npy_intp dims[2] = {count, 2};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_INT64);
+    if (!out) {
+        free(mem);
+        return NULL;
+    }
+    int64_t *O = DATA(out, int64_t);
+    for (npy_intp k = 0; k < count; k++) { /* walked back: reversed, from the first end */
+        O[2 * k] = path[count - 1 - k] / w;
+        O[2 * k + 1] = path[count - 1 - k] % w;
+    }
+    free(mem);
+    return (PyObject *)out;
 }
 
 /* scikit-image's 2-D skeleton (skimage.morphology.skeletonize, Zhang and Suen 1984 as
@@ -1422,6 +1489,9 @@ static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS,
      "bfs(skel, start_r, start_c, dist, pred) -> last: 8-neighbour breadth-first hops over a bool skeleton; "
      "dist, pred int64 (H, W), unvisited dist < 0; returns the flat index of the last pixel reached."},
+    {"diameter_path", diameter_path, METH_VARARGS,
+     "diameter_path(piece) -> int64 (N, 2): the longest shortest path (row, col) of a connected bool skeleton "
+     "piece (pipeline.stages.skeleton)."},
     {"skeletonize", skeletonize, METH_VARARGS,
      "skeletonize(image) -> bool (H, W): skimage.morphology.skeletonize of a 2-D bool image, bit for bit."},
     {"grey_paper", grey_paper, METH_VARARGS, "grey_paper(rgb) -> uint8 (H, W): (3 R + 6 G + B + 5) // 10."},

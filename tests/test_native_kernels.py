@@ -405,6 +405,35 @@ def test_profile_maps_and_smooth_rows_are_the_numpy_expressions_bit_for_bit():
         smooth_rows(profiles, 4)
 
 
+def test_diameter_path_is_the_two_breadth_first_searches_and_the_walk_back():
+    from pipeline._native import diameter_path
+
+    def by_bfs(piece):
+        rows, cols = np.nonzero(piece)
+        dist = np.full(piece.shape, -1, np.int64)
+        pred = np.full(piece.shape, -1, np.int64)
+        far = bfs(piece, int(rows[0]), int(cols[0]), dist, pred)
+        dist[:] = -1
+        w = piece.shape[1]
+        idx, path = bfs(piece, far // w, far % w, dist, pred), []
+        while idx >= 0:
+            path.append(idx)
+            idx = pred[idx // w, idx % w]
+        path = np.array(path[::-1], np.int64)
+        return np.column_stack([path // w, path % w])
+
+    rng = np.random.default_rng(13)
+    pieces = [np.ones((1, 1), bool), np.eye(7, dtype=bool)]
+    for _ in range(20):
+        blob = cv2.GaussianBlur(rng.random((60, 80)).astype(np.float32), (9, 9), 3.0) > 0.5
+        n, labels = cv2.connectedComponents(skeletonize(blob).astype(np.uint8), connectivity=8)
+        pieces += [labels == k for k in range(1, n)]
+    for piece in pieces:
+        np.testing.assert_array_equal(diameter_path(piece), by_bfs(piece))
+    with pytest.raises(ValueError, match="no pixel"):
+        diameter_path(np.zeros((3, 3), bool))
+
+
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
     image = np.zeros((8, 9), np.float32)
     maps = [np.zeros((8, 9), np.float32) for _ in range(4)]

@@ -412,8 +412,10 @@ def _anchor_ragged(t, centre, width, valid, short, ragged_px):
     # The lit strip goes on along the seam: close the runs, and keep their margins out of the reference too.
     ragged_left = valid & _close_runs((jl > ragged_px) & (jl > 3.0 * jr), 30)
     ragged_right = valid & _close_runs((jr > ragged_px) & (jr > 3.0 * jl), 30)
+    if not (ragged_left | ragged_right).any():
+        return centre, width
     clean = valid & ~_close_runs(ragged_left | ragged_right, 30, grow=15)
-    if not (ragged_left | ragged_right).any() or clean.sum() < 20:
+    if clean.sum() < 20:
         return centre, width
     # The opening holds the dark band: never narrower than it.
     reference = np.maximum(_reference_width(t, width, clean), width)

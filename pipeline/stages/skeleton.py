@@ -166,23 +166,12 @@ def skeleton_chains(binary: np.ndarray, min_extent_px: float, min_length_px: flo
 
 
 def _diameter_path(piece: np.ndarray) -> np.ndarray:
-    """Longest shortest path of a connected skeleton piece, as (N, 2) (row, col) in order."""
-    rows, cols = np.nonzero(piece)
-    dist = np.full(piece.shape, -1, np.int64)
-    pred = np.full(piece.shape, -1, np.int64)
-    piece = np.ascontiguousarray(piece, bool)
-    # Breadth-first 8-neighbour hops over the piece (pipeline/_native.c, bfs); it returns the last pixel reached.
-    far = native.bfs(piece, int(rows[0]), int(cols[0]), dist, pred)
-    dist[:] = -1
-    w = piece.shape[1]
-    far2 = native.bfs(piece, far // w, far % w, dist, pred)
-    path = []
-    idx = far2
-    while idx >= 0:
-        path.append(idx)
-        idx = pred[idx // w, idx % w]
-    path = np.array(path[::-1], np.int64)
-    return np.column_stack([path // w, path % w])
+    """Longest shortest path of a connected skeleton piece, as (N, 2) (row, col) in order.
+
+    Breadth-first 8-neighbour hops from the piece's first pixel (raster order) to the last one
+    reached, again from there, and the predecessors walked back (pipeline/_native.c, diameter_path).
+    """
+    return native.diameter_path(np.ascontiguousarray(piece, bool))
 
 
 def skeleton_paths(skel: np.ndarray, min_length_px: float, max_paths: int = 8) -> list[np.ndarray]:
@@ -214,14 +203,20 @@ def skeleton_paths(skel: np.ndarray, min_length_px: float, max_paths: int = 8) -
         if area < min_length_px:
             continue
         piece = np.pad(labels[y:y + h, x:x + w] == k, 1)
-        for _ in range(max_paths):
-            if piece.sum() < min_length_px:
-                break
-            sub_n, sub_labels, sub_stats, _ = cv2.connectedComponentsWithStats(piece.astype(np.uint8), connectivity=8)
-            biggest = 1 + int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA]))
-            if sub_stats[biggest, cv2.CC_STAT_AREA] < min_length_px:
-                break
-            path = _diameter_path(sub_labels == biggest)
+        for attempt in range(max_paths):
+            if attempt == 0:
+                # The piece is one 8-connected component of ``area >= min_length_px`` pixels: its own biggest.
+                biggest_piece = piece
+            else:
+                if piece.sum() < min_length_px:
+                    break
+                sub_n, sub_labels, sub_stats, _ = cv2.connectedComponentsWithStats(piece.astype(np.uint8),
+                                                                                   connectivity=8)
+                biggest = 1 + int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA]))
+                if sub_stats[biggest, cv2.CC_STAT_AREA] < min_length_px:
+                    break
+                biggest_piece = sub_labels == biggest
+            path = _diameter_path(biggest_piece)
             if len(path) >= min_length_px:
                 chains.append(np.column_stack([path[:, 1] + x - 1, path[:, 0] + y - 1]).astype(np.float64))
             drawn = np.zeros(piece.shape, np.uint8)
