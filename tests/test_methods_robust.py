@@ -280,3 +280,26 @@ def test_running_median_and_overlap_are_scipys():
     corner = np.concatenate([np.column_stack([t * 100, 0 * t]), np.column_stack([0 * t, t * 100])])
     assert _overlap(np.array([[90.0, 90.0]]), corner, 2.0) == 0.0
 
+
+
+def test_close_runs_and_median_are_their_loop_and_numpy_forms():
+    # The run filling is vectorised and the median taken in C: against the run-by-run loop and np.median.
+    from pipeline.methods.robust import _close_runs, _median, _runs
+
+    def by_loop(mask, gap, grow):
+        out = mask.copy()
+        for a, b in _runs(~mask):
+            if a > 0 and b < len(mask) and b - a <= gap:
+                out[a:b] = True
+        if grow > 0 and out.any():
+            out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
+        return out
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        mask = rng.random(int(rng.integers(0, 150))) < rng.random()
+        gap, grow = int(rng.integers(0, 40)), int(rng.choice([0, 15]))
+        np.testing.assert_array_equal(_close_runs(mask, gap, grow), by_loop(mask, gap, grow))
+    for values in (rng.normal(size=301), np.round(rng.normal(size=200)), np.array([np.nan, 1.0]),
+                   np.arange(5, dtype=np.float32) / 3):
+        assert _median(values) == float(np.median(values)) or np.isnan(_median(values))

@@ -429,9 +429,16 @@ def _anchor_ragged(t, centre, width, valid, short, ragged_px):
 def _close_runs(mask: np.ndarray, gap: int, grow: int = 0) -> np.ndarray:
     """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side."""
     out = mask.copy()
-    for a, b in _runs(~mask):
-        if a > 0 and b < len(mask) and b - a <= gap:
-            out[a:b] = True
+    # The False runs [a, b), all at once: those inside (a > 0, b < len) and short enough are set.
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], ~mask, [False]]).astype(np.int8)))
+    a, b = edges[::2], edges[1::2]
+    fill = (a > 0) & (b < len(mask)) & (b - a <= gap)
+    if fill.any():
+        # Runs are disjoint: +1 at each start, -1 at each stop, and the running sum is inside one.
+        marks = np.zeros(len(mask) + 1, np.int32)
+        marks[a[fill]] += 1
+        marks[b[fill]] -= 1
+        out |= np.cumsum(marks[:-1]) > 0
     if grow > 0 and out.any():
         out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
     return out
@@ -465,9 +472,16 @@ class _Stats:
     floor: float
 
 
+def _median(values: np.ndarray) -> float:
+    """``float(np.median(values))``; of float64 values without NaN in C (``native.median``: the same value, no
+    NumPy overhead on the few hundred values of a seam)."""
+    if values.dtype != np.float64 or values.size == 0 or np.isnan(values).any():
+        return float(np.median(values))
+    return native.median(np.ascontiguousarray(values))
+
+
 def _stats(located: _Located, good: np.ndarray) -> _Stats:
-    return _Stats(float(np.median(located.width[good])), float(np.median(located.depth[good])),
-                  float(np.median(located.floor[good])))
+    return _Stats(_median(located.width[good]), _median(located.depth[good]), _median(located.floor[good]))
 
 
 def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | None = None,
@@ -734,13 +748,13 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         across = ctx.plane.distance_mm(pts + (centre - half) * nrm, pts + (centre + half) * nrm, ctx.fine)
         width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
-                                               float(np.median(vw)), p.flank_span_px)
-    width_med = float(np.median(vw))
+                                               _median(vw), p.flank_span_px)
+    width_med = _median(vw)
     left = (located.centre - 0.5 * located.width)[sel][valid]
     right = (located.centre + 0.5 * located.width)[sel][valid]
-    jitter = [1.4826 * float(np.median(np.abs(e - _running_median(e, 15)))) for e in (left, right)]
+    jitter = [1.4826 * _median(np.abs(e - _running_median(e, 15))) for e in (left, right)]
     roughness = [_edge_roughness(e) for e in (left, right)]
-    spread = [float(np.median(located.spread[sel][valid, k])) for k in range(2)]
+    spread = [_median(located.spread[sel][valid, k]) for k in range(2)]
     # Seam likeness from what a cut edge is and a shadow's border is not. Both walls of a gap
     # (and the wall and plate of a tee's root) are cut steel: straight, equally sharp. A dark
     # band beside a plate's outer edge is its shadow: one border is the cut edge, the other a
@@ -749,14 +763,14 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # A gap is a hole (a tee's root a crevice): its floor gets light only through the opening,
     # far darker than even the darker plate; texture and scratches dip by a fraction of it.
     darker = np.minimum(located.left_level, located.right_level)[sel][valid]
-    contrast = float(np.median(depth / np.maximum(darker, 1.0)))
+    contrast = _median(depth / np.maximum(darker, 1.0))
     # Noise roughens each edge by its profile noise (averaged over the profiles and the pixels
     # along the seam) over its slope (its own step height / spread): the darker plate's edge,
     # a lower step, is the rougher. Only the roughness beyond that is the edge's own.
     averaged = ctx.noise / np.sqrt(max(1.0, p.along_window * p.profile_step_px))
     floor_sel = located.floor[sel][valid]
-    steps = [float(np.median(located.left_level[sel][valid] - floor_sel)),
-             float(np.median(located.right_level[sel][valid] - floor_sel))]
+    steps = [_median(located.left_level[sel][valid] - floor_sel),
+             _median(located.right_level[sel][valid] - floor_sel)]
     predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
     excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
     own = p.edge_roughness_floor_px
@@ -779,12 +793,12 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
               "sharpness_asymmetry": p.sharpness_asymmetry_scale, "centre_roughness_px": p.centre_roughness_scale}
     penalty = sum((features[k] / scales[k]) ** 2 for k in features)
     likeness = float(np.exp(-0.5 * penalty))
-    info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=float(np.median(depth)),
+    info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
                 width_median_px=width_med,
-                width_variation=float(np.median(np.abs(vw - width_med)) / max(width_med, 1e-6)),
+                width_variation=_median(np.abs(vw - width_med)) / max(width_med, 1e-6),
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
-                floor=float(np.median(located.floor[sel][valid])), edge_spread_px=spread, relative_depth=contrast,
+                floor=_median(located.floor[sel][valid]), edge_spread_px=spread, relative_depth=contrast,
                 width_median_mm=width_mm)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
@@ -848,7 +862,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     at_plate_end = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
-    score = length * float(np.median(depth)) * info["valid_fraction"] * likeness
+    score = length * _median(depth) * info["valid_fraction"] * likeness
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
     margin = 0.5 * width_med + p.truncation_margin_px

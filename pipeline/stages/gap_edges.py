@@ -103,7 +103,8 @@ def locate_gap_edges(offsets: np.ndarray, profiles: np.ndarray, search_px: float
     if len(offsets) < 5:
         raise ValueError(f"locate_gap_edges needs at least 5 samples across, got {len(offsets)}")
     steps = np.diff(offsets)
-    if not np.allclose(steps, steps[0]) or steps[0] <= 0:
+    # np.allclose(steps, steps[0]) written out (its generality costs more than the location itself).
+    if not (np.abs(steps - steps[0]) <= 1e-8 + 1e-5 * abs(steps[0])).all() or steps[0] <= 0:
         raise ValueError("offsets must be increasing and uniformly spaced")
     if search_px <= 0 or max_half_width_px <= 0 or side_px <= 0:
         raise ValueError("search_px, max_half_width_px and side_px must be > 0")

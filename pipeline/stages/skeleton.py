@@ -153,10 +153,10 @@ def skeleton_chains(binary: np.ndarray, min_extent_px: float, min_length_px: flo
     n, labels, stats, _ = cv2.connectedComponentsWithStats((binary > 0).astype(np.uint8), connectivity=8)
     out = np.zeros(binary.shape, bool)
     chains = []
-    for k in range(1, n):
+    # Most pieces are texture, shorter than min_extent_px: all extents at once, the long ones visited.
+    extent = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
+    for k in 1 + np.flatnonzero(extent[1:] >= min_extent_px):
         x, y, w, h, _area = stats[k]
-        if np.hypot(w, h) < min_extent_px:
-            continue
         piece = skeletonize(labels[y:y + h, x:x + w] == k)
         out[y:y + h, x:x + w] |= piece
         for chain in skeleton_paths(piece, min_length_px, max_paths):

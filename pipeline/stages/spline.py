@@ -78,7 +78,9 @@ class SplineCurve:
         # scipy's BSpline with extrapolate=True): clip the interval, not x.
         u = np.asarray(t, dtype=np.float64).reshape(-1) / self.knot_spacing_px
         # A NaN parameter takes interval 0 and gives NaN (as BSpline does), not an index out of range.
-        first = np.clip(np.nan_to_num(np.floor(u), nan=0.0), 0, self.n_intervals - 1).astype(np.int64)
+        first = np.floor(u)
+        first[np.isnan(first)] = 0.0  # (infinities are clipped to the end intervals below)
+        first = np.clip(first, 0, self.n_intervals - 1).astype(np.int64)
         basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
         if derivative:
             basis = basis / self.knot_spacing_px
