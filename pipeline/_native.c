@@ -1297,6 +1297,35 @@ smooth_rows(PyObject *self, PyObject *args)
 
 /* ------------------------------------------------------------------ impulse.py */
 
+/* Columns 1 .. w - 2 of one row of isolated_extremes (the neighbours' rows given, reflected at the image's
+ * top and bottom): 1 where the pixel is more than s above the brightest or below the darkest of its eight
+ * neighbours. In uint8 and int16, so that the loop vectorises; |s| <= 1000. */
+static inline unsigned char
+max_u8(unsigned char a, unsigned char b)
+{
+    return a > b ? a : b;
+}
+
+static inline unsigned char
+min_u8(unsigned char a, unsigned char b)
+{
+    return a < b ? a : b;
+}
+
+static void
+extremes_row(const unsigned char *restrict up, const unsigned char *restrict row, const unsigned char *restrict down,
+             npy_intp w, int s, unsigned char *restrict out)
+{
+    for (npy_intp j = 1; j < w - 1; j++) {
+        unsigned char hi = max_u8(max_u8(max_u8(up[j - 1], up[j]), max_u8(up[j + 1], row[j - 1])),
+                                  max_u8(max_u8(row[j + 1], down[j - 1]), max_u8(down[j], down[j + 1])));
+        unsigned char lo = min_u8(min_u8(min_u8(up[j - 1], up[j]), min_u8(up[j + 1], row[j - 1])),
+                                  min_u8(min_u8(row[j + 1], down[j - 1]), min_u8(down[j], down[j + 1])));
+        short g = row[j];
+        out[j] = (unsigned char)((g > (short)(hi + s)) | (g < (short)(lo - s)));
+    }
+}
+
 /* impulse.isolated_extremes: pixels more than ``step`` above the brightest or below the darkest of their
  * eight neighbours, the borders reflected as np.pad(mode="reflect") (index -1 is 1, index h is h - 2).
  * uint8 (H, W) with H, W >= 2 in, bool (H, W) out. */
@@ -1327,7 +1356,10 @@ isolated_extremes(PyObject *self, PyObject *args)
     for (npy_intp i = 0; i < h; i++) {
         const unsigned char *up = G + (i == 0 ? 1 : i - 1) * w, *row = G + i * w,
                             *down = G + (i == h - 1 ? h - 2 : i + 1) * w;
-        for (npy_intp j = 0; j < w; j++) {
+        extremes_row(up, row, down, w, s, (unsigned char *)(O + i * w));
+        /* The first and last columns, their left or right neighbours reflected. */
+        for (int e = 0; e < 2; e++) {
+            npy_intp j = e == 0 ? 0 : w - 1;
             npy_intp l = j == 0 ? 1 : j - 1, r = j == w - 1 ? w - 2 : j + 1;
             int v[8] = {up[l], up[j], up[r], row[l], row[r], down[l], down[j], down[r]};
             int hi = v[0], lo = v[0];

@@ -1116,7 +1116,7 @@ def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams"):
     """Valley map, thinned ridges, texture level, hysteresis thresholds and mask of one image."""
     valley = valley_response(seek, sigmas, p.side_factor)
     ridges = ridge_thin(valley)
-    values = ridges[ridges > 0]
+    values = ridges.ravel()[np.flatnonzero(ridges > 0)]  # ridges[ridges > 0], by flat index: faster
     # The texture's ridge level; where ridges are sparse (a clean surface) they are lines, not texture.
     level = float(np.median(values)) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
     high = max(p.high_k * level, p.min_ridge_depth)
@@ -1124,14 +1124,17 @@ def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams"):
     return valley, ridges, level, (low, high), hysteresis(ridges, low, high)
 
 
-def _chains_of(mask: np.ndarray, strength_map: np.ndarray, p: "RobustParams", min_len: float, diagonal: float):
-    """Chains of a candidate mask (joined, long enough) and each one's summed ``strength_map``."""
+def _chains_of(mask: np.ndarray, ridges: np.ndarray, high: float, p: "RobustParams", min_len: float,
+               diagonal: float):
+    """Chains of a candidate mask (joined, long enough) and each one's summed ridge response in units of ``high``."""
     _, chains = skeleton_chains(mask, 0.5 * min_len, 0.25 * min_len, max_paths=4 * p.max_candidates)
     chains = join_chains(chains, p.join_gap_fraction * diagonal)
     chains = [c for c in chains if len(c) >= 0.4 * min_len]
-    h, w = strength_map.shape
-    strength = [float(strength_map[np.clip(np.rint(c[:, 1]).astype(int), 0, h - 1),
-                                   np.clip(np.rint(c[:, 0]).astype(int), 0, w - 1)].sum()) for c in chains]
+    h, w = ridges.shape
+    # (ridges / high)[rows, cols], divided where it is read: the same float32 quotients.
+    unit = max(high, 1e-6)
+    strength = [float((ridges[np.clip(np.rint(c[:, 1]).astype(int), 0, h - 1),
+                              np.clip(np.rint(c[:, 0]).astype(int), 0, w - 1)] / unit).sum()) for c in chains]
     return chains, strength
 
 
@@ -1205,12 +1208,12 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     timer.lap("valley")
     diag.update(factor=factor, fine_factor=fine, sigmas=list(sigmas), ridge_level=level, hysteresis=[low, high])
     min_len_small = p.min_seam_fraction * diagonal / factor
-    chains, strength = _chains_of(mask, ridges / max(high, 1e-6), p, min_len_small, diagonal / factor)
+    chains, strength = _chains_of(mask, ridges, high, p, min_len_small, diagonal / factor)
     if len(found) == 2:
         # The square root's chains that the image's own did not find (a line in the dark);
         # where both found one, the image's is kept: its ends are where the contrast is.
         _, ridges2, _, (_, high2), mask2 = found[1]
-        extra, extra_strength = _chains_of(mask2, ridges2 / max(high2, 1e-6), p, min_len_small, diagonal / factor)
+        extra, extra_strength = _chains_of(mask2, ridges2, high2, p, min_len_small, diagonal / factor)
         seen = np.vstack(chains) if chains else np.zeros((0, 2))
         new = [i for i, c in enumerate(extra) if _overlap(c, seen, 2.0) < 0.5]
         chains += [extra[i] for i in new]

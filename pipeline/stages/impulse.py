@@ -66,9 +66,8 @@ def isolated_extremes_reference(grey: np.ndarray, margin: float) -> np.ndarray:
     return (g > highest.astype(np.int16) + step) | (g < lowest.astype(np.int16) - step)
 
 
-def _median_at(grey: np.ndarray, hits: np.ndarray) -> np.ndarray:
-    """The 3x3 median (borders reflected) at the ``hits`` pixels only: there are few of them."""
-    ys, xs = np.nonzero(hits)
+def _median_at(grey: np.ndarray, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """The 3x3 median (borders reflected) at the pixels ``(ys, xs)`` only: there are few of them."""
     h, w = grey.shape
 
     def reflect(index, size):
@@ -107,12 +106,14 @@ def remove_impulses(grey: np.ndarray, max_passes: int = 3, noise: float | None =
     out, replaced, passes = grey, 0, 0
     for _ in range(max_passes):
         hits = isolated_extremes(out, margin)
-        count = int(hits.sum())
+        count = int(np.count_nonzero(hits))
         if count == 0:
             break
         if out is grey:
             out = grey.copy()
-        out[hits] = _median_at(out, hits)
+        # Raster order, as out[hits] assigns (np.flatnonzero: np.nonzero of a 2-D mask is several times slower).
+        ys, xs = np.divmod(np.flatnonzero(hits), hits.shape[1])
+        out[ys, xs] = _median_at(out, ys, xs)
         replaced += count
         passes += 1
         if count < DENSE_FRACTION * grey.size:

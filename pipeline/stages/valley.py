@@ -132,6 +132,8 @@ def hysteresis(ridges: np.ndarray, low: float, high: float) -> np.ndarray:
     if n <= 1:
         return np.zeros(ridges.shape, np.uint8)
     strong = np.zeros(n, bool)
-    strong[np.unique(labels[ridges > high])] = True
+    # The labels of the strong pixels (repeated ones set it again); by flat index, several times faster
+    # than a 2-D boolean mask.
+    strong[labels.ravel()[np.flatnonzero(ridges > high)]] = True
     strong[0] = False
     return (strong[labels]).astype(np.uint8) * 255
