@@ -303,3 +303,18 @@ def test_close_runs_and_median_are_their_loop_and_numpy_forms():
     for values in (rng.normal(size=301), np.round(rng.normal(size=200)), np.array([np.nan, 1.0]),
                    np.arange(5, dtype=np.float32) / 3):
         assert _median(values) == float(np.median(values)) or np.isnan(_median(values))
+
+
+def test_hough_peaks_sort_only_the_positive_cells_and_give_the_full_sorts_peaks():
+    # The peak search walks the cells in np.argsort(acc, axis=None)[::-1] order; sorting only the positive
+    # cells gives the same walk, and at a tie between cells it reaches it falls back to the full sort.
+    from pipeline.stages.lines import _peaks_in_order, hough_peaks
+
+    rng = np.random.default_rng(8)
+    for trial in range(60):
+        acc = np.where(rng.random((90, 200)) < rng.random() * 0.3, rng.random((90, 200)) * 10, 0.0)
+        if trial % 3 == 0:
+            acc = np.round(acc, 1)  # ties
+        count = int(rng.integers(1, 8))
+        full = np.argsort(acc, axis=None)[::-1][: 50 * count + 1000]
+        assert hough_peaks(acc, count) == _peaks_in_order(acc, full, count, 3, 8, None)

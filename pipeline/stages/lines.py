@@ -22,6 +22,11 @@ from ..kernels import native
 __all__ = ["oriented_hough", "hough_peaks", "line_run"]
 
 
+def _ridge_pixels(ridges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero(ridges > 0)`` (rows, columns in raster order) by the flat indices, several times faster."""
+    return np.divmod(np.flatnonzero(ridges > 0), ridges.shape[1])
+
+
 def oriented_hough(ridges: np.ndarray, nx: np.ndarray, ny: np.ndarray, weight_cap: float,
                    theta_step_deg: float = 1.0, rho_step_px: float = 1.0, spread_deg: float = 2.0):
     """Hough accumulator of ridge pixels, each voting near its own normal direction.
@@ -55,7 +60,7 @@ def oriented_hough(ridges: np.ndarray, nx: np.ndarray, ny: np.ndarray, weight_ca
     thetas = np.deg2rad(np.arange(0.0, 180.0, theta_step_deg))
     diagonal = float(np.hypot(h, w))
     rhos = np.arange(-diagonal, diagonal + rho_step_px, rho_step_px)
-    vs, us = np.nonzero(ridges > 0)
+    vs, us = _ridge_pixels(ridges)
     angle = np.mod(np.arctan2(ny[vs, us], nx[vs, us]), np.pi)
     bins = np.rint(angle / np.deg2rad(theta_step_deg)).astype(np.int64) % len(thetas)
     acc = np.zeros((len(thetas), len(rhos)))
@@ -76,9 +81,28 @@ def hough_peaks(acc: np.ndarray, count: int, min_theta_bins: int = 3, min_rho_bi
     pi are compared as the neighbours they are.
     """
     n_theta, n_rho = acc.shape
-    order = np.argsort(acc, axis=None)[::-1]
+    # The cells in np.argsort(acc, axis=None)[::-1] order, as far as the search goes. Most cells are 0 and a
+    # full sort costs tens of ms: the positive ones are sorted, which gives the same sequence as long as no
+    # cell reached is tied with the next (equal cells' order is the sort's own); at a tie, the full sort.
+    values = acc.ravel()
+    cells = np.flatnonzero(values > 0)
+    cells = cells[np.argsort(values[cells])[::-1]]
+    reach = 50 * count + 1000
+    chosen = _peaks_in_order(acc, cells[:reach], count, min_theta_bins, min_rho_bins, values[cells])
+    if chosen is None:
+        chosen = _peaks_in_order(acc, np.argsort(acc, axis=None)[::-1][:reach], count, min_theta_bins, min_rho_bins,
+                                 None)
+    return chosen
+
+
+def _peaks_in_order(acc, order, count, min_theta_bins, min_rho_bins, sorted_values):
+    """The peak search of :func:`hough_peaks` along ``order``; None when ``sorted_values`` (the values along
+    ``order`` and beyond it) show a tie at a cell reached."""
+    n_theta, n_rho = acc.shape
     chosen: list[tuple[int, int]] = []
-    for flat in order[: 50 * count + 1000]:
+    for i, flat in enumerate(order):
+        if sorted_values is not None and i + 1 < len(sorted_values) and sorted_values[i] == sorted_values[i + 1]:
+            return None
         k, r = divmod(int(flat), n_rho)
         if acc[k, r] <= 0:
             break
@@ -119,7 +143,7 @@ def line_run(ridges: np.ndarray, nx: np.ndarray, ny: np.ndarray, theta: float, r
     ndarray, shape (N, 2)
         ``(u, v)`` of the run's pixels, ordered along the line (empty if none).
     """
-    vs, us = np.nonzero(ridges > 0)
+    vs, us = _ridge_pixels(ridges)
     c, s = np.cos(theta), np.sin(theta)
     on = np.abs(us * c + vs * s - rho) <= tolerance_px
     on &= np.abs(nx[vs, us] * c + ny[vs, us] * s) >= np.cos(np.deg2rad(max_angle_deg))
