@@ -223,6 +223,7 @@ valley_scale(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+
 static PyObject *
 thin(PyObject *self, PyObject *args)
 {
@@ -1377,6 +1378,67 @@ isolated_extremes(PyObject *self, PyObject *args)
 
 /* ------------------------------------------------------------------ robust.py */
 
+/* robust._close_runs: ``mask`` with its False runs up to ``gap`` long between True runs set, then, for grow > 0
+ * (and any True), every element within ``grow`` of a True one set (np.convolve(out, ones(2 grow + 1), "same") > 0,
+ * for masks at least 2 grow + 1 long). bool (N,) in and out. */
+static PyObject *
+close_runs(PyObject *self, PyObject *args)
+{
+    PyObject *om;
+    Py_ssize_t gap, grow;
+    if (!PyArg_ParseTuple(args, "Onn:close_runs", &om, &gap, &grow))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *am = check_array("close_runs", "mask", om, NPY_BOOL, 1, any1, 0);
+    if (!am) return NULL;
+    npy_intp n = PyArray_DIM(am, 0);
+    if (grow < 0 || (grow > 0 && n < 2 * grow + 1)) {
+        PyErr_Format(PyExc_ValueError, "close_runs: grow must be >= 0 and the mask at least 2 grow + 1 long, got "
+                     "grow %zd for %zd", grow, (Py_ssize_t)n);
+        return NULL;
+    }
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(1, &n, NPY_BOOL);
+    if (!out) return NULL;
+    npy_bool *tmp = (npy_bool *)malloc((size_t)(n > 0 ? n : 1));
+    if (!tmp) {
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const npy_bool *M = DATA(am, npy_bool);
+    npy_bool *O = DATA(out, npy_bool);
+    Py_BEGIN_ALLOW_THREADS
+    int any = 0;
+    for (npy_intp i = 0; i < n; i++) {
+        tmp[i] = M[i] != 0;
+        any |= tmp[i];
+    }
+    for (npy_intp a = 0; a < n;) {
+        if (M[a]) {
+            a++;
+            continue;
+        }
+        npy_intp b = a;
+        while (b < n && !M[b]) b++;
+        if (a > 0 && b < n && b - a <= gap)
+            for (npy_intp k = a; k < b; k++) tmp[k] = 1;
+        a = b;
+    }
+    if (grow > 0 && any) {
+        npy_intp last = -1 - grow; /* the latest True at or before i + grow */
+        for (npy_intp i = 0; i < n + grow; i++) {
+            if (i < n && tmp[i]) last = i;
+            npy_intp j = i - grow;
+            if (j >= 0) O[j] = (npy_bool)(last >= j - grow);
+        }
+    } else {
+        for (npy_intp i = 0; i < n; i++) O[i] = tmp[i];
+    }
+    Py_END_ALLOW_THREADS
+    free(tmp);
+    return (PyObject *)out;
+}
+
+
 /* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
  * (scipy.ndimage.median_filter with mode "nearest"); NaN where the window holds one (np.median). */
 static PyObject *
@@ -1544,6 +1606,9 @@ static PyMethodDef methods[] = {
     {"isolated_extremes", isolated_extremes, METH_VARARGS,
      "isolated_extremes(grey, step) -> bool (H, W): pixels more than step beyond all eight neighbours, borders "
      "reflected (pipeline.stages.impulse)."},
+    {"close_runs", close_runs, METH_VARARGS,
+     "close_runs(mask, gap, grow) -> bool (N,): short False runs between True runs set, then grown by grow "
+     "(pipeline.methods.robust._close_runs)."},
     {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
      "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
      "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},

@@ -427,21 +427,16 @@ def _anchor_ragged(t, centre, width, valid, short, ragged_px):
 
 
 def _close_runs(mask: np.ndarray, gap: int, grow: int = 0) -> np.ndarray:
-    """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side."""
-    out = mask.copy()
-    # The False runs [a, b), all at once: those inside (a > 0, b < len) and short enough are set.
-    edges = np.flatnonzero(np.diff(np.concatenate([[False], ~mask, [False]]).astype(np.int8)))
-    a, b = edges[::2], edges[1::2]
-    fill = (a > 0) & (b < len(mask)) & (b - a <= gap)
-    if fill.any():
-        # Runs are disjoint: +1 at each start, -1 at each stop, and the running sum is inside one.
-        marks = np.zeros(len(mask) + 1, np.int32)
-        marks[a[fill]] += 1
-        marks[b[fill]] -= 1
-        out |= np.cumsum(marks[:-1]) > 0
-    if grow > 0 and out.any():
-        out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
-    return out
+    """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side.
+
+    In C (pipeline/_native.c, close_runs); the growing is ``np.convolve(out, ones(2 grow + 1), "same") > 0``,
+    which for a mask shorter than the kernel is longer than the mask: that case stays NumPy's.
+    """
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    if grow > 0 and len(mask) < 2 * grow + 1:
+        out = native.close_runs(mask, int(gap), 0)
+        return np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0 if out.any() else out
+    return native.close_runs(mask, int(gap), int(grow))
 
 
 def _reference_width(t, width, clean):
