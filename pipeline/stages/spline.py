@@ -132,8 +132,11 @@ def _chord_parameter(points: np.ndarray) -> np.ndarray:
     n = len(points)
     k = min(9, n if n % 2 == 1 else n - 1)
     if k >= 3:
-        pad = np.pad(points, ((k // 2, k // 2), (0, 0)), mode="edge")
-        c = np.cumsum(np.vstack([np.zeros((1, 2)), pad]), axis=0)
+        # The ends repeated (np.pad's "edge") and a zero row in front, in one concatenation.
+        half = k // 2
+        pad = np.concatenate([np.zeros((1, 2)), np.repeat(points[:1], half, axis=0), points,
+                              np.repeat(points[-1:], half, axis=0)])
+        c = np.cumsum(pad, axis=0)
         smooth = (c[k:] - c[:-k]) / k
     else:
         smooth = points
@@ -148,7 +151,13 @@ def _cubic_basis(x: np.ndarray) -> np.ndarray:
     the weights of coefficients ``j .. j + 3`` in interval ``j``.
     """
     x2, x3 = x * x, x * x * x
-    return np.column_stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
+    out = np.empty((len(x), 4))
+    out[:, 0] = (1 - x) ** 3
+    out[:, 1] = 3 * x3 - 6 * x2 + 4
+    out[:, 2] = -3 * x3 + 3 * x2 + 3 * x + 1
+    out[:, 3] = x3
+    out /= 6.0
+    return out
 
 
 def _cubic_basis_derivative(x: np.ndarray) -> np.ndarray:
