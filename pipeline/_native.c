@@ -319,6 +319,51 @@ median_of(const double *values, npy_intp n, double *work)
     return (lower + upper) / 2.0;
 }
 
+/* select_kth for float32. */
+static float
+select_kth_f(float *work, npy_intp n, npy_intp k)
+{
+    npy_intp lo = 0, hi = n - 1;
+    while (lo < hi) {
+        float pivot = work[lo + (hi - lo) / 2];
+        npy_intp i = lo, j = hi;
+        while (i <= j) {
+            while (work[i] < pivot) i++;
+            while (work[j] > pivot) j--;
+            if (i <= j) {
+                float t = work[i];
+                work[i] = work[j];
+                work[j] = t;
+                i++;
+                j--;
+            }
+        }
+        if (k <= j)
+            hi = j;
+        else if (k >= i)
+            lo = i;
+        else
+            return work[k];
+    }
+    return work[k];
+}
+
+/* np.median of n float32 values without NaN, as NumPy computes it for float32: the middle value, or the
+ * middle two summed in float32 and halved. */
+static float
+median_of_f(const float *values, npy_intp n, float *work)
+{
+    memcpy(work, values, (size_t)n * sizeof(float));
+    float upper = select_kth_f(work, n, n / 2);
+    if (n % 2)
+        return upper;
+    float lower = work[0];
+    for (npy_intp k = 1; k < n / 2; k++)
+        if (work[k] > lower) lower = work[k];
+    float sum = lower + upper;
+    return sum / 2.0f;
+}
+
 static PyObject *
 median(PyObject *self, PyObject *args)
 {
@@ -326,6 +371,24 @@ median(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "O:median", &ov))
         return NULL;
     npy_intp any1[1] = {-1};
+    if (PyArray_Check(ov) && PyArray_TYPE((PyArrayObject *)ov) == NPY_FLOAT32) {
+        PyArrayObject *vf = check_array("median", "values", ov, NPY_FLOAT32, 1, any1, 0);
+        if (!vf) return NULL;
+        npy_intp nf = PyArray_DIM(vf, 0);
+        if (nf == 0)
+            return PyFloat_FromDouble(NAN);
+        const float *F = DATA(vf, float);
+        for (npy_intp k = 0; k < nf; k++)
+            if (isnan(F[k])) return PyFloat_FromDouble(NAN);
+        float *workf = (float *)malloc((size_t)nf * sizeof(float));
+        if (!workf) return PyErr_NoMemory();
+        float res;
+        Py_BEGIN_ALLOW_THREADS
+        res = median_of_f(F, nf, workf);
+        Py_END_ALLOW_THREADS
+        free(workf);
+        return PyFloat_FromDouble((double)res);
+    }
     PyArrayObject *v = check_array("median", "values", ov, NPY_FLOAT64, 1, any1, 0);
     if (!v) return NULL;
     npy_intp n = PyArray_DIM(v, 0);
@@ -1569,7 +1632,8 @@ static PyMethodDef methods[] = {
      "(pipeline.stages.valley; all float32 (H, W))."},
     {"thin", thin, METH_VARARGS,
      "thin(response, nx, ny, out): the response where it is a maximum along its normal (float32 (H, W))."},
-    {"median", median, METH_VARARGS, "median(values): np.median of a float64 1-D array, NaN when empty."},
+    {"median", median, METH_VARARGS,
+     "median(values): np.median of a float64 (or, without NaN, float32) 1-D array, NaN when empty."},
     {"running_median", running_median, METH_VARARGS,
      "running_median(values, window) -> (N,): median of window (odd) neighbours, ends repeated."},
     {"count_within", count_within, METH_VARARGS,

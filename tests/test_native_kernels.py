@@ -176,6 +176,12 @@ def test_median_is_numpys_for_even_odd_and_empty_counts():
         values[: n // 2] = values[0]  # ties
         assert median(values) == np.median(values) == ref._median(values)
     assert np.isnan(median(np.zeros(0))) and np.isnan(ref._median(np.zeros(0)))
+    # float32 (ridge levels, scales): NumPy's float32 median, the middle pair summed in float32.
+    for n in (1, 2, 3, 4, 8, 1001, 50000):
+        values = (rng.gamma(2.0, 5.0, n) * 7.1).astype(np.float32)
+        values[: n // 3] = values[-1]  # ties
+        assert median(values) == float(np.median(values))
+    assert np.isnan(median(np.array([1.0, np.nan], np.float32))) and np.isnan(median(np.zeros(0, np.float32)))
 
 
 def _vote_both(us, vs, weights, bins, spread, n_theta, n_rho, rho_min, rho_step):

@@ -468,9 +468,9 @@ class _Stats:
 
 
 def _median(values: np.ndarray) -> float:
-    """``float(np.median(values))``; of float64 values without NaN in C (``native.median``: the same value, no
-    NumPy overhead on the few hundred values of a seam)."""
-    if values.dtype != np.float64 or values.size == 0 or np.isnan(values).any():
+    """``float(np.median(values))``; of float64 or float32 values without NaN in C (``native.median``: the same
+    value, without NumPy's overhead on the few hundred values of a seam or its partition of a whole map's)."""
+    if values.dtype not in (np.float64, np.float32) or values.size == 0 or np.isnan(values).any():
         return float(np.median(values))
     return native.median(np.ascontiguousarray(values))
 
@@ -717,7 +717,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     rows = np.clip(np.rint(chain[:, 1]).astype(int), 0, small.shape[0] - 1)
     cols = np.clip(np.rint(chain[:, 0]).astype(int), 0, small.shape[1] - 1)
     # The valley's matched scale says about how wide the band is.
-    half = float(np.median(valley.sigma[rows, cols])) * p.side_factor * factor
+    half = _median(valley.sigma[rows, cols]) * p.side_factor * factor
     band = _Band(search=max(3.0, half + 1.0), half_width=max(3.0, 1.5 * half + 1.0),
                  reach=max(3.0, 1.5 * half + 1.0) + 10.0)
     curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold)
@@ -1113,7 +1113,7 @@ def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams"):
     ridges = ridge_thin(valley)
     values = ridges.ravel()[np.flatnonzero(ridges > 0)]  # ridges[ridges > 0], by flat index: faster
     # The texture's ridge level; where ridges are sparse (a clean surface) they are lines, not texture.
-    level = float(np.median(values)) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
+    level = _median(values) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
     high = max(p.high_k * level, p.min_ridge_depth)
     low = min(max(p.low_k * level, 0.5 * p.min_ridge_depth), high)
     return valley, ridges, level, (low, high), hysteresis(ridges, low, high)
