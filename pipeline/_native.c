@@ -109,6 +109,60 @@ bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
     return top * (1.0 - fy) + bottom * fy;
 }
 
+/* On x86-64 Linux the row loop is built twice, for AVX2 and for the baseline (SSE2), and the loader
+ * picks one: the same IEEE operations either way (no FMA: -ffp-contract=off), four lanes or two. */
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
+#define ROW_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define ROW_CLONES
+#endif
+
+/* The bar test's per-pixel arithmetic for ``n`` pixels of a row (``row``, the rows above and below):
+ * unit normal ``(vx, vy)``, the side offsets ``rint(side * v)`` and whether the pixel is a valley's
+ * (``l1 > 0``, ``mean > 0``, a non-degenerate eigenvector; 1.0 or 0.0 in ``ok``, the offsets 0 where
+ * not). Branch-free and in one type per loop, so that both loops vectorise (``mixed``: n floats of
+ * scratch). */
+ROW_CLONES static void
+valley_row(const float *restrict row, const float *restrict up, const float *restrict down, npy_intp n,
+           double side, float *restrict mixed, double *restrict VX, double *restrict VY, double *restrict OX,
+           double *restrict OY, double *restrict ok)
+{
+    /* The mixed difference sums float32 samples in float32 (then scales in float64). */
+    for (npy_intp q = 0; q < n; q++)
+        mixed[q] = ((down[q + 1] - down[q - 1]) - up[q + 1]) + up[q - 1];
+    for (npy_intp q = 0; q < n; q++) {
+        float c = row[q];
+        /* 2.0 is a float64 literal: the second differences are float64. */
+        double dxx = ((double)row[q + 1] - 2.0 * (double)c) + (double)row[q - 1];
+        double dyy = ((double)down[q] - 2.0 * (double)c) + (double)up[q];
+        double dxy = 0.25 * (double)mixed[q];
+        double half = 0.5 * (dxx - dyy);
+        double root = sqrt(half * half + dxy * dxy);
+        double mean = 0.5 * (dxx + dyy);
+        double l1 = mean + root;
+        double ax = l1 - dyy, ay = dxy, bx = dxy, by = l1 - dxx;
+        int first = ax * ax + ay * ay >= bx * bx + by * by;
+        double vx = first ? ax : bx;
+        double vy = first ? ay : by;
+        double norm = sqrt(vx * vx + vy * vy);
+        /* l1 > |l2| is mean > 0 given l1 > 0: a valley, not a ridge or a saddle. */
+        int good = (l1 > 0.0) & (mean > 0.0) & (norm > 1e-12);
+        double safe = good ? norm : 1.0;
+        vx /= safe;
+        vy /= safe;
+        /* rint (round half to even) for |x| < 2^51, without a call: adding 1.5 * 2^52 leaves no
+         * fraction bits, rounding the sum to an integer as rint does in the default rounding mode,
+         * and taking it off again is exact. |side| <= 1e6. */
+        double ox = (side * vx + 6755399441055744.0) - 6755399441055744.0;
+        double oy = (side * vy + 6755399441055744.0) - 6755399441055744.0;
+        VX[q] = vx;
+        VY[q] = vy;
+        OX[q] = good ? ox : 0.0;
+        OY[q] = good ? oy : 0.0;
+        ok[q] = good ? 1.0 : 0.0;
+    }
+}
+
 static PyObject *
 valley_scale(PyObject *self, PyObject *args)
 {
@@ -128,54 +182,47 @@ valley_scale(PyObject *self, PyObject *args)
     }
     const float *G = maps[0];
     float *R = maps[1], *NX = maps[2], *NY = maps[3], *S = maps[4];
-    Py_BEGIN_ALLOW_THREADS
     npy_intp m = (npy_intp)side + 2;
+    if (h - 2 * m <= 0 || w - 2 * m <= 0)
+        Py_RETURN_NONE;
+    /* Per row, two passes: the Hessian, its eigenvector and the side offsets for every pixel with
+     * no branch (so the compiler vectorises it), then the side reads and the maximum where the
+     * Hessian is a valley's. Each pixel's arithmetic is the one-pixel-at-a-time loop's, operation
+     * for operation, so the maps are the same bits (tests/test_native_kernels.py). */
+    npy_intp n = w - 2 * m;
+    double *buf = (double *)malloc((size_t)n * 5 * sizeof(double));
+    float *mixed = (float *)malloc((size_t)n * sizeof(float));
+    if (!buf || !mixed) {
+        free(buf);
+        free(mixed);
+        return PyErr_NoMemory();
+    }
+    double *VX = buf, *VY = buf + n, *OX = buf + 2 * n, *OY = buf + 3 * n, *OK = buf + 4 * n;
+    const double side_d = (double)side;
+    Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = m; i < h - m; i++) {
-        for (npy_intp j = m; j < w - m; j++) {
-            const float *row = G + i * w, *up = row - w, *down = row + w;
-            float c = row[j];
-            /* 2.0 is a float64 literal: the second differences are float64. */
-            double dxx = ((double)row[j + 1] - 2.0 * (double)c) + (double)row[j - 1];
-            double dyy = ((double)down[j] - 2.0 * (double)c) + (double)up[j];
-            /* The mixed difference sums float32 samples in float32, then scales in float64. */
-            float mixed = ((down[j + 1] - down[j - 1]) - up[j + 1]) + up[j - 1];
-            double dxy = 0.25 * (double)mixed;
-            double half = 0.5 * (dxx - dyy);
-            double root = sqrt(half * half + dxy * dxy);
-            double mean = 0.5 * (dxx + dyy);
-            double l1 = mean + root;
-            if (l1 <= 0.0 || mean <= 0.0)
-                continue;
-            double ax = l1 - dyy, ay = dxy, bx = dxy, by = l1 - dxx;
-            double vx, vy;
-            if (ax * ax + ay * ay >= bx * bx + by * by) {
-                vx = ax;
-                vy = ay;
-            } else {
-                vx = bx;
-                vy = by;
-            }
-            double norm = sqrt(vx * vx + vy * vy);
-            if (norm <= 1e-12)
-                continue;
-            vx /= norm;
-            vy /= norm;
-            npy_intp ox = (npy_intp)rint((double)side * vx);
-            npy_intp oy = (npy_intp)rint((double)side * vy);
-            float sa = G[(i + oy) * w + j + ox], sb = G[(i - oy) * w + j - ox];
-            float bar = (sa < sb ? sa : sb) - c;
-            npy_intp k = i * w + j;
-            if (bar > R[k]) {
-                R[k] = bar;
-                NX[k] = (float)vx;
-                NY[k] = (float)vy;
-                S[k] = sigma;
-            }
+        const float *row = G + i * w + m, *up = row - w, *down = row + w;
+        valley_row(row, up, down, n, side_d, mixed, VX, VY, OX, OY, OK);
+        /* Every pixel reads its sides (not a valley's: offsets 0, its own value twice), so that the
+         * loop has no branch to mispredict; only a valley's deeper bar is kept. */
+        float *r = R + i * w + m, *nx = NX + i * w + m, *ny = NY + i * w + m, *s = S + i * w + m;
+        for (npy_intp q = 0; q < n; q++) {
+            npy_intp ox = (npy_intp)OX[q], oy = (npy_intp)OY[q];
+            float sa = row[oy * w + q + ox], sb = row[q - oy * w - ox];
+            float bar = (sa < sb ? sa : sb) - row[q];
+            int keep = (OK[q] != 0.0) & (bar > r[q]);
+            r[q] = keep ? bar : r[q];
+            nx[q] = keep ? (float)VX[q] : nx[q];
+            ny[q] = keep ? (float)VY[q] : ny[q];
+            s[q] = keep ? sigma : s[q];
         }
     }
     Py_END_ALLOW_THREADS
+    free(buf);
+    free(mixed);
     Py_RETURN_NONE;
 }
+
 
 static PyObject *
 thin(PyObject *self, PyObject *args)
@@ -272,6 +319,51 @@ median_of(const double *values, npy_intp n, double *work)
     return (lower + upper) / 2.0;
 }
 
+/* select_kth for float32. */
+static float
+select_kth_f(float *work, npy_intp n, npy_intp k)
+{
+    npy_intp lo = 0, hi = n - 1;
+    while (lo < hi) {
+        float pivot = work[lo + (hi - lo) / 2];
+        npy_intp i = lo, j = hi;
+        while (i <= j) {
+            while (work[i] < pivot) i++;
+            while (work[j] > pivot) j--;
+            if (i <= j) {
+                float t = work[i];
+                work[i] = work[j];
+                work[j] = t;
+                i++;
+                j--;
+            }
+        }
+        if (k <= j)
+            hi = j;
+        else if (k >= i)
+            lo = i;
+        else
+            return work[k];
+    }
+    return work[k];
+}
+
+/* np.median of n float32 values without NaN, as NumPy computes it for float32: the middle value, or the
+ * middle two summed in float32 and halved. */
+static float
+median_of_f(const float *values, npy_intp n, float *work)
+{
+    memcpy(work, values, (size_t)n * sizeof(float));
+    float upper = select_kth_f(work, n, n / 2);
+    if (n % 2)
+        return upper;
+    float lower = work[0];
+    for (npy_intp k = 1; k < n / 2; k++)
+        if (work[k] > lower) lower = work[k];
+    float sum = lower + upper;
+    return sum / 2.0f;
+}
+
 static PyObject *
 median(PyObject *self, PyObject *args)
 {
@@ -279,6 +371,24 @@ median(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "O:median", &ov))
         return NULL;
     npy_intp any1[1] = {-1};
+    if (PyArray_Check(ov) && PyArray_TYPE((PyArrayObject *)ov) == NPY_FLOAT32) {
+        PyArrayObject *vf = check_array("median", "values", ov, NPY_FLOAT32, 1, any1, 0);
+        if (!vf) return NULL;
+        npy_intp nf = PyArray_DIM(vf, 0);
+        if (nf == 0)
+            return PyFloat_FromDouble(NAN);
+        const float *F = DATA(vf, float);
+        for (npy_intp k = 0; k < nf; k++)
+            if (isnan(F[k])) return PyFloat_FromDouble(NAN);
+        float *workf = (float *)malloc((size_t)nf * sizeof(float));
+        if (!workf) return PyErr_NoMemory();
+        float res;
+        Py_BEGIN_ALLOW_THREADS
+        res = median_of_f(F, nf, workf);
+        Py_END_ALLOW_THREADS
+        free(workf);
+        return PyFloat_FromDouble((double)res);
+    }
     PyArrayObject *v = check_array("median", "values", ov, NPY_FLOAT64, 1, any1, 0);
     if (!v) return NULL;
     npy_intp n = PyArray_DIM(v, 0);
@@ -526,6 +636,40 @@ vote(PyObject *self, PyObject *args)
 
 /* ------------------------------------------------------------------ skeleton.py */
 
+/* skeleton._diameter_path's breadth-first hops (8 neighbours) from (start_r, start_c) over ``skel``: dist and
+ * pred of every pixel reached (dist < 0 marks the unvisited), the flat index of the last one reached.
+ * ``queue`` holds h * w. */
+static int64_t
+bfs_into(const npy_bool *skel, npy_intp h, npy_intp w, npy_intp start_r, npy_intp start_c, int64_t *dist,
+         int64_t *pred, int64_t *queue)
+{
+    int64_t last;
+    npy_intp head = 0, tail = 0;
+    dist[start_r * w + start_c] = 0;
+    pred[start_r * w + start_c] = -1;
+    queue[tail++] = start_r * w + start_c;
+    last = queue[0];
+    while (head < tail) {
+        int64_t idx = queue[head++];
+        last = idx;
+        npy_intp r = idx / w, c = idx % w;
+        for (int dr = -1; dr <= 1; dr++) {
+            for (int dc = -1; dc <= 1; dc++) {
+                npy_intp rr = r + dr, cc = c + dc;
+                if ((dr != 0 || dc != 0) && rr >= 0 && rr < h && cc >= 0 && cc < w && skel[rr * w + cc] &&
+                    dist[rr * w + cc] < 0) {
+                    if (tail >= h * w) /* each pixel is queued once at most: never, kept as a guard */
+                        continue;
+                    dist[rr * w + cc] = dist[r * w + c] + 1;
+                    pred[rr * w + cc] = idx;
+                    queue[tail++] = rr * w + cc;
+                }
+            }
+        }
+    }
+    return last;
+}
+
 static PyObject *
 bfs(PyObject *self, PyObject *args)
 {
@@ -553,32 +697,65 @@ bfs(PyObject *self, PyObject *args)
     int64_t *dist = DATA(adist, int64_t), *pred = DATA(apred, int64_t);
     int64_t last;
     Py_BEGIN_ALLOW_THREADS
-    npy_intp head = 0, tail = 0;
-    dist[start_r * w + start_c] = 0;
-    pred[start_r * w + start_c] = -1;
-    queue[tail++] = start_r * w + start_c;
-    last = queue[0];
-    while (head < tail) {
-        int64_t idx = queue[head++];
-        last = idx;
-        npy_intp r = idx / w, c = idx % w;
-        for (int dr = -1; dr <= 1; dr++) {
-            for (int dc = -1; dc <= 1; dc++) {
-                npy_intp rr = r + dr, cc = c + dc;
-                if ((dr != 0 || dc != 0) && rr >= 0 && rr < h && cc >= 0 && cc < w && skel[rr * w + cc] &&
-                    dist[rr * w + cc] < 0) {
-                    if (tail >= h * w) /* each pixel is queued once at most: never, kept as a guard */
-                        continue;
-                    dist[rr * w + cc] = dist[r * w + c] + 1;
-                    pred[rr * w + cc] = idx;
-                    queue[tail++] = rr * w + cc;
-                }
-            }
-        }
-    }
+    last = bfs_into(skel, h, w, start_r, start_c, dist, pred, queue);
     Py_END_ALLOW_THREADS
     free(queue);
     return PyLong_FromLongLong((long long)last);
+}
+
+
+/* skeleton._diameter_path: the longest shortest path of a connected skeleton piece, (N, 2) int64 (row, col)
+ * in order: hops from the piece's first pixel (raster order) to the last one reached, from there again,
+ * and the predecessors walked back from the last one reached. */
+static PyObject *
+diameter_path(PyObject *self, PyObject *args)
+{
+    PyObject *oskel;
+    if (!PyArg_ParseTuple(args, "O:diameter_path", &oskel))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *askel = check_array("diameter_path", "piece", oskel, NPY_BOOL, 2, any2, 0);
+    if (!askel) return NULL;
+    npy_intp h = PyArray_DIM(askel, 0), w = PyArray_DIM(askel, 1), size = h * w;
+    const npy_bool *skel = DATA(askel, npy_bool);
+    npy_intp first = -1;
+    for (npy_intp k = 0; k < size && first < 0; k++)
+        if (skel[k]) first = k;
+    if (first < 0) {
+        PyErr_SetString(PyExc_ValueError, "diameter_path: the piece has no pixel");
+        return NULL;
+    }
+    int64_t *mem = (int64_t *)malloc((size_t)(4 * size) * sizeof(int64_t));
+    if (!mem) return PyErr_NoMemory();
+    int64_t *dist = mem, *pred = mem + size, *queue = mem + 2 * size, *path = mem + 3 * size;
+    npy_intp count = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp k = 0; k < size; k++) {
+        dist[k] = -1;
+        pred[k] = -1;
+    }
+    int64_t far = bfs_into(skel, h, w, first / w, first % w, dist, pred, queue);
+    for (npy_intp k = 0; k < size; k++)
+        dist[k] = -1;
+    int64_t idx = bfs_into(skel, h, w, far / w, far % w, dist, pred, queue);
+    while (idx >= 0 && count < size) {
+        path[count++] = idx;
+        idx = pred[idx];
+    }
+    Py_END_ALLOW_THREADS
+    npy_intp dims[2] = {count, 2};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_INT64);
+    if (!out) {
+        free(mem);
+        return NULL;
+    }
+    int64_t *O = DATA(out, int64_t);
+    for (npy_intp k = 0; k < count; k++) { /* walked back: reversed, from the first end */
+        O[2 * k] = path[count - 1 - k] / w;
+        O[2 * k + 1] = path[count - 1 - k] % w;
+    }
+    free(mem);
+    return (PyObject *)out;
 }
 
 /* scikit-image's 2-D skeleton (skimage.morphology.skeletonize, Zhang and Suen 1984 as
@@ -712,6 +889,40 @@ check_design(const char *func, PyObject *ofirst, PyObject *ovalues, Py_ssize_t n
     return 0;
 }
 
+/* B^T W B (upper band storage, ``width`` rows of ``n_coef``) and B^T W P, added into ``B`` and ``Rh``
+ * (zeroed by the caller). */
+static void
+assemble_into(const int64_t *f, const double *V, npy_intp n, npy_intp width, const double *weights, const double *P,
+              npy_intp n_coef, double *B, double *Rh)
+{
+    for (npy_intp i = 0; i < n; i++) {
+        double w = weights[i];
+        if (w == 0.0)
+            continue;
+        npy_intp j0 = f[i];
+        const double *v = V + i * width;
+        for (npy_intp a = 0; a < width; a++) {
+            double va = w * v[a];
+            Rh[(j0 + a) * 2] += va * P[i * 2];
+            Rh[(j0 + a) * 2 + 1] += va * P[i * 2 + 1];
+            for (npy_intp c = a; c < width; c++)
+                B[(width - 1 - (c - a)) * n_coef + j0 + c] += va * v[c];
+        }
+    }
+}
+
+/* sum_a V[i, a] * C[f[i] + a] into ``O`` (n, 2), zeroed by the caller. */
+static void
+evaluate_into(const int64_t *f, const double *V, npy_intp n, npy_intp width, const double *C, double *O)
+{
+    for (npy_intp i = 0; i < n; i++) {
+        for (npy_intp a = 0; a < width; a++) {
+            O[i * 2] += V[i * width + a] * C[(f[i] + a) * 2];
+            O[i * 2 + 1] += V[i * width + a] * C[(f[i] + a) * 2 + 1];
+        }
+    }
+}
+
 static PyObject *
 spline_assemble(PyObject *self, PyObject *args)
 {
@@ -744,20 +955,7 @@ spline_assemble(PyObject *self, PyObject *args)
     const double *V = DATA(values, double), *weights = DATA(aw, double), *P = DATA(ap, double);
     double *B = DATA(band, double), *Rh = DATA(rhs, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        double w = weights[i];
-        if (w == 0.0)
-            continue;
-        npy_intp j0 = f[i];
-        const double *v = V + i * width;
-        for (npy_intp a = 0; a < width; a++) {
-            double va = w * v[a];
-            Rh[(j0 + a) * 2] += va * P[i * 2];
-            Rh[(j0 + a) * 2 + 1] += va * P[i * 2 + 1];
-            for (npy_intp c = a; c < width; c++)
-                B[(width - 1 - (c - a)) * n_coef + j0 + c] += va * v[c];
-        }
-    }
+    assemble_into(f, V, n, width, weights, P, n_coef, B, Rh);
     Py_END_ALLOW_THREADS
     return Py_BuildValue("NN", band, rhs);
 }
@@ -782,56 +980,21 @@ spline_evaluate(PyObject *self, PyObject *args)
     const double *V = DATA(values, double), *C = DATA(coef, double);
     double *O = DATA(out, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        for (npy_intp a = 0; a < width; a++) {
-            O[i * 2] += V[i * width + a] * C[(f[i] + a) * 2];
-            O[i * 2 + 1] += V[i * width + a] * C[(f[i] + a) * 2 + 1];
-        }
-    }
+    evaluate_into(f, V, n, width, C, O);
     Py_END_ALLOW_THREADS
     return (PyObject *)out;
 }
 
-/* Solve A x = b for symmetric positive definite banded A in upper band storage
- * (ab[u + i - j, j] = A[i, j], i <= j), as LAPACK's dpbsv: the banded Cholesky A = U^T U
- * column by column (dpbtf2: scale the row right of the pivot, rank-1 update of the block
- * below it), then U^T y = b and U x = y (dpbtrs, two dtbsv). */
-static PyObject *
-solveh_banded_upper(PyObject *self, PyObject *args)
+/* The banded Cholesky solve of :func:`solveh_banded_upper` (ab row-major, ``kd + 1`` rows of ``n``; b (n, nrhs)
+ * row-major) into ``X``; ``u`` ((kd + 1) * n) and ``x`` (n) are scratch. Returns LAPACK's info (0: solved);
+ * ``*nonfinite`` is set when ab or b holds a NaN or inf (nothing solved). */
+static npy_intp
+solve_banded_into(const double *AB, npy_intp kd, npy_intp n, const double *Bv, npy_intp nrhs, double *X, double *u,
+                  double *x, int *nonfinite_out)
 {
-    PyObject *oab, *ob;
-    if (!PyArg_ParseTuple(args, "OO:solveh_banded_upper", &oab, &ob))
-        return NULL;
-    npy_intp any2[2] = {-1, -1};
-    PyArrayObject *aab = check_array("solveh_banded_upper", "ab", oab, NPY_FLOAT64, 2, any2, 0);
-    if (!aab) return NULL;
-    npy_intp kd = PyArray_DIM(aab, 0) - 1, n = PyArray_DIM(aab, 1);
-    if (kd < 0) {
-        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab needs at least one row (the diagonal)");
-        return NULL;
-    }
-    npy_intp bshape[2] = {n, -1};
-    PyArrayObject *ab_ = check_array("solveh_banded_upper", "b", ob, NPY_FLOAT64, 2, bshape, 0);
-    if (!ab_) return NULL;
-    npy_intp nrhs = PyArray_DIM(ab_, 1);
     npy_intp ld = kd + 1;
-    /* U overwrites a column-major copy of ab (LAPACK's layout: u[r + j * ld] = ab[r, j]);
-     * the right-hand sides are solved in place in a copy, column by column. */
-    double *u = (double *)malloc((size_t)(ld * (n > 0 ? n : 1)) * sizeof(double));
-    if (!u) return PyErr_NoMemory();
-    npy_intp dims[2] = {n, nrhs};
-    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
-    double *x = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
-    if (!result || !x) {
-        free(u);
-        free(x);
-        Py_XDECREF(result);
-        return result ? PyErr_NoMemory() : NULL;
-    }
-    const double *AB = DATA(aab, double), *Bv = DATA(ab_, double);
-    double *X = DATA(result, double);
-    npy_intp info = 0, nonfinite = 0;
-    Py_BEGIN_ALLOW_THREADS
+    npy_intp info = 0;
+    int nonfinite = 0;
     for (npy_intp r = 0; r < ld; r++)
         for (npy_intp j = 0; j < n; j++) {
             u[r + j * ld] = AB[r * n + j];
@@ -892,6 +1055,52 @@ solveh_banded_upper(PyObject *self, PyObject *args)
         }
     }
 #undef U
+    *nonfinite_out = nonfinite;
+    return info;
+}
+
+/* Solve A x = b for symmetric positive definite banded A in upper band storage
+ * (ab[u + i - j, j] = A[i, j], i <= j), as LAPACK's dpbsv: the banded Cholesky A = U^T U
+ * column by column (dpbtf2: scale the row right of the pivot, rank-1 update of the block
+ * below it), then U^T y = b and U x = y (dpbtrs, two dtbsv). */
+static PyObject *
+solveh_banded_upper(PyObject *self, PyObject *args)
+{
+    PyObject *oab, *ob;
+    if (!PyArg_ParseTuple(args, "OO:solveh_banded_upper", &oab, &ob))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *aab = check_array("solveh_banded_upper", "ab", oab, NPY_FLOAT64, 2, any2, 0);
+    if (!aab) return NULL;
+    npy_intp kd = PyArray_DIM(aab, 0) - 1, n = PyArray_DIM(aab, 1);
+    if (kd < 0) {
+        PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab needs at least one row (the diagonal)");
+        return NULL;
+    }
+    npy_intp bshape[2] = {n, -1};
+    PyArrayObject *ab_ = check_array("solveh_banded_upper", "b", ob, NPY_FLOAT64, 2, bshape, 0);
+    if (!ab_) return NULL;
+    npy_intp nrhs = PyArray_DIM(ab_, 1);
+    npy_intp ld = kd + 1;
+    /* U overwrites a column-major copy of ab (LAPACK's layout: u[r + j * ld] = ab[r, j]);
+     * the right-hand sides are solved in place in a copy, column by column. */
+    double *u = (double *)malloc((size_t)(ld * (n > 0 ? n : 1)) * sizeof(double));
+    if (!u) return PyErr_NoMemory();
+    npy_intp dims[2] = {n, nrhs};
+    PyArrayObject *result = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
+    double *x = (double *)malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (!result || !x) {
+        free(u);
+        free(x);
+        Py_XDECREF(result);
+        return result ? PyErr_NoMemory() : NULL;
+    }
+    const double *AB = DATA(aab, double), *Bv = DATA(ab_, double);
+    double *X = DATA(result, double);
+    npy_intp info = 0;
+    int nonfinite = 0;
+    Py_BEGIN_ALLOW_THREADS
+    info = solve_banded_into(AB, kd, n, Bv, nrhs, X, u, x, &nonfinite);
     Py_END_ALLOW_THREADS
     free(u);
     free(x);
@@ -910,7 +1119,388 @@ solveh_banded_upper(PyObject *self, PyObject *args)
     return (PyObject *)result;
 }
 
+
+/* spline.fit_spline_curve's reweighting loop: ``iterations + 1`` weighted penalised fits, each followed
+ * by the residuals across the fitted curve and (but the last) Tukey's biweight on them, the same
+ * operations in the same order as the NumPy loop it replaces (tests/test_native_kernels.py):
+ *   w = prior * robust (prior + 1e-12 if all zero); coef = solve(B^T W B + penalty, B^T W P);
+ *   fitted = B coef; tangent = np.gradient(fitted, axis=0) / its norm (at least 1e-12);
+ *   residual = (P - fitted) . (-t_v, t_u); scale = max(1.4826 median |residual| over prior > 0, min_scale);
+ *   u = residual / (tukey_c scale); robust = (1 - u^2)^2 where |u| < 1, else 0.
+ * Returns (coef (n_coef, 2), residuals (n,), robust (n,)). */
+static PyObject *
+spline_irls(PyObject *self, PyObject *args)
+{
+    PyObject *ofirst, *ovalues, *oprior, *opoints, *openalty;
+    Py_ssize_t iterations;
+    double tukey_c, min_scale;
+    if (!PyArg_ParseTuple(args, "OOOOOndd:spline_irls", &ofirst, &ovalues, &oprior, &opoints, &openalty, &iterations,
+                          &tukey_c, &min_scale))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *apen = check_array("spline_irls", "penalty", openalty, NPY_FLOAT64, 2, any2, 0);
+    if (!apen) return NULL;
+    npy_intp width = PyArray_DIM(apen, 0), n_coef = PyArray_DIM(apen, 1);
+    PyArrayObject *first, *values;
+    if (check_design("spline_irls", ofirst, ovalues, n_coef, &first, &values) < 0)
+        return NULL;
+    npy_intp n = PyArray_DIM(values, 0);
+    if (PyArray_DIM(values, 1) != width || width < 1) {
+        PyErr_Format(PyExc_ValueError, "spline_irls: values have %zd columns, the penalty band %zd rows",
+                     (Py_ssize_t)PyArray_DIM(values, 1), (Py_ssize_t)width);
+        return NULL;
+    }
+    if (n < 2 || iterations < 0) {
+        PyErr_Format(PyExc_ValueError, "spline_irls: needs at least 2 points and iterations >= 0, got %zd and %zd",
+                     (Py_ssize_t)n, iterations);
+        return NULL;
+    }
+    npy_intp wshape[1] = {n}, pshape[2] = {n, 2};
+    PyArrayObject *aprior = check_array("spline_irls", "prior", oprior, NPY_FLOAT64, 1, wshape, 0);
+    if (!aprior) return NULL;
+    PyArrayObject *ap = check_array("spline_irls", "points", opoints, NPY_FLOAT64, 2, pshape, 0);
+    if (!ap) return NULL;
+    npy_intp cdims[2] = {n_coef, 2};
+    PyArrayObject *coef = (PyArrayObject *)PyArray_ZEROS(2, cdims, NPY_FLOAT64, 0);
+    PyArrayObject *ares = (PyArrayObject *)PyArray_ZEROS(1, wshape, NPY_FLOAT64, 0);
+    PyArrayObject *arob = (PyArrayObject *)PyArray_ZEROS(1, wshape, NPY_FLOAT64, 0);
+    size_t scratch = (size_t)(2 * width * n_coef + 2 * n_coef + n_coef + 5 * n) * sizeof(double);
+    double *mem = (double *)malloc(scratch > 0 ? scratch : 1);
+    if (!coef || !ares || !arob || !mem) {
+        Py_XDECREF(coef);
+        Py_XDECREF(ares);
+        Py_XDECREF(arob);
+        free(mem);
+        return (coef && ares && arob) ? PyErr_NoMemory() : NULL;
+    }
+    double *band = mem, *u = band + width * n_coef, *rhs = u + width * n_coef, *x = rhs + 2 * n_coef;
+    double *w = x + n_coef, *fitted = w + n, *work = fitted + 2 * n;
+    const int64_t *f = DATA(first, int64_t);
+    const double *V = DATA(values, double), *prior = DATA(aprior, double), *P = DATA(ap, double);
+    const double *pen = DATA(apen, double);
+    double *C = DATA(coef, double), *res = DATA(ares, double), *rob = DATA(arob, double);
+    npy_intp info = 0;
+    int nonfinite = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++)
+        rob[i] = 1.0;
+    for (npy_intp it = 0; it <= iterations; it++) {
+        int all_zero = 1;
+        for (npy_intp i = 0; i < n; i++) {
+            w[i] = prior[i] * rob[i];
+            /* w >= 0: its sum is <= 0 only when every term is 0 (a NaN sum is not). */
+            if (!(w[i] == 0.0)) all_zero = 0;
+        }
+        if (all_zero)
+            for (npy_intp i = 0; i < n; i++)
+                w[i] = prior[i] + 1e-12;
+        memset(band, 0, (size_t)(width * n_coef) * sizeof(double));
+        memset(rhs, 0, (size_t)(2 * n_coef) * sizeof(double));
+        assemble_into(f, V, n, width, w, P, n_coef, band, rhs);
+        for (npy_intp k = 0; k < width * n_coef; k++)
+            band[k] = band[k] + pen[k];
+        info = solve_banded_into(band, width - 1, n_coef, rhs, 2, C, u, x, &nonfinite);
+        if (info || nonfinite)
+            break;
+        memset(fitted, 0, (size_t)(2 * n) * sizeof(double));
+        evaluate_into(f, V, n, width, C, fitted);
+        for (npy_intp i = 0; i < n; i++) {
+            /* np.gradient, edge_order 1: one-sided at the ends, central (over 2.0) inside. */
+            double tu, tv;
+            if (i == 0) {
+                tu = fitted[2] - fitted[0];
+                tv = fitted[3] - fitted[1];
+            } else if (i == n - 1) {
+                tu = fitted[2 * i] - fitted[2 * i - 2];
+                tv = fitted[2 * i + 1] - fitted[2 * i - 1];
+            } else {
+                tu = (fitted[2 * i + 2] - fitted[2 * i - 2]) / 2.0;
+                tv = (fitted[2 * i + 3] - fitted[2 * i - 1]) / 2.0;
+            }
+            double norm = sqrt(tu * tu + tv * tv);
+            if (!isnan(norm) && !(norm >= 1e-12)) norm = 1e-12; /* np.maximum: NaN stays */
+            tu = tu / norm;
+            tv = tv / norm;
+            res[i] = (P[2 * i] - fitted[2 * i]) * (-tv) + (P[2 * i + 1] - fitted[2 * i + 1]) * tu;
+        }
+        if (it == iterations)
+            break;
+        npy_intp m = 0;
+        int nan = 0;
+        for (npy_intp i = 0; i < n; i++)
+            if (prior[i] > 0.0) {
+                work[m] = fabs(res[i]);
+                nan |= isnan(work[m]);
+                m++;
+            }
+        double scale = 0.0;
+        if (m > 0) {
+            double med = nan ? NAN : median_of(work, m, work + n);
+            scale = 1.4826 * med;
+        }
+        if (min_scale > scale) scale = min_scale; /* Python's max(scale, min_scale) */
+        double denom = tukey_c * scale;
+        for (npy_intp i = 0; i < n; i++) {
+            double uu = res[i] / denom;
+            double v = 1.0 - uu * uu;
+            rob[i] = fabs(uu) < 1.0 ? v * v : 0.0;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    free(mem);
+    if (info || nonfinite) {
+        Py_DECREF(coef);
+        Py_DECREF(ares);
+        Py_DECREF(arob);
+        if (nonfinite)
+            PyErr_SetString(PyExc_ValueError, "solveh_banded_upper: ab and b must be finite (no NaN or inf)");
+        else
+            PyErr_Format(PyExc_ValueError,
+                         "solveh_banded_upper: the matrix is not positive definite (leading minor %zd)",
+                         (Py_ssize_t)info);
+        return NULL;
+    }
+    return Py_BuildValue("NNN", coef, ares, arob);
+}
+
+
+/* ------------------------------------------------------------------ profile.py, gap_edges.py */
+
+/* profile.normal_profiles' sampling maps: map_u[i, k] = float32(u_i + offsets[k] * nu_i), map_v likewise
+ * (float64 arithmetic, then the cast, as the NumPy expression). Returns (map_u, map_v) float32 (N, K). */
+static PyObject *
+profile_maps(PyObject *self, PyObject *args)
+{
+    PyObject *opoints, *onormals, *ooffsets;
+    if (!PyArg_ParseTuple(args, "OOO:profile_maps", &opoints, &onormals, &ooffsets))
+        return NULL;
+    npy_intp pshape[2] = {-1, 2}, any1[1] = {-1};
+    PyArrayObject *ap = check_array("profile_maps", "points", opoints, NPY_FLOAT64, 2, pshape, 0);
+    if (!ap) return NULL;
+    pshape[0] = PyArray_DIM(ap, 0);
+    PyArrayObject *an = check_array("profile_maps", "normals", onormals, NPY_FLOAT64, 2, pshape, 0);
+    if (!an) return NULL;
+    PyArrayObject *ao = check_array("profile_maps", "offsets", ooffsets, NPY_FLOAT64, 1, any1, 0);
+    if (!ao) return NULL;
+    npy_intp n = PyArray_DIM(ap, 0), k = PyArray_DIM(ao, 0);
+    npy_intp dims[2] = {n, k};
+    PyArrayObject *mu = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT32);
+    PyArrayObject *mv = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT32);
+    if (!mu || !mv) {
+        Py_XDECREF(mu);
+        Py_XDECREF(mv);
+        return NULL;
+    }
+    const double *P = DATA(ap, double), *N = DATA(an, double), *O = DATA(ao, double);
+    float *U = DATA(mu, float), *V = DATA(mv, float);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double pu = P[2 * i], pv = P[2 * i + 1], nu = N[2 * i], nv = N[2 * i + 1];
+        for (npy_intp q = 0; q < k; q++) {
+            U[i * k + q] = (float)(pu + O[q] * nu);
+            V[i * k + q] = (float)(pv + O[q] * nv);
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return Py_BuildValue("NN", mu, mv);
+}
+
+/* gap_edges.smooth_along for window > 1: the running mean of ``window`` (odd) consecutive rows, the end
+ * rows repeated, as NumPy computes it: the column sums accumulated row by row from 0 over the padded
+ * rows, out[i] = (csum[i + window] - csum[i]) / window. float32 or float64 (N, K) in, float64 out. */
+static PyObject *
+smooth_rows(PyObject *self, PyObject *args)
+{
+    PyObject *oprof;
+    Py_ssize_t window;
+    if (!PyArg_ParseTuple(args, "On:smooth_rows", &oprof, &window))
+        return NULL;
+    if (window < 1 || window % 2 == 0) {
+        PyErr_Format(PyExc_ValueError, "smooth_rows: window must be odd and >= 1, got %zd", window);
+        return NULL;
+    }
+    npy_intp any2[2] = {-1, -1};
+    int is32 = PyArray_Check(oprof) && PyArray_TYPE((PyArrayObject *)oprof) == NPY_FLOAT32;
+    PyArrayObject *ap = check_array("smooth_rows", "profiles", oprof, is32 ? NPY_FLOAT32 : NPY_FLOAT64, 2, any2, 0);
+    if (!ap) return NULL;
+    npy_intp n = PyArray_DIM(ap, 0), k = PyArray_DIM(ap, 1), half = window / 2;
+    npy_intp dims[2] = {n, k};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_FLOAT64);
+    if (!out) return NULL;
+    npy_intp rows = n + 2 * half + 1;
+    double *csum = (double *)malloc((size_t)(rows * k > 0 ? rows * k : 1) * sizeof(double));
+    if (!csum) {
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const float *F = is32 ? DATA(ap, float) : NULL;
+    const double *D = is32 ? NULL : DATA(ap, double);
+    double *O = DATA(out, double);
+    const double divisor = (double)window;
+    Py_BEGIN_ALLOW_THREADS
+    if (n > 0) {
+        for (npy_intp q = 0; q < k; q++)
+            csum[q] = 0.0;
+        for (npy_intp r = 0; r < n + 2 * half; r++) {
+            npy_intp src = r - half < 0 ? 0 : (r - half > n - 1 ? n - 1 : r - half);
+            double *c = csum + (r + 1) * k, *prev = csum + r * k;
+            if (is32)
+                for (npy_intp q = 0; q < k; q++) c[q] = prev[q] + (double)F[src * k + q];
+            else
+                for (npy_intp q = 0; q < k; q++) c[q] = prev[q] + D[src * k + q];
+        }
+        for (npy_intp i = 0; i < n; i++)
+            for (npy_intp q = 0; q < k; q++)
+                O[i * k + q] = (csum[(i + window) * k + q] - csum[i * k + q]) / divisor;
+    }
+    Py_END_ALLOW_THREADS
+    free(csum);
+    return (PyObject *)out;
+}
+
+
+/* ------------------------------------------------------------------ impulse.py */
+
+/* Columns 1 .. w - 2 of one row of isolated_extremes (the neighbours' rows given, reflected at the image's
+ * top and bottom): 1 where the pixel is more than s above the brightest or below the darkest of its eight
+ * neighbours. In uint8 and int16, so that the loop vectorises; |s| <= 1000. */
+static inline unsigned char
+max_u8(unsigned char a, unsigned char b)
+{
+    return a > b ? a : b;
+}
+
+static inline unsigned char
+min_u8(unsigned char a, unsigned char b)
+{
+    return a < b ? a : b;
+}
+
+static void
+extremes_row(const unsigned char *restrict up, const unsigned char *restrict row, const unsigned char *restrict down,
+             npy_intp w, int s, unsigned char *restrict out)
+{
+    for (npy_intp j = 1; j < w - 1; j++) {
+        unsigned char hi = max_u8(max_u8(max_u8(up[j - 1], up[j]), max_u8(up[j + 1], row[j - 1])),
+                                  max_u8(max_u8(row[j + 1], down[j - 1]), max_u8(down[j], down[j + 1])));
+        unsigned char lo = min_u8(min_u8(min_u8(up[j - 1], up[j]), min_u8(up[j + 1], row[j - 1])),
+                                  min_u8(min_u8(row[j + 1], down[j - 1]), min_u8(down[j], down[j + 1])));
+        short g = row[j];
+        out[j] = (unsigned char)((g > (short)(hi + s)) | (g < (short)(lo - s)));
+    }
+}
+
+/* impulse.isolated_extremes: pixels more than ``step`` above the brightest or below the darkest of their
+ * eight neighbours, the borders reflected as np.pad(mode="reflect") (index -1 is 1, index h is h - 2).
+ * uint8 (H, W) with H, W >= 2 in, bool (H, W) out. */
+static PyObject *
+isolated_extremes(PyObject *self, PyObject *args)
+{
+    PyObject *og;
+    long step;
+    if (!PyArg_ParseTuple(args, "Ol:isolated_extremes", &og, &step))
+        return NULL;
+    npy_intp any2[2] = {-1, -1};
+    PyArrayObject *ag = check_array("isolated_extremes", "grey", og, NPY_UINT8, 2, any2, 0);
+    if (!ag) return NULL;
+    npy_intp h = PyArray_DIM(ag, 0), w = PyArray_DIM(ag, 1);
+    if (h < 2 || w < 2) {
+        PyErr_Format(PyExc_ValueError, "isolated_extremes: the image must be at least 2 x 2, got %zd x %zd",
+                     (Py_ssize_t)h, (Py_ssize_t)w);
+        return NULL;
+    }
+    if (step < -1000 || step > 1000) step = step < 0 ? -1000 : 1000; /* beyond any uint8 difference */
+    npy_intp dims[2] = {h, w};
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(2, dims, NPY_BOOL);
+    if (!out) return NULL;
+    const unsigned char *G = DATA(ag, unsigned char);
+    npy_bool *O = DATA(out, npy_bool);
+    const int s = (int)step;
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < h; i++) {
+        const unsigned char *up = G + (i == 0 ? 1 : i - 1) * w, *row = G + i * w,
+                            *down = G + (i == h - 1 ? h - 2 : i + 1) * w;
+        extremes_row(up, row, down, w, s, (unsigned char *)(O + i * w));
+        /* The first and last columns, their left or right neighbours reflected. */
+        for (int e = 0; e < 2; e++) {
+            npy_intp j = e == 0 ? 0 : w - 1;
+            npy_intp l = j == 0 ? 1 : j - 1, r = j == w - 1 ? w - 2 : j + 1;
+            int v[8] = {up[l], up[j], up[r], row[l], row[r], down[l], down[j], down[r]};
+            int hi = v[0], lo = v[0];
+            for (int k = 1; k < 8; k++) {
+                hi = v[k] > hi ? v[k] : hi;
+                lo = v[k] < lo ? v[k] : lo;
+            }
+            int g = row[j];
+            O[i * w + j] = (npy_bool)((g > hi + s) | (g < lo - s));
+        }
+    }
+    Py_END_ALLOW_THREADS
+    return (PyObject *)out;
+}
+
 /* ------------------------------------------------------------------ robust.py */
+
+/* robust._close_runs: ``mask`` with its False runs up to ``gap`` long between True runs set, then, for grow > 0
+ * (and any True), every element within ``grow`` of a True one set (np.convolve(out, ones(2 grow + 1), "same") > 0,
+ * for masks at least 2 grow + 1 long). bool (N,) in and out. */
+static PyObject *
+close_runs(PyObject *self, PyObject *args)
+{
+    PyObject *om;
+    Py_ssize_t gap, grow;
+    if (!PyArg_ParseTuple(args, "Onn:close_runs", &om, &gap, &grow))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *am = check_array("close_runs", "mask", om, NPY_BOOL, 1, any1, 0);
+    if (!am) return NULL;
+    npy_intp n = PyArray_DIM(am, 0);
+    if (grow < 0 || (grow > 0 && n < 2 * grow + 1)) {
+        PyErr_Format(PyExc_ValueError, "close_runs: grow must be >= 0 and the mask at least 2 grow + 1 long, got "
+                     "grow %zd for %zd", grow, (Py_ssize_t)n);
+        return NULL;
+    }
+    PyArrayObject *out = (PyArrayObject *)PyArray_SimpleNew(1, &n, NPY_BOOL);
+    if (!out) return NULL;
+    npy_bool *tmp = (npy_bool *)malloc((size_t)(n > 0 ? n : 1));
+    if (!tmp) {
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const npy_bool *M = DATA(am, npy_bool);
+    npy_bool *O = DATA(out, npy_bool);
+    Py_BEGIN_ALLOW_THREADS
+    int any = 0;
+    for (npy_intp i = 0; i < n; i++) {
+        tmp[i] = M[i] != 0;
+        any |= tmp[i];
+    }
+    for (npy_intp a = 0; a < n;) {
+        if (M[a]) {
+            a++;
+            continue;
+        }
+        npy_intp b = a;
+        while (b < n && !M[b]) b++;
+        if (a > 0 && b < n && b - a <= gap)
+            for (npy_intp k = a; k < b; k++) tmp[k] = 1;
+        a = b;
+    }
+    if (grow > 0 && any) {
+        npy_intp last = -1 - grow; /* the latest True at or before i + grow */
+        for (npy_intp i = 0; i < n + grow; i++) {
+            if (i < n && tmp[i]) last = i;
+            npy_intp j = i - grow;
+            if (j >= 0) O[j] = (npy_bool)(last >= j - grow);
+        }
+    } else {
+        for (npy_intp i = 0; i < n; i++) O[i] = tmp[i];
+    }
+    Py_END_ALLOW_THREADS
+    free(tmp);
+    return (PyObject *)out;
+}
+
 
 /* robust._running_median: the median of ``window`` (odd) neighbours, the ends repeated
  * (scipy.ndimage.median_filter with mode "nearest"); NaN where the window holds one (np.median). */
@@ -939,14 +1529,63 @@ running_median(PyObject *self, PyObject *args)
     const double *V = DATA(v, double);
     double *O = DATA(out, double);
     Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 0; i < n; i++) {
-        int nan = 0;
-        for (npy_intp k = -half; k <= half; k++) {
-            npy_intp j = i + k < 0 ? 0 : (i + k > n - 1 ? n - 1 : i + k);
-            work[k + half] = V[j];
-            nan |= isnan(V[j]);
+    /* NaN, or zeros of either sign (equal, but not the same bits): the selection, window by window. */
+    int select = 0;
+    for (npy_intp i = 0; i < n; i++)
+        select |= isnan(V[i]) | (V[i] == 0.0);
+    if (!select && n > 0) {
+        /* The window kept sorted as it slides: the value leaving is found by binary search and the
+         * one entering put in its place, so each step moves at most a window of doubles; the median
+         * is the middle of the sorted window, the same value the selection below picks. */
+        for (npy_intp k = -half; k <= half; k++)
+            work[k + half] = V[k < 0 ? 0 : (k > n - 1 ? n - 1 : k)];
+        for (npy_intp a = 1; a < window; a++) { /* insertion sort of the first window */
+            double x = work[a];
+            npy_intp b = a - 1;
+            while (b >= 0 && work[b] > x) {
+                work[b + 1] = work[b];
+                b--;
+            }
+            work[b + 1] = x;
         }
-        O[i] = nan ? NAN : select_kth(work, window, half);
+        O[0] = work[half];
+        for (npy_intp i = 1; i < n; i++) {
+            npy_intp jo = i - 1 - half, ji = i + half;
+            double gone = V[jo < 0 ? 0 : (jo > n - 1 ? n - 1 : jo)];
+            double come = V[ji < 0 ? 0 : (ji > n - 1 ? n - 1 : ji)];
+            if (gone != come) {
+                npy_intp lo = 0, hi = window - 1; /* an index holding ``gone`` */
+                while (lo < hi) {
+                    npy_intp mid = lo + (hi - lo) / 2;
+                    if (work[mid] < gone) lo = mid + 1;
+                    else hi = mid;
+                }
+                npy_intp p = lo;
+                if (come > gone) {
+                    while (p + 1 < window && work[p + 1] < come) {
+                        work[p] = work[p + 1];
+                        p++;
+                    }
+                } else {
+                    while (p > 0 && work[p - 1] > come) {
+                        work[p] = work[p - 1];
+                        p--;
+                    }
+                }
+                work[p] = come;
+            }
+            O[i] = work[half];
+        }
+    } else {
+        for (npy_intp i = 0; i < n; i++) {
+            int nan = 0;
+            for (npy_intp k = -half; k <= half; k++) {
+                npy_intp j = i + k < 0 ? 0 : (i + k > n - 1 ? n - 1 : i + k);
+                work[k + half] = V[j];
+                nan |= isnan(V[j]);
+            }
+            O[i] = nan ? NAN : select_kth(work, window, half);
+        }
     }
     Py_END_ALLOW_THREADS
     free(work);
@@ -993,7 +1632,8 @@ static PyMethodDef methods[] = {
      "(pipeline.stages.valley; all float32 (H, W))."},
     {"thin", thin, METH_VARARGS,
      "thin(response, nx, ny, out): the response where it is a maximum along its normal (float32 (H, W))."},
-    {"median", median, METH_VARARGS, "median(values): np.median of a float64 1-D array, NaN when empty."},
+    {"median", median, METH_VARARGS,
+     "median(values): np.median of a float64 (or, without NaN, float32) 1-D array, NaN when empty."},
     {"running_median", running_median, METH_VARARGS,
      "running_median(values, window) -> (N,): median of window (odd) neighbours, ends repeated."},
     {"count_within", count_within, METH_VARARGS,
@@ -1007,6 +1647,9 @@ static PyMethodDef methods[] = {
     {"bfs", bfs, METH_VARARGS,
      "bfs(skel, start_r, start_c, dist, pred) -> last: 8-neighbour breadth-first hops over a bool skeleton; "
      "dist, pred int64 (H, W), unvisited dist < 0; returns the flat index of the last pixel reached."},
+    {"diameter_path", diameter_path, METH_VARARGS,
+     "diameter_path(piece) -> int64 (N, 2): the longest shortest path (row, col) of a connected bool skeleton "
+     "piece (pipeline.stages.skeleton)."},
     {"skeletonize", skeletonize, METH_VARARGS,
      "skeletonize(image) -> bool (H, W): skimage.morphology.skeletonize of a 2-D bool image, bit for bit."},
     {"grey_paper", grey_paper, METH_VARARGS, "grey_paper(rgb) -> uint8 (H, W): (3 R + 6 G + B + 5) // 10."},
@@ -1015,6 +1658,21 @@ static PyMethodDef methods[] = {
      "(width, n_coef) of B^T W B and B^T W P for a B-spline design."},
     {"spline_evaluate", spline_evaluate, METH_VARARGS,
      "spline_evaluate(first, values, coef) -> (N, 2): the design times the coefficients."},
+    {"spline_irls", spline_irls, METH_VARARGS,
+     "spline_irls(first, values, prior, points, penalty, iterations, tukey_c, min_scale) -> (coef, residuals, "
+     "robust): pipeline.stages.spline.fit_spline_curve's reweighted penalised fits (penalty: upper band storage)."},
+    {"profile_maps", profile_maps, METH_VARARGS,
+     "profile_maps(points, normals, offsets) -> (map_u, map_v): float32 (N, K) sampling maps along the normals "
+     "(pipeline.stages.profile.normal_profiles)."},
+    {"smooth_rows", smooth_rows, METH_VARARGS,
+     "smooth_rows(profiles, window) -> float64 (N, K): running mean of window (odd) rows, ends repeated "
+     "(pipeline.stages.gap_edges.smooth_along)."},
+    {"isolated_extremes", isolated_extremes, METH_VARARGS,
+     "isolated_extremes(grey, step) -> bool (H, W): pixels more than step beyond all eight neighbours, borders "
+     "reflected (pipeline.stages.impulse)."},
+    {"close_runs", close_runs, METH_VARARGS,
+     "close_runs(mask, gap, grow) -> bool (N,): short False runs between True runs set, then grown by grow "
+     "(pipeline.methods.robust._close_runs)."},
     {"solveh_banded_upper", solveh_banded_upper, METH_VARARGS,
      "solveh_banded_upper(ab, b) -> x: solve a symmetric positive definite banded system in upper band "
      "storage (scipy.linalg.solveh_banded's default) by banded Cholesky; ValueError when not positive definite."},

@@ -261,6 +261,14 @@ def test_running_median_and_overlap_are_scipys():
     for window in (1, 2, 9, 15, 41, 301, 999):
         expected = values if (window | 1) == 1 else ndimage.median_filter(values, size=window | 1, mode="nearest")
         np.testing.assert_array_equal(_running_median(values, window), expected)
+    # Ties (widths on a half-pixel grid), zeros of both signs and a NaN (the sliding window's cases)
+    # against np.median of each window: NaN where a window holds one (np.median's rule, not ndimage's).
+    for steps in (np.round(rng.normal(size=400) * 4) / 2, np.array([0.0, -0.0, 1.0, 0.0, 2.0] * 20),
+                  np.where(np.arange(200) == 50, np.nan, rng.normal(size=200))):
+        for window in (3, 15, 41):
+            padded = np.pad(steps, window // 2, mode="edge")
+            expected = np.median(np.lib.stride_tricks.sliding_window_view(padded, window), axis=1)
+            np.testing.assert_array_equal(_running_median(steps, window), expected)
     t = np.linspace(0.0, 1.0, 700)
     b = np.column_stack([600 * t, 200 + 80 * np.sin(6 * t)])
     for a, tol in [(b[::3] + rng.normal(0, 2.0, b[::3].shape), 2.0), (b[:200] + [0.0, 3.5], 3.0),
@@ -272,3 +280,41 @@ def test_running_median_and_overlap_are_scipys():
     corner = np.concatenate([np.column_stack([t * 100, 0 * t]), np.column_stack([0 * t, t * 100])])
     assert _overlap(np.array([[90.0, 90.0]]), corner, 2.0) == 0.0
 
+
+
+def test_close_runs_and_median_are_their_loop_and_numpy_forms():
+    # The run filling is vectorised and the median taken in C: against the run-by-run loop and np.median.
+    from pipeline.methods.robust import _close_runs, _median, _runs
+
+    def by_loop(mask, gap, grow):
+        out = mask.copy()
+        for a, b in _runs(~mask):
+            if a > 0 and b < len(mask) and b - a <= gap:
+                out[a:b] = True
+        if grow > 0 and out.any():
+            out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
+        return out
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        mask = rng.random(int(rng.integers(0, 150))) < rng.random()
+        gap, grow = int(rng.integers(0, 40)), int(rng.choice([0, 15]))
+        np.testing.assert_array_equal(_close_runs(mask, gap, grow), by_loop(mask, gap, grow))
+    for values in (rng.normal(size=301), np.round(rng.normal(size=200)), np.array([np.nan, 1.0]),
+                   np.arange(5, dtype=np.float32) / 3):
+        assert _median(values) == float(np.median(values)) or np.isnan(_median(values))
+
+
+def test_hough_peaks_sort_only_the_positive_cells_and_give_the_full_sorts_peaks():
+    # The peak search walks the cells in np.argsort(acc, axis=None)[::-1] order; sorting only the positive
+    # cells gives the same walk, and at a tie between cells it reaches it falls back to the full sort.
+    from pipeline.stages.lines import _peaks_in_order, hough_peaks
+
+    rng = np.random.default_rng(8)
+    for trial in range(60):
+        acc = np.where(rng.random((90, 200)) < rng.random() * 0.3, rng.random((90, 200)) * 10, 0.0)
+        if trial % 3 == 0:
+            acc = np.round(acc, 1)  # ties
+        count = int(rng.integers(1, 8))
+        full = np.argsort(acc, axis=None)[::-1][: 50 * count + 1000]
+        assert hough_peaks(acc, count) == _peaks_in_order(acc, full, count, 3, 8, None)

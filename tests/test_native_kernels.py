@@ -176,6 +176,12 @@ def test_median_is_numpys_for_even_odd_and_empty_counts():
         values[: n // 2] = values[0]  # ties
         assert median(values) == np.median(values) == ref._median(values)
     assert np.isnan(median(np.zeros(0))) and np.isnan(ref._median(np.zeros(0)))
+    # float32 (ridge levels, scales): NumPy's float32 median, the middle pair summed in float32.
+    for n in (1, 2, 3, 4, 8, 1001, 50000):
+        values = (rng.gamma(2.0, 5.0, n) * 7.1).astype(np.float32)
+        values[: n // 3] = values[-1]  # ties
+        assert median(values) == float(np.median(values))
+    assert np.isnan(median(np.array([1.0, np.nan], np.float32))) and np.isnan(median(np.zeros(0, np.float32)))
 
 
 def _vote_both(us, vs, weights, bins, spread, n_theta, n_rho, rho_min, rho_step):
@@ -343,6 +349,95 @@ def test_solveh_banded_upper_is_scipys_and_refuses_an_indefinite_matrix():
         solveh_banded_upper(indefinite, np.ones((8, 1)))
     with pytest.raises(ValueError, match="finite"):
         solveh_banded_upper(np.full((2, 3), np.nan), np.ones((3, 1)))
+
+
+def test_spline_irls_is_the_numpy_reweighting_loop_bit_for_bit(monkeypatch):
+    """``fit_spline_curve``'s reweighted fits in C against the NumPy loop (``spline._reweighted_fits``) on the
+    systems the fit itself sets up: outliers, zero-prior points, all weights zero, no reweighting, 4 points."""
+    import types
+
+    import pipeline.stages.spline as spline
+    from pipeline import _native
+
+    calls = []
+
+    def spy(*args):
+        out = _native.spline_irls(*args)
+        calls.append((args, out))
+        return out
+
+    monkeypatch.setattr(spline, "native", types.SimpleNamespace(**{k: getattr(_native, k) for k in dir(_native)
+                                                                   if not k.startswith("__")}))
+    monkeypatch.setattr(spline.native, "spline_irls", spy)
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 600.0, 301)
+    points = np.column_stack([t, 0.002 * (t - 300.0) ** 2 + rng.normal(0.0, 0.4, t.size)])
+    points[::37, 1] += 15.0  # outliers the biweight drops
+    prior = rng.uniform(5.0, 50.0, t.size)
+    prior[100:120] = 0.0
+    spline.fit_spline_curve(points, weights=prior, smoothing_px=40.0)
+    spline.fit_spline_curve(points, weights=np.zeros(t.size), smoothing_px=40.0)
+    spline.fit_spline_curve(points, smoothing_px=25.0, iterations=0)
+    spline.fit_spline_curve(points[:4], smoothing_px=40.0)
+    assert len(calls) == 4
+    for (first, values, w, p, penalty, iterations, tukey_c, min_scale), out in calls:
+        want = spline._reweighted_fits(first, values, w, p, penalty, penalty.shape[1], iterations, tukey_c,
+                                       min_scale)
+        for got, expected in zip(out, want):
+            np.testing.assert_array_equal(got, expected)
+    assert (calls[0][1][2][::37] == 0.0).all() and (calls[0][1][2] > 0.5).mean() > 0.8  # outliers out, the rest in
+
+
+def test_profile_maps_and_smooth_rows_are_the_numpy_expressions_bit_for_bit():
+    from pipeline._native import profile_maps, smooth_rows
+
+    rng = np.random.default_rng(12)
+    for n, k in ((300, 65), (1, 9), (0, 5)):
+        points = rng.uniform(-5.0, 1300.0, (n, 2))
+        angle = rng.uniform(0.0, 2.0 * np.pi, n)
+        normals = np.column_stack([np.cos(angle), np.sin(angle)])
+        offsets = np.arange(k) * 0.5 - (k // 2) * 0.5
+        map_u, map_v = profile_maps(points, normals, offsets)
+        np.testing.assert_array_equal(map_u, (points[:, 0:1] + offsets[None, :] * normals[:, 0:1]).astype(np.float32))
+        np.testing.assert_array_equal(map_v, (points[:, 1:2] + offsets[None, :] * normals[:, 1:2]).astype(np.float32))
+    for n, window in ((300, 7), (300, 3), (2, 7), (5, 1), (1, 3)):
+        profiles = rng.uniform(0.0, 255.0, (n, 41)).astype(np.float32)
+        for values in (profiles, profiles.astype(np.float64) / 3.0):
+            half = window // 2
+            padded = np.pad(values.astype(np.float64), ((half, half), (0, 0)), mode="edge")
+            csum = np.cumsum(np.vstack([np.zeros((1, values.shape[1])), padded]), axis=0)
+            np.testing.assert_array_equal(smooth_rows(values, window), (csum[window:] - csum[:-window]) / window)
+    with pytest.raises(ValueError, match="odd"):
+        smooth_rows(profiles, 4)
+
+
+def test_diameter_path_is_the_two_breadth_first_searches_and_the_walk_back():
+    from pipeline._native import diameter_path
+
+    def by_bfs(piece):
+        rows, cols = np.nonzero(piece)
+        dist = np.full(piece.shape, -1, np.int64)
+        pred = np.full(piece.shape, -1, np.int64)
+        far = bfs(piece, int(rows[0]), int(cols[0]), dist, pred)
+        dist[:] = -1
+        w = piece.shape[1]
+        idx, path = bfs(piece, far // w, far % w, dist, pred), []
+        while idx >= 0:
+            path.append(idx)
+            idx = pred[idx // w, idx % w]
+        path = np.array(path[::-1], np.int64)
+        return np.column_stack([path // w, path % w])
+
+    rng = np.random.default_rng(13)
+    pieces = [np.ones((1, 1), bool), np.eye(7, dtype=bool)]
+    for _ in range(20):
+        blob = cv2.GaussianBlur(rng.random((60, 80)).astype(np.float32), (9, 9), 3.0) > 0.5
+        n, labels = cv2.connectedComponents(skeletonize(blob).astype(np.uint8), connectivity=8)
+        pieces += [labels == k for k in range(1, n)]
+    for piece in pieces:
+        np.testing.assert_array_equal(diameter_path(piece), by_bfs(piece))
+    with pytest.raises(ValueError, match="no pixel"):
+        diameter_path(np.zeros((3, 3), bool))
 
 
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():

@@ -424,8 +424,10 @@ def _anchor_ragged(t, centre, width, valid, short, ragged_px):
     # The lit strip goes on along the seam: close the runs, and keep their margins out of the reference too.
     ragged_left = valid & _close_runs((jl > ragged_px) & (jl > 3.0 * jr), 30)
     ragged_right = valid & _close_runs((jr > ragged_px) & (jr > 3.0 * jl), 30)
+    if not (ragged_left | ragged_right).any():
+        return centre, width
     clean = valid & ~_close_runs(ragged_left | ragged_right, 30, grow=15)
-    if not (ragged_left | ragged_right).any() or clean.sum() < 20:
+    if clean.sum() < 20:
         return centre, width
     # The opening holds the dark band: never narrower than it.
     reference = np.maximum(_reference_width(t, width, clean), width)
@@ -437,14 +439,16 @@ def _anchor_ragged(t, centre, width, valid, short, ragged_px):
 
 
 def _close_runs(mask: np.ndarray, gap: int, grow: int = 0) -> np.ndarray:
-    """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side."""
-    out = mask.copy()
-    for a, b in _runs(~mask):
-        if a > 0 and b < len(mask) and b - a <= gap:
-            out[a:b] = True
-    if grow > 0 and out.any():
-        out = np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0
-    return out
+    """``mask`` with False runs up to ``gap`` long between True runs filled, then grown by ``grow`` each side.
+
+    In C (pipeline/_native.c, close_runs); the growing is ``np.convolve(out, ones(2 grow + 1), "same") > 0``,
+    which for a mask shorter than the kernel is longer than the mask: that case stays NumPy's.
+    """
+    mask = np.ascontiguousarray(mask, dtype=bool)
+    if grow > 0 and len(mask) < 2 * grow + 1:
+        out = native.close_runs(mask, int(gap), 0)
+        return np.convolve(out.astype(np.int32), np.ones(2 * grow + 1, np.int32), mode="same") > 0 if out.any() else out
+    return native.close_runs(mask, int(gap), int(grow))
 
 
 def _reference_width(t, width, clean):
@@ -475,9 +479,16 @@ class _Stats:
     floor: float
 
 
+def _median(values: np.ndarray) -> float:
+    """``float(np.median(values))``; of float64 or float32 values without NaN in C (``native.median``: the same
+    value, without NumPy's overhead on the few hundred values of a seam or its partition of a whole map's)."""
+    if values.dtype not in (np.float64, np.float32) or values.size == 0 or np.isnan(values).any():
+        return float(np.median(values))
+    return native.median(np.ascontiguousarray(values))
+
+
 def _stats(located: _Located, good: np.ndarray) -> _Stats:
-    return _Stats(float(np.median(located.width[good])), float(np.median(located.depth[good])),
-                  float(np.median(located.floor[good])))
+    return _Stats(_median(located.width[good]), _median(located.depth[good]), _median(located.floor[good]))
 
 
 def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | None = None,
@@ -718,7 +729,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     rows = np.clip(np.rint(chain[:, 1]).astype(int), 0, small.shape[0] - 1)
     cols = np.clip(np.rint(chain[:, 0]).astype(int), 0, small.shape[1] - 1)
     # The valley's matched scale says about how wide the band is.
-    half = float(np.median(valley.sigma[rows, cols])) * p.side_factor * factor
+    half = _median(valley.sigma[rows, cols]) * p.side_factor * factor
     band = _Band(search=max(3.0, half + 1.0), half_width=max(3.0, 1.5 * half + 1.0),
                  reach=max(3.0, 1.5 * half + 1.0) + 10.0)
     curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold)
@@ -744,13 +755,13 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         across = ctx.plane.distance_mm(pts + (centre - half) * nrm, pts + (centre + half) * nrm, ctx.fine)
         width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
-                                               float(np.median(vw)), p.flank_span_px)
-    width_med = float(np.median(vw))
+                                               _median(vw), p.flank_span_px)
+    width_med = _median(vw)
     left = (located.centre - 0.5 * located.width)[sel][valid]
     right = (located.centre + 0.5 * located.width)[sel][valid]
-    jitter = [1.4826 * float(np.median(np.abs(e - _running_median(e, 15)))) for e in (left, right)]
+    jitter = [1.4826 * _median(np.abs(e - _running_median(e, 15))) for e in (left, right)]
     roughness = [_edge_roughness(e) for e in (left, right)]
-    spread = [float(np.median(located.spread[sel][valid, k])) for k in range(2)]
+    spread = [_median(located.spread[sel][valid, k]) for k in range(2)]
     # Seam likeness from what a cut edge is and a shadow's border is not. Both walls of a gap
     # (and the wall and plate of a tee's root) are cut steel: straight, equally sharp. A dark
     # band beside a plate's outer edge is its shadow: one border is the cut edge, the other a
@@ -759,14 +770,14 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # A gap is a hole (a tee's root a crevice): its floor gets light only through the opening,
     # far darker than even the darker plate; texture and scratches dip by a fraction of it.
     darker = np.minimum(located.left_level, located.right_level)[sel][valid]
-    contrast = float(np.median(depth / np.maximum(darker, 1.0)))
+    contrast = _median(depth / np.maximum(darker, 1.0))
     # Noise roughens each edge by its profile noise (averaged over the profiles and the pixels
     # along the seam) over its slope (its own step height / spread): the darker plate's edge,
     # a lower step, is the rougher. Only the roughness beyond that is the edge's own.
     averaged = ctx.noise / np.sqrt(max(1.0, p.along_window * p.profile_step_px))
     floor_sel = located.floor[sel][valid]
-    steps = [float(np.median(located.left_level[sel][valid] - floor_sel)),
-             float(np.median(located.right_level[sel][valid] - floor_sel))]
+    steps = [_median(located.left_level[sel][valid] - floor_sel),
+             _median(located.right_level[sel][valid] - floor_sel)]
     predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
     excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
     own = p.edge_roughness_floor_px
@@ -790,12 +801,12 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
               "sharpness_asymmetry": p.sharpness_asymmetry_scale, "centre_roughness_px": p.centre_roughness_scale}
     penalty = sum((features[k] / scales[k]) ** 2 for k in features)
     likeness = float(np.exp(-0.5 * penalty))
-    info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=float(np.median(depth)),
+    info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
                 width_median_px=width_med,
-                width_variation=float(np.median(np.abs(vw - width_med)) / max(width_med, 1e-6)),
+                width_variation=_median(np.abs(vw - width_med)) / max(width_med, 1e-6),
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
-                floor=float(np.median(located.floor[sel][valid])), edge_spread_px=spread, relative_depth=contrast,
+                floor=_median(located.floor[sel][valid]), edge_spread_px=spread, relative_depth=contrast,
                 width_median_mm=width_mm)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
@@ -859,7 +870,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     at_plate_end = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
-    score = length * float(np.median(depth)) * info["valid_fraction"] * likeness
+    score = length * _median(depth) * info["valid_fraction"] * likeness
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
     margin = 0.5 * width_med + p.truncation_margin_px
@@ -1117,22 +1128,25 @@ def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams"):
     """Valley map, thinned ridges, texture level, hysteresis thresholds and mask of one image."""
     valley = valley_response(seek, sigmas, p.side_factor)
     ridges = ridge_thin(valley)
-    values = ridges[ridges > 0]
+    values = ridges.ravel()[np.flatnonzero(ridges > 0)]  # ridges[ridges > 0], by flat index: faster
     # The texture's ridge level; where ridges are sparse (a clean surface) they are lines, not texture.
-    level = float(np.median(values)) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
+    level = _median(values) * min(1.0, values.size / (0.05 * ridges.size)) if values.size else 0.0
     high = max(p.high_k * level, p.min_ridge_depth)
     low = min(max(p.low_k * level, 0.5 * p.min_ridge_depth), high)
     return valley, ridges, level, (low, high), hysteresis(ridges, low, high)
 
 
-def _chains_of(mask: np.ndarray, strength_map: np.ndarray, p: "RobustParams", min_len: float, diagonal: float):
-    """Chains of a candidate mask (joined, long enough) and each one's summed ``strength_map``."""
+def _chains_of(mask: np.ndarray, ridges: np.ndarray, high: float, p: "RobustParams", min_len: float,
+               diagonal: float):
+    """Chains of a candidate mask (joined, long enough) and each one's summed ridge response in units of ``high``."""
     _, chains = skeleton_chains(mask, 0.5 * min_len, 0.25 * min_len, max_paths=4 * p.max_candidates)
     chains = join_chains(chains, p.join_gap_fraction * diagonal)
     chains = [c for c in chains if len(c) >= 0.4 * min_len]
-    h, w = strength_map.shape
-    strength = [float(strength_map[np.clip(np.rint(c[:, 1]).astype(int), 0, h - 1),
-                                   np.clip(np.rint(c[:, 0]).astype(int), 0, w - 1)].sum()) for c in chains]
+    h, w = ridges.shape
+    # (ridges / high)[rows, cols], divided where it is read: the same float32 quotients.
+    unit = max(high, 1e-6)
+    strength = [float((ridges[np.clip(np.rint(c[:, 1]).astype(int), 0, h - 1),
+                              np.clip(np.rint(c[:, 0]).astype(int), 0, w - 1)] / unit).sum()) for c in chains]
     return chains, strength
 
 
@@ -1212,7 +1226,10 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     grey_full = to_grey(rgb, p.grey_weights)
     # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
     # seam and would be dark dots for the valley filter to chain; lines are left alone.
-    grey_full, impulses = remove_impulses(grey_full)
+    # The noise level of the image as it comes sets the impulses' margin and, when none is replaced and the
+    # image is not reduced (the same pixels), the depth threshold below: computed once.
+    noise_in = noise_level(grey_full)
+    grey_full, impulses = remove_impulses(grey_full, noise=noise_in)
     diag["impulses"] = impulses.to_dict()
     timer.lap("grey")
     # Locate on an image of at most ~fine_side_px (integer factor, exact pixel mapping back).
@@ -1252,12 +1269,12 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     timer.lap("valley")
     diag.update(factor=factor, fine_factor=fine, sigmas=list(sigmas), ridge_level=level, hysteresis=[low, high])
     min_len_small = p.min_seam_fraction * diagonal / factor
-    chains, strength = _chains_of(mask, ridges / max(high, 1e-6), p, min_len_small, diagonal / factor)
+    chains, strength = _chains_of(mask, ridges, high, p, min_len_small, diagonal / factor)
     if len(found) == 2:
         # The square root's chains that the image's own did not find (a line in the dark);
         # where both found one, the image's is kept: its ends are where the contrast is.
         _, ridges2, _, (_, high2), mask2 = found[1]
-        extra, extra_strength = _chains_of(mask2, ridges2 / max(high2, 1e-6), p, min_len_small, diagonal / factor)
+        extra, extra_strength = _chains_of(mask2, ridges2, high2, p, min_len_small, diagonal / factor)
         seen = np.vstack(chains) if chains else np.zeros((0, 2))
         new = [i for i, c in enumerate(extra) if _overlap(c, seen, 2.0) < 0.5]
         chains += [extra[i] for i in new]
@@ -1284,7 +1301,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     if not chains and not p.hough_fallback:
         return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
 
-    noise = noise_level(grey)
+    noise = noise_in if fine == 1 and impulses.passes == 0 else noise_level(grey)
     threshold = max(p.min_depth, p.depth_k * noise)
     smoothing_px = p.smoothing_fraction * diagonal
     diag.update(noise_level=noise, depth_threshold=threshold)

@@ -103,7 +103,8 @@ def locate_gap_edges(offsets: np.ndarray, profiles: np.ndarray, search_px: float
     if len(offsets) < 5:
         raise ValueError(f"locate_gap_edges needs at least 5 samples across, got {len(offsets)}")
     steps = np.diff(offsets)
-    if not np.allclose(steps, steps[0]) or steps[0] <= 0:
+    # np.allclose(steps, steps[0]) written out (its generality costs more than the location itself).
+    if not (np.abs(steps - steps[0]) <= 1e-8 + 1e-5 * abs(steps[0])).all() or steps[0] <= 0:
         raise ValueError("offsets must be increasing and uniformly spaced")
     if search_px <= 0 or max_half_width_px <= 0 or side_px <= 0:
         raise ValueError("search_px, max_half_width_px and side_px must be > 0")
@@ -136,11 +137,12 @@ def smooth_along(profiles: np.ndarray, window: int) -> np.ndarray:
     -------
     ndarray, shape (N, K), float64
     """
-    profiles = np.asarray(profiles, dtype=np.float64)
+    profiles = np.asarray(profiles)
+    if profiles.dtype != np.float32:
+        profiles = profiles.astype(np.float64, copy=False)
     window = max(1, int(window) | 1)
     if window == 1 or len(profiles) < 2:
-        return profiles.copy()
-    half = window // 2
-    padded = np.pad(profiles, ((half, half), (0, 0)), mode="edge")
-    csum = np.cumsum(np.vstack([np.zeros((1, profiles.shape[1])), padded]), axis=0)
-    return (csum[window:] - csum[:-window]) / window
+        return profiles.astype(np.float64)
+    # The cumulative sums over the rows, padded with the end rows, in C (pipeline/_native.c, smooth_rows): the
+    # same additions as np.cumsum of np.pad(profiles, mode="edge") (tests/test_native_kernels.py).
+    return native.smooth_rows(np.ascontiguousarray(profiles), window)

@@ -78,7 +78,9 @@ class SplineCurve:
         # scipy's BSpline with extrapolate=True): clip the interval, not x.
         u = np.asarray(t, dtype=np.float64).reshape(-1) / self.knot_spacing_px
         # A NaN parameter takes interval 0 and gives NaN (as BSpline does), not an index out of range.
-        first = np.clip(np.nan_to_num(np.floor(u), nan=0.0), 0, self.n_intervals - 1).astype(np.int64)
+        first = np.floor(u)
+        first[np.isnan(first)] = 0.0  # (infinities are clipped to the end intervals below)
+        first = np.clip(first, 0, self.n_intervals - 1).astype(np.int64)
         basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
         if derivative:
             basis = basis / self.knot_spacing_px
@@ -130,8 +132,11 @@ def _chord_parameter(points: np.ndarray) -> np.ndarray:
     n = len(points)
     k = min(9, n if n % 2 == 1 else n - 1)
     if k >= 3:
-        pad = np.pad(points, ((k // 2, k // 2), (0, 0)), mode="edge")
-        c = np.cumsum(np.vstack([np.zeros((1, 2)), pad]), axis=0)
+        # The ends repeated (np.pad's "edge") and a zero row in front, in one concatenation.
+        half = k // 2
+        pad = np.concatenate([np.zeros((1, 2)), np.repeat(points[:1], half, axis=0), points,
+                              np.repeat(points[-1:], half, axis=0)])
+        c = np.cumsum(pad, axis=0)
         smooth = (c[k:] - c[:-k]) / k
     else:
         smooth = points
@@ -146,7 +151,13 @@ def _cubic_basis(x: np.ndarray) -> np.ndarray:
     the weights of coefficients ``j .. j + 3`` in interval ``j``.
     """
     x2, x3 = x * x, x * x * x
-    return np.column_stack([(1 - x) ** 3, 3 * x3 - 6 * x2 + 4, -3 * x3 + 3 * x2 + 3 * x + 1, x3]) / 6.0
+    out = np.empty((len(x), 4))
+    out[:, 0] = (1 - x) ** 3
+    out[:, 1] = 3 * x3 - 6 * x2 + 4
+    out[:, 2] = -3 * x3 + 3 * x2 + 3 * x + 1
+    out[:, 3] = x3
+    out /= 6.0
+    return out
 
 
 def _cubic_basis_derivative(x: np.ndarray) -> np.ndarray:
@@ -255,6 +266,25 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
     # outside would fill with subnormal numbers, slow in some BLAS builds).
     penalty = lam * _band_penalty(n_coef, order, width)
     penalty[-1] += 1e-9
+    # The reweighting loop in C (pipeline/_native.c, spline_irls): the same operations as
+    # _reweighted_fits, which tests/test_native_kernels.py checks it against bit for bit.
+    coef, residuals, robust = native.spline_irls(
+        np.ascontiguousarray(first, np.int64), np.ascontiguousarray(values, np.float64), np.ascontiguousarray(prior),
+        np.ascontiguousarray(points), np.ascontiguousarray(penalty), int(iterations), float(tukey_c),
+        float(min_scale_px))
+    final = prior * robust
+    kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
+    rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
+    kept_t = t[final > 0] if (final > 0).any() else t
+    return SplineCurve(coef=coef, knot_spacing_px=spacing, t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
+                       weights=final, residuals=residuals, params=t)
+
+
+def _reweighted_fits(first, values, prior, points, penalty, n_coef, iterations, tukey_c, min_scale_px):
+    """The reweighting loop of :func:`fit_spline_curve` in NumPy: the reference ``native.spline_irls`` is held to.
+
+    Returns ``(coef, residuals, robust)``.
+    """
     robust = np.ones(len(points))
     residuals = np.zeros(len(points))
     coef = None
@@ -277,9 +307,4 @@ def fit_spline_curve(points: np.ndarray, weights: np.ndarray | None = None, smoo
         scale = max(scale, min_scale_px)
         u = residuals / (tukey_c * scale)
         robust = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
-    final = prior * robust
-    kept = final > 0.5 * (prior.max() if prior.max() > 0 else 1.0)
-    rms = float(np.sqrt(np.mean(residuals[kept] ** 2))) if kept.any() else float("inf")
-    kept_t = t[final > 0] if (final > 0).any() else t
-    return SplineCurve(coef=coef, knot_spacing_px=spacing, t_range=np.array([kept_t.min(), kept_t.max()]), residual_rms_px=rms,
-                       weights=final, residuals=residuals, params=t)
+    return coef, residuals, robust
