@@ -46,3 +46,20 @@ def test_a_close_up_gap_with_a_rough_far_wall_is_found_without_a_camera(items):
     assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, blind
     narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
     assert not narrow["found"] and "not seam-like" in narrow["reason"], narrow
+
+
+def test_a_seam_between_level_plates_is_not_searched_again():
+    # A strip along one wall of a wider gap has the gap's dark floor for one flank; a seam between
+    # plates of one finish (level flanks) cannot be one, so the close-up pass is not run for it.
+    import pipeline
+    from bogie_sim.bench.synthetic import make_scene
+
+    scene = make_scene(view_mm=360.0, gap_min_mm=1.5, gap_max_mm=3.0, plate_grey_delta=0.0)
+    level = pipeline.detect(scene.rgb, method="robust")
+    assert level.found and level.seams[0].info["level_asymmetry"] <= 0.1
+    assert level.diagnostics["close_up_pass"]["run"] is False
+    # Between plates three times apart the pass runs (and keeps the first pass's seam, a narrow gap).
+    unequal = pipeline.detect(make_scene(view_mm=360.0, gap_min_mm=1.5, gap_max_mm=3.0, plate_grey=0.2,
+                                         plate_grey_delta=0.4, gap_grey=0.004).rgb, method="robust")
+    assert unequal.found and unequal.diagnostics["close_up_pass"]["run"] is True
+    assert unequal.timings_ms["total"] >= unequal.timings_ms["close_up_pass"]

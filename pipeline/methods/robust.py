@@ -1182,6 +1182,12 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     wide = min(0.2, p.max_gap_width_mm / p.close_up_view_mm)
     if wide <= p.max_band_fraction:
         return first
+    # A strip along one wall of a wider gap has that gap's dark floor for one flank: a seam whose
+    # flanks are level (plates of one finish) is no such strip, and the second pass could not
+    # replace it. Not run then (it would double the time of most frames).
+    if first.found and first.seams[0].info["level_asymmetry"] <= p.equal_level_asymmetry:
+        first.diagnostics["close_up_pass"] = {"run": False, "taken": False, "why": "the seam's flanks are level"}
+        return first
     # In a close-up a gap's far wall is resolved, its cut face's drag lines with it, so the edge of
     # the band where that wall meets the dark floor is rough: roughness is no cue there. A cast
     # shadow is still told by its penumbra, which grows with the magnification (a lamp 20-50 mm
@@ -1189,11 +1195,13 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # So holes wider than the first pass could see are not judged by it (a plate's face, a lit
     # surface, still is).
     second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction)
-    if not second.found:
+    if not second.found or (first.found and not _holds_inside(second.seams[0], first.seams[0])):
+        first.diagnostics["close_up_pass"] = {"run": True, "taken": False, "band_fraction": wide,
+                                              "reason": second.reason or "its seam does not hold the first's"}
+        first.timings_ms["close_up_pass"] = second.timings_ms["total"]
+        first.timings_ms["total"] += second.timings_ms["total"]
         return first
-    if first.found and not _holds_inside(second.seams[0], first.seams[0]):
-        return first
-    second.diagnostics["close_up_pass"] = {"first_reason": first.reason, "band_fraction": wide,
+    second.diagnostics["close_up_pass"] = {"run": True, "taken": True, "first_reason": first.reason, "band_fraction": wide,
                                            "first_seams": len(first.seams)}
     # Both passes are this detection's time.
     second.timings_ms["first_pass"] = first.timings_ms["total"]
