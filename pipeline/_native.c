@@ -273,34 +273,38 @@ peak3(const double *v)
     return shift;
 }
 
-/* The k-th smallest of n values (k in 0..n-1), by quickselect in ``work`` (reordered). */
-static double
-select_kth(double *work, npy_intp n, npy_intp k)
-{
-    npy_intp lo = 0, hi = n - 1;
-    while (lo < hi) {
-        double pivot = work[lo + (hi - lo) / 2];
-        npy_intp i = lo, j = hi;
-        while (i <= j) {
-            while (work[i] < pivot) i++;
-            while (work[j] > pivot) j--;
-            if (i <= j) {
-                double t = work[i];
-                work[i] = work[j];
-                work[j] = t;
-                i++;
-                j--;
-            }
-        }
-        if (k <= j)
-            hi = j;
-        else if (k >= i)
-            lo = i;
-        else
-            return work[k];
+/* The k-th smallest of n values (k in 0..n-1), by quickselect in ``work`` (reordered); one function per
+ * element type (select_kth: double, select_kth_f: float32). */
+#define DEFINE_SELECT_KTH(NAME, T)                                                                        \
+    static T NAME(T *work, npy_intp n, npy_intp k)                                                          \
+    {                                                                                                       \
+        npy_intp lo = 0, hi = n - 1;                                                                        \
+        while (lo < hi) {                                                                                   \
+            T pivot = work[lo + (hi - lo) / 2];                                                             \
+            npy_intp i = lo, j = hi;                                                                        \
+            while (i <= j) {                                                                                \
+                while (work[i] < pivot) i++;                                                                \
+                while (work[j] > pivot) j--;                                                                \
+                if (i <= j) {                                                                               \
+                    T t = work[i];                                                                          \
+                    work[i] = work[j];                                                                      \
+                    work[j] = t;                                                                            \
+                    i++;                                                                                    \
+                    j--;                                                                                    \
+                }                                                                                           \
+            }                                                                                               \
+            if (k <= j)                                                                                     \
+                hi = j;                                                                                     \
+            else if (k >= i)                                                                                \
+                lo = i;                                                                                     \
+            else                                                                                            \
+                return work[k];                                                                             \
+        }                                                                                                   \
+        return work[k];                                                                                     \
     }
-    return work[k];
-}
+
+DEFINE_SELECT_KTH(select_kth, double)
+DEFINE_SELECT_KTH(select_kth_f, float)
 
 /* np.median of n values (copied into ``work``): NaN when empty, the mean of the middle two for even n.
  * After the selection of rank n / 2 everything before it is no larger: the other middle value is their maximum. */
@@ -317,35 +321,6 @@ median_of(const double *values, npy_intp n, double *work)
     for (npy_intp k = 1; k < n / 2; k++)
         if (work[k] > lower) lower = work[k];
     return (lower + upper) / 2.0;
-}
-
-/* select_kth for float32. */
-static float
-select_kth_f(float *work, npy_intp n, npy_intp k)
-{
-    npy_intp lo = 0, hi = n - 1;
-    while (lo < hi) {
-        float pivot = work[lo + (hi - lo) / 2];
-        npy_intp i = lo, j = hi;
-        while (i <= j) {
-            while (work[i] < pivot) i++;
-            while (work[j] > pivot) j--;
-            if (i <= j) {
-                float t = work[i];
-                work[i] = work[j];
-                work[j] = t;
-                i++;
-                j--;
-            }
-        }
-        if (k <= j)
-            hi = j;
-        else if (k >= i)
-            lo = i;
-        else
-            return work[k];
-    }
-    return work[k];
 }
 
 /* np.median of n float32 values without NaN, as NumPy computes it for float32: the middle value, or the
