@@ -1163,12 +1163,16 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     keep_stages : bool
         Keep the stage images (``01_grey`` ... ``06_fit``).
     plane : pipeline.plane.SeamPlane, optional
-        Camera and seam plane: candidates' widths judged in mm (``max_gap_width_mm``).
+        Camera and seam plane: candidates' widths judged in mm (``max_gap_width_mm``), and the
+        valley scales reach the widest gap in the frame's pixels. Without it (a photograph), a
+        second pass looks for a close-up's wide gap (``close_up_view_mm``); its seam replaces
+        the first pass's only as that parameter says.
 
     Returns
     -------
     Detection
-        ``found=False`` with a reason when no candidate passes the checks.
+        ``found=False`` with a reason when no candidate passes the checks;
+        ``diagnostics["close_up_pass"]`` says whether the second pass ran and was taken.
     """
     p = params or RobustParams()
     first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction)
