@@ -19,7 +19,18 @@ import numpy as np
 
 from bogie_sim.trials.dataset import split_files
 
-__all__ = ["score_item", "score_split"]
+__all__ = ["item_view", "score_item", "score_split"]
+
+
+def item_view(data: Path, record: dict):
+    """An item's ``(rgb, camera, plane_z_m)``: its image, its camera and the height of its seam's plane."""
+    from pipeline.camera import CameraModel
+
+    rgb = cv2.cvtColor(cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
+    if record["seam"] is None:  # a seam-free item: the plates' top from its record
+        return rgb, camera, float(record.get("surface_z_mm", 0.0)) * 1e-3
+    return rgb, camera, float(np.mean(np.asarray(record["seam"]["points_mm"], float)[:, 2])) * 1e-3
 
 
 def score_item(data: Path, record: dict, method: str, params: dict | None = None, camera_given: bool = True) -> dict:
@@ -29,19 +40,13 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
     seam found is still mapped through the item's camera to be scored in mm.
     """
     import pipeline
-    from pipeline.camera import CameraModel
     from pipeline.plane import SeamPlane, seam_to_plane_mm
 
-    bgr = cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR)
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    rgb, camera, plane_z_m = item_view(data, record)
     seam = record["seam"]
-    camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
-    if seam is None:  # a seam-free item: the plates' top from its record
-        plane_z_m = float(record.get("surface_z_mm", 0.0)) * 1e-3
-    else:
+    if seam is not None:
         in_view = np.asarray(seam["in_view"], bool)
         truth_mm = np.asarray(seam["points_mm"], float)
-        plane_z_m = float(np.mean(truth_mm[:, 2])) * 1e-3
     start = time.perf_counter()
     # As in a trial: the detector knows the camera and the seam plane (a method that uses them judges in mm).
     plane = SeamPlane(camera, plane_z_m) if camera_given else None

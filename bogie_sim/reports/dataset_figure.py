@@ -13,7 +13,6 @@ import json
 import math
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 __all__ = ["failures_figure", "pick_failures"]
@@ -52,8 +51,8 @@ def failures_figure(data: str | Path, rows: list[dict], method: str, path: Path,
     import matplotlib.pyplot as plt
 
     import pipeline
+    from bogie_sim.learned.score import item_view
     from bogie_sim.reports.trial_figures import save_figure
-    from pipeline.camera import CameraModel
     from pipeline.plane import SeamPlane
 
     data = Path(data)
@@ -65,14 +64,8 @@ def failures_figure(data: str | Path, rows: list[dict], method: str, path: Path,
         ax.set_axis_off()
     for ax, row in zip(axes.ravel(), chosen):
         record = json.loads((data / "items" / f"{row['id']}.json").read_text())
-        rgb = cv2.cvtColor(cv2.imread(str(data / record["file_name"]), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-        plane = None
-        if camera_given:
-            camera = CameraModel.from_dict(json.loads((data / record["camera"]).read_text()))
-            seam = record["seam"]
-            z_m = (float(record.get("surface_z_mm", 0.0)) if seam is None
-                   else float(np.mean(np.asarray(seam["points_mm"], float)[:, 2]))) * 1e-3
-            plane = SeamPlane(camera, z_m)
+        rgb, camera, plane_z_m = item_view(data, record)
+        plane = SeamPlane(camera, plane_z_m) if camera_given else None
         detection = pipeline.detect(rgb, method=method, params=params, plane=plane)
         ax.imshow(rgb)
         if record["seam"] is not None:

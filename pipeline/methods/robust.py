@@ -1190,7 +1190,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # flanks are level (plates of one finish) is no such strip, and the second pass could not
     # replace it. Not run then (it would double the time of most frames).
     if first.found and first.seams[0].info["level_asymmetry"] <= p.equal_level_asymmetry:
-        first.diagnostics["close_up_pass"] = {"run": False, "taken": False, "why": "the seam's flanks are level"}
+        first.diagnostics["close_up_pass"] = {"run": False, "taken": False, "reason": "the seam's flanks are level"}
         return first
     # In a close-up a gap's far wall is resolved, its cut face's drag lines with it, so the edge of
     # the band where that wall meets the dark floor is rough: roughness is no cue there. A cast
