@@ -48,6 +48,50 @@ class SeamPlane:
         pb = self.camera.pixel_to_plane(b, self.z_m)
         return np.linalg.norm(pb[:, :2] - pa[:, :2], axis=1) / MM
 
+    def up_px(self, uv: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """Image direction of the world's up (``+Z``) at pixels on the plane, unit vectors (N, 2).
+
+        A vertical face standing on the plane or hanging from it runs from
+        its foot or top edge along this direction in the image. ``scale``: as
+        in :meth:`distance_mm`; NaN where a ray misses the plane.
+        """
+        uv = np.asarray(uv, dtype=float)
+        if scale != 1:
+            uv = (uv + 0.5) * scale - 0.5
+        world = self.camera.pixel_to_plane(uv, self.z_m)
+        step = self.camera.project(world + np.array([0.0, 0.0, 1.0 * MM])) - uv
+        return step / np.linalg.norm(step, axis=1, keepdims=True)
+
+    def vertical_reach_mm(self, a_px: np.ndarray, b_px: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """Height along the vertical through each ``a`` (on the plane) at which it reaches ``b``, mm (N,).
+
+        The point ``X_a + s Z`` (``X_a``: pixel ``a`` on the plane) is
+        projected (pinhole, after the lens distortion is removed) and ``s``
+        solved for where its offset from ``a`` along the direction ``a -> b``
+        equals ``b``'s: the image of ``X_a + s Z`` is ``(A + s B) / (A_3 + s B_3)``
+        with ``A = P X_a`` and ``B`` the third column of the projection ``P``,
+        so the condition is linear in ``s``. Positive: ``b`` lies up the
+        vertical from ``a`` (a wall of that height standing on the plane);
+        negative: down it (a face hanging from the plane's edge that far).
+        NaN where a ray misses the plane.
+        """
+        a, b = np.asarray(a_px, dtype=float), np.asarray(b_px, dtype=float)
+        if scale != 1:
+            a, b = (a + 0.5) * scale - 0.5, (b + 0.5) * scale - 0.5
+        cam = self.camera
+        world = cam.pixel_to_plane(a, self.z_m)
+        ia, ib = cam.undistort_pixels(a), cam.undistort_pixels(b)
+        along = ib - ia
+        along /= np.maximum(np.linalg.norm(along, axis=1, keepdims=True), 1e-12)
+        projection = cam.K @ np.hstack([cam.R, np.asarray(cam.t, float).reshape(3, 1)])
+        image_a = np.hstack([world, np.ones((len(world), 1))]) @ projection.T
+        image_up = projection[:, 2]
+        target = np.sum(along * ib, axis=1)
+        numerator = target * image_a[:, 2] - np.sum(along * image_a[:, :2], axis=1)
+        denominator = along @ image_up[:2] - target * image_up[2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return numerator / denominator / MM
+
     def finest_footprint_mm(self, width: int, height: int) -> float:
         """The smallest size on the plane of one pixel of a ``width`` x ``height`` image, mm.
 

@@ -186,6 +186,20 @@ def test_with_the_camera_a_band_wider_than_a_gap_is_a_face_not_a_seam():
     assert 1.5 - 2 * gap.footprint_mm < found.seams[0].info["width_median_mm"] < 3.0 + 2 * gap.footprint_mm
 
 
+def test_a_gap_closing_below_the_blur_is_followed_while_both_plates_go_on():
+    # The gap narrows from 2 mm to 0.3 mm (0.4 px at 0.78 mm a pixel) between plates 20 % apart in
+    # brightness. Below the blur its floor is seen only partly dark, in proportion to its width,
+    # and the band held to 0.4 of the seam's median depth is lost where the gap closes; kept
+    # fainter where both flanks are still the plates (faint_depth_fraction, off by default), the
+    # seam reaches on towards its narrow end, and stays on it (sub-pixel: the band is still the
+    # gap's, not a streak beside it).
+    scene = make_scene(view_mm=500.0, gap_min_mm=0.3, gap_max_mm=2.0, plate_grey_delta=0.2, seed=1)
+    strict = _errors(scene, pipeline.detect(scene.rgb, method="robust"))
+    faint = _errors(scene, pipeline.detect(scene.rgb, method="robust", params={"faint_depth_fraction": 0.2}))
+    assert faint["coverage"] > strict["coverage"] + 0.1, (strict, faint)
+    assert faint["cte_max_px"] < 0.5, faint
+
+
 def test_a_line_that_ends_on_the_plate_is_refused_when_ends_must_be_explained():
     # A dark painted stroke 3 mm wide ending 40 mm inside a plate at both ends: locally a gap.
     rng = np.random.default_rng(5)

@@ -191,6 +191,29 @@ class RobustParams(MethodParams):
         Most follow-and-refit passes at each end; the following stops as soon as a pass
         adds nothing. Each pass follows the extrapolated tangent only as far as it stays on
         the band, so a curved seam found from a short chain gains a stretch per pass.
+    faint_depth_fraction : float
+        Where a gap narrows below the optics' blur its floor is seen only partly dark (a slot
+        w wide darkens its centre by about ``erf(w / (2 sqrt(2) sigma))`` of its depth), and the
+        band, held to ``0.4`` of the seam's median depth, was lost there: a tee's root and a
+        butt gap closing to a few tenths of a mm were covered short. A band at least this
+        fraction of the seam's depth, its floor within ``faint_floor_fraction`` of the depth
+        above the seam's, is kept where both flanks are still the seam's plates
+        (``faint_flank_k``); 0 (the default): off. Measured at 0.2 (docs/detectors.md): 5 more
+        of the 160 shop development scenes, none more of the judging ones, and 2-3 more false
+        seams on seam-free scenes (short lines on a surface lengthened past the length limit).
+    faint_floor_fraction : float
+        ... its floor at most this many seam depths above the seam's floor.
+    faint_flank_k : float
+        ... each flank's level within this many times its own spread along the seam of its
+        level nearby (held beyond the seam's band). Past the plates' end the flanks are the
+        table's and the band a streak of its grain.
+    face_width_tolerance : float
+        With a camera and the seam plane: a band whose width is, within this fraction, that of
+        a plate's side face hanging from its upper edge down to the table (``Z = 0``; the
+        plate's thickness is the plane's height) is that face, not a gap
+        (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`). Judged only on a band at least
+        twice as wide as its edges' step (the blur), whose width is its own and not the
+        blur's; 0: off.
     truncation_margin_px : float
         A seam's end within half its width plus this of the border is
         reported as cut by the frame (``truncated``).
@@ -284,6 +307,10 @@ class RobustParams(MethodParams):
     ragged_edge_px: float = 0.2
     extend_ends: bool = True
     extend_passes: int = 8
+    faint_depth_fraction: float = 0.0
+    faint_floor_fraction: float = 1.0
+    faint_flank_k: float = 2.0
+    face_width_tolerance: float = 0.2
     truncation_margin_px: float = 4.0
     reach_plate_ends: bool = True
     end_reach_widths: float = 4.0
@@ -331,6 +358,10 @@ class RobustParams(MethodParams):
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
              "hough_candidates must be an integer >= 0"),
             (self.max_seams >= 1, "max_seams must be >= 1"),
+            (0.0 <= self.faint_depth_fraction < 1.0, "faint_depth_fraction must be in [0, 1)"),
+            (self.faint_floor_fraction >= 0.0 and self.faint_flank_k > 0.0,
+             "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
+            (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
         ]
         self._require(checks)
@@ -492,7 +523,7 @@ def _stats(located: _Located, good: np.ndarray) -> _Stats:
 
 
 def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | None = None,
-                min_depth_fraction: float = 0.4) -> np.ndarray:
+                min_depth_fraction: float = 0.4, faint: tuple[float, float, float] | None = None) -> np.ndarray:
     """Points whose band is the seam's: valid, a fair part of its depth, nearly as dark, about the width nearby.
 
     The gap's width changes along the seam (a linear gap doubles), so the
@@ -501,9 +532,30 @@ def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | 
     seam's median width. The floor (the gap's darkest level) must reach half
     way down from the sides to the seam's: texture streaks and grain on the
     table beyond the workpiece are shallow dark lines, not a dark gap.
+
+    ``faint = (depth_fraction, floor_fraction, flank_k)`` also keeps a fainter band (at least
+    ``depth_fraction`` of the seam's depth, its floor within ``floor_fraction`` of the depth
+    above the seam's) where both flanks are still the seam's plates: each flank's level within
+    ``flank_k`` times its own spread along the seam of its level nearby (held beyond the seam's
+    band). Where a gap narrows below the optics' blur its floor is seen only partly dark,
+    in proportion to its width; beyond the plates' end the flanks are the table's.
     """
-    valid = (located.valid & (located.depth >= min_depth_fraction * stats.depth)
-             & (located.floor <= stats.floor + 0.5 * stats.depth))
+    strict = (located.valid & (located.depth >= min_depth_fraction * stats.depth)
+              & (located.floor <= stats.floor + 0.5 * stats.depth))
+    valid = strict
+    if faint is not None and strict.sum() >= 8:
+        depth_fraction, floor_fraction, flank_k = faint
+        loose = (located.valid & ~strict & (located.depth >= depth_fraction * stats.depth)
+                 & (located.floor <= stats.floor + floor_fraction * stats.depth))
+        if loose.any():
+            index = np.arange(len(strict))
+            at = np.flatnonzero(strict)
+            same = loose.copy()
+            for level in (located.left_level, located.right_level):
+                reference = np.interp(index, at, _running_median(level[at], 41))
+                spread = 1.4826 * _median(np.abs(level[at] - reference[at]))
+                same &= np.abs(level - reference) <= flank_k * max(spread, 1.0)
+            valid = strict | same
     if valid.sum() < 3:
         return valid
     w = located.width
@@ -512,6 +564,38 @@ def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | 
         reference_width = _running_median(filled, 41)
     return (valid & (np.abs(w - reference_width) <= np.maximum(0.35 * reference_width, 2.0))
             & (w >= 0.4 * stats.width) & (w <= 2.5 * stats.width))
+
+
+def _hanging_face_ratio(plane, fine: int, lower: np.ndarray, upper: np.ndarray, middle: np.ndarray,
+                        normals: np.ndarray) -> float:
+    """How tall a face hanging from the band's upper edge to its lower one is, over the plate's thickness.
+
+    The band's edge up the image of the vertical (``+Z``) is taken as a plate's top edge, on the
+    seam plane; the height down the vertical from it at which the other edge is reached
+    (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`), in units of the plane's height above
+    the table (``Z = 0``): 1 for the plate's side face seen whole. The median over the band;
+    NaN without a plate (the plane on the table) or where the vertical runs along the band.
+    """
+    if plane.z_m <= 0.0 or len(middle) < 3:
+        return float("nan")
+    up = plane.up_px(middle, fine)
+    along = np.sum(up * normals, axis=1)
+    # Where the vertical runs along the band, its width says nothing about a face's height.
+    good = np.isfinite(along) & (np.abs(along) >= 0.5)
+    if good.sum() < 3:
+        return float("nan")
+    top = np.where((along > 0)[:, None], upper, lower)[good]
+    bottom = np.where((along > 0)[:, None], lower, upper)[good]
+    drop = -plane.vertical_reach_mm(top, bottom, fine)
+    drop = drop[np.isfinite(drop)]
+    if len(drop) < 3:
+        return float("nan")
+    return float(np.median(drop)) / (plane.z_m / 1e-3)
+
+
+def _faint(p: "RobustParams") -> tuple[float, float, float] | None:
+    """The fainter band :func:`_consistent` keeps where the plates go on (None: off)."""
+    return (p.faint_depth_fraction, p.faint_floor_fraction, p.faint_flank_k) if p.faint_depth_fraction > 0 else None
 
 
 def _moved(located: _Located, keep: np.ndarray) -> np.ndarray:
@@ -589,11 +673,11 @@ def _extend(grey, curve: SplineCurve, band: _Band, p: RobustParams, smoothing_px
         located = _locate(grey, curve, t, band, 3, threshold, p.ragged_edge_px)
         inside = (t >= lo) & (t <= hi)
         # Beyond the ends the band must go on as it was at them: the width held from the end on.
-        known = _consistent(located, stats) & inside
+        known = _consistent(located, stats, None, faint=_faint(p)) & inside
         if known.sum() < 8:
             return curve
         reference = np.interp(t, t[known], _running_median(located.width[known], 41))
-        valid = _consistent(located, stats, reference)
+        valid = _consistent(located, stats, reference, faint=_faint(p))
         # ... and stay on the extrapolated curve, which is only good near it.
         valid &= inside | (np.abs(located.centre) <= 1.0 + 0.25 * stats.width)
         run = _longest_through(valid, inside, bridge)
@@ -736,7 +820,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
         return None, info
-    consistent = _consistent(located, stats)
+    consistent = _consistent(located, stats, None, faint=_faint(p))
     run = _longest_through(consistent, np.ones(len(consistent), bool),
                            int(round(p.bridge_fraction * diagonal / p.profile_step_px)))
     if run is None:
@@ -754,6 +838,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         half = 0.5 * located.width[sel][valid][:, None]
         across = ctx.plane.distance_mm(pts + (centre - half) * nrm, pts + (centre + half) * nrm, ctx.fine)
         width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
+        face_ratio = _hanging_face_ratio(ctx.plane, ctx.fine, pts + (centre - half) * nrm, pts + (centre + half) * nrm,
+                                         pts + centre * nrm, nrm)
+    else:
+        face_ratio = float("nan")
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
                                                _median(vw), p.flank_span_px)
     width_med = _median(vw)
@@ -807,7 +895,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
                 floor=_median(located.floor[sel][valid]), edge_spread_px=spread, relative_depth=contrast,
-                width_median_mm=width_mm)
+                width_median_mm=width_mm, face_ratio=face_ratio)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
         (length >= min_len, f"length {length:.0f} px < {min_len:.0f} px"),
@@ -829,6 +917,16 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         (not np.isfinite(width_mm) or width_mm <= p.max_gap_width_mm,
          f"{width_mm:.1f} mm wide on the seam plane (> {p.max_gap_width_mm} mm): a plate's face or its shadow, "
          "not a gap"),
+        # A plate's side face, seen from the side it faces, is a dark band from the plate's top edge
+        # down to the table, as wide as the plate is thick along the vertical there: with the
+        # camera its width is predicted, and a gap's is that wide only by chance. Judged only where
+        # the band is at least twice as wide as an edge's step (the blur): a narrower band's
+        # measured width is mostly the blur's (a 1 px slot measures 2.5-3 px), and 3 px gaps
+        # matched a face's prediction by chance (docs/detectors.md).
+        (not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= p.face_width_tolerance
+              and width_med >= 2.0 * float(np.mean(spread))),
+         f"as wide as the plate's side face below its edge ({face_ratio:.2f} of a {ctx.plane.z_m / 1e-3 if ctx.plane else 0:.1f} mm "
+         "face's width): a plate's outer edge, not a gap"),
         (likeness >= p.min_likeness,
          f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: edge roughness "
          f"{roughness[0]:.2f} / {roughness[1]:.2f} px, sharpness {spread[0]:.1f} / {spread[1]:.1f} px, "

@@ -1,0 +1,91 @@
+"""A plate's side face seen with the camera: its width is predicted, a gap's is not.
+
+The scenes are ray cast through a tilted camera (no renderer): a plate 10 mm
+thick on the table, its near side face towards the camera, and the same view
+of a gap between two plates of that thickness.
+"""
+
+import numpy as np
+import cv2
+import pytest
+
+import pipeline
+from pipeline.camera import CameraModel
+from pipeline.plane import SeamPlane
+from pipeline.units import MM
+
+WIDTH, HEIGHT = 640, 480
+THICKNESS_MM = 10.0
+TILT_DEG = 20.0  # from the vertical, looking away along world +y
+
+
+def _camera(distance_mm: float = 320.0, focal_px: float = 800.0) -> CameraModel:
+    """Looks at the world origin from ``distance_mm`` away, tilted ``TILT_DEG`` from straight down."""
+    a = np.radians(TILT_DEG)
+    centre = np.array([0.0, -np.sin(a), np.cos(a)]) * distance_mm * MM
+    z = -centre / np.linalg.norm(centre)
+    x = np.array([1.0, 0.0, 0.0])
+    y = np.cross(z, x)  # image rows run towards the camera (world -y)
+    R = np.vstack([x, y, z])
+    K = np.array([[focal_px, 0.0, (WIDTH - 1) / 2.0], [0.0, focal_px, (HEIGHT - 1) / 2.0], [0.0, 0.0, 1.0]])
+    return CameraModel(width=WIDTH, height=HEIGHT, K=K, dist=np.zeros(5), R=R, t=-R @ centre)
+
+
+def _cast(camera: CameraModel, gap_mm: float | None, seed: int = 3) -> np.ndarray:
+    """The image of plates whose tops are at THICKNESS_MM; the far plate begins at world y = 0.
+
+    ``gap_mm`` None: no near plate, the far plate's side face (y = 0, facing the camera) stands
+    on the table; else a near plate ends ``gap_mm`` before it and the gap between is dark.
+    """
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+    uv = np.column_stack([u.ravel(), v.ravel()])
+    top = camera.pixel_to_plane(uv, THICKNESS_MM * MM)[:, 1].reshape(HEIGHT, WIDTH) / MM
+    table = camera.pixel_to_plane(uv, 0.0)[:, 1].reshape(HEIGHT, WIDTH) / MM
+    image = np.full((HEIGHT, WIDTH), 120.0)  # the table
+    if gap_mm is None:
+        image[table < 0.0] = 120.0
+        image[(top < 0.0) & (table >= 0.0)] = 50.0  # the side face, from the plate's edge down to the table
+        image[top >= 0.0] = 150.0
+    else:
+        image[top < -gap_mm] = 150.0  # the near plate
+        image[(top >= -gap_mm) & (top < 0.0)] = 20.0  # the gap: a slot into the dark
+        image[top >= 0.0] = 150.0
+    rng = np.random.default_rng(seed)
+    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
+    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+def test_the_vertical_through_a_plane_point_is_found_at_the_height_that_reaches_a_pixel():
+    camera = _camera()
+    plane = SeamPlane(camera, THICKNESS_MM * MM)
+    on_plane = np.array([[-40.0, 10.0, THICKNESS_MM], [30.0, -20.0, THICKNESS_MM], [5.0, 60.0, THICKNESS_MM]]) * MM
+    a = camera.project(on_plane)
+    for height_mm in (-THICKNESS_MM, 25.0):
+        b = camera.project(on_plane + np.array([0.0, 0.0, height_mm * MM]))
+        assert plane.vertical_reach_mm(a, b) == pytest.approx(height_mm, abs=1e-6)
+    # Up in the image is away from the camera here: towards smaller rows.
+    up = plane.up_px(a)
+    assert np.allclose(np.linalg.norm(up, axis=1), 1.0) and (up[:, 1] < 0).all()
+
+
+def test_a_plate_side_face_as_wide_as_predicted_is_not_a_seam_and_a_gap_is():
+    camera = _camera()
+    plane = SeamPlane(camera, THICKNESS_MM * MM)
+    face = _cast(camera, gap_mm=None)
+    # In pixels alone the face is a dark band with two sharp edges, like a gap ...
+    assert pipeline.detect(face, method="robust").found
+    # ... but with the camera it is as wide as a 10 mm face below the plate's edge: refused. It is
+    # narrower than max_gap_width_mm on the plane (tan 20 deg x 10 mm = 3.6 mm), so the face's
+    # width, not the width rule, is what refuses it.
+    refused = pipeline.detect(face, method="robust", plane=plane)
+    assert not refused.found, refused.seams[0].info.get("face_ratio")
+    faces = [r for r in refused.diagnostics["rejected"] if "side face" in r["reason"]]
+    assert faces and abs(faces[0]["face_ratio"] - 1.0) < 0.2, refused.reason
+    assert faces[0]["width_median_mm"] < 4.5
+    # A gap half as wide between two plates is not a face that tall: found on its centre line.
+    gap_mm = 0.5 * THICKNESS_MM * np.tan(np.radians(TILT_DEG))
+    found = pipeline.detect(_cast(camera, gap_mm=gap_mm), method="robust", plane=plane)
+    assert found.found, found.reason
+    y_mm = camera.pixel_to_plane(found.seams[0].points_px, THICKNESS_MM * MM)[:, 1] / MM
+    # Within a pixel's footprint (0.4 mm) of the gap's centre.
+    assert np.abs(np.median(y_mm) + 0.5 * gap_mm) < 0.4
