@@ -31,16 +31,28 @@ def _camera(distance_mm: float = 320.0, focal_px: float = 800.0) -> CameraModel:
     return CameraModel(width=WIDTH, height=HEIGHT, K=K, dist=np.zeros(5), R=R, t=-R @ centre)
 
 
+def _noisy(image: np.ndarray, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
+    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+def _plane_y_mm(camera: CameraModel, z_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """World y (mm) where each pixel's ray meets the plane ``Z = z_mm`` and the table."""
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+    uv = np.column_stack([u.ravel(), v.ravel()])
+    top = camera.pixel_to_plane(uv, z_mm * MM)[:, 1].reshape(HEIGHT, WIDTH) / MM
+    table = camera.pixel_to_plane(uv, 0.0)[:, 1].reshape(HEIGHT, WIDTH) / MM
+    return top, table
+
+
 def _cast(camera: CameraModel, gap_mm: float | None, seed: int = 3) -> np.ndarray:
     """The image of plates whose tops are at THICKNESS_MM; the far plate begins at world y = 0.
 
     ``gap_mm`` None: no near plate, the far plate's side face (y = 0, facing the camera) stands
     on the table; else a near plate ends ``gap_mm`` before it and the gap between is dark.
     """
-    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
-    uv = np.column_stack([u.ravel(), v.ravel()])
-    top = camera.pixel_to_plane(uv, THICKNESS_MM * MM)[:, 1].reshape(HEIGHT, WIDTH) / MM
-    table = camera.pixel_to_plane(uv, 0.0)[:, 1].reshape(HEIGHT, WIDTH) / MM
+    top, table = _plane_y_mm(camera, THICKNESS_MM)
     image = np.full((HEIGHT, WIDTH), 120.0)  # the table
     if gap_mm is None:
         image[table < 0.0] = 120.0
@@ -50,9 +62,7 @@ def _cast(camera: CameraModel, gap_mm: float | None, seed: int = 3) -> np.ndarra
         image[top < -gap_mm] = 150.0  # the near plate
         image[(top >= -gap_mm) & (top < 0.0)] = 20.0  # the gap: a slot into the dark
         image[top >= 0.0] = 150.0
-    rng = np.random.default_rng(seed)
-    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
-    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    return _noisy(image, seed)
 
 
 def test_the_vertical_through_a_plane_point_is_found_at_the_height_that_reaches_a_pixel():
@@ -89,3 +99,31 @@ def test_a_plate_side_face_as_wide_as_predicted_is_not_a_seam_and_a_gap_is():
     y_mm = camera.pixel_to_plane(found.seams[0].points_px, THICKNESS_MM * MM)[:, 1] / MM
     # Within a pixel's footprint (0.4 mm) of the gap's centre.
     assert np.abs(np.median(y_mm) + 0.5 * gap_mm) < 0.4
+
+
+def test_a_narrow_band_as_wide_as_a_thin_plate_face_is_ranked_below_a_gap():
+    # A 3 mm plate's side face is 1.1 mm (2.7 px) across here: no wider than the blur makes any
+    # thin line, so its width is not enough to refuse it; but matching the face's prediction it
+    # is ranked below a gap that does not, although it is the darker and longer line. The gap,
+    # 1.5 mm between two other plates 60 mm nearer the camera, is then the seam reported.
+    thickness_mm, gap_mm = 3.0, 1.5
+    camera = _camera()
+    top, table = _plane_y_mm(camera, thickness_mm)
+    image = np.full((HEIGHT, WIDTH), 120.0)  # the table
+    image[table >= 0.0] = 10.0  # the far plate's side face, from y = 0 down to the table
+    image[(top >= -60.0) & (top < -25.0)] = 140.0  # two plates nearer the camera ...
+    image[top < -60.0 - gap_mm] = 140.0
+    image[(top >= -60.0 - gap_mm) & (top < -60.0)] = 70.0  # ... and the gap between them
+    image[top >= 0.0] = 150.0  # the far plate's top
+    rgb = _noisy(image, seed=3)
+    plane = SeamPlane(camera, thickness_mm * MM)
+
+    def seam_y_mm(params):
+        detection = pipeline.detect(rgb, method="robust", plane=plane, params=params)
+        assert detection.found, detection.reason
+        return float(np.median(camera.pixel_to_plane(detection.seams[0].points_px, thickness_mm * MM)[:, 1] / MM))
+
+    # Judged by its darkness and length alone, the face's line wins ...
+    assert abs(seam_y_mm({"face_width_tolerance": 0.0})) < 1.0
+    # ... ranked by the face's width, the gap's centre line is reported (within a pixel, 0.4 mm).
+    assert abs(seam_y_mm({}) - (-60.0 - 0.5 * gap_mm)) < 0.4

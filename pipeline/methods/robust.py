@@ -593,6 +593,16 @@ def _hanging_face_ratio(plane, fine: int, lower: np.ndarray, upper: np.ndarray, 
     return float(np.median(drop)) / (plane.z_m / 1e-3)
 
 
+def _face_likeness(face_ratio: float, tolerance: float) -> float:
+    """How well a band's width matches a plate's side face, 0..1: ``exp(-(log ratio / tolerance)^2 / 2)``.
+
+    0 without a camera, without a plate (``face_ratio`` NaN) or with the face test off.
+    """
+    if tolerance <= 0.0 or not np.isfinite(face_ratio) or face_ratio <= 0.0:
+        return 0.0
+    return float(np.exp(-0.5 * (np.log(face_ratio) / tolerance) ** 2))
+
+
 def _faint(p: "RobustParams") -> tuple[float, float, float] | None:
     """The fainter band :func:`_consistent` keeps where the plates go on (None: off)."""
     return (p.faint_depth_fraction, p.faint_floor_fraction, p.faint_flank_k) if p.faint_depth_fraction > 0 else None
@@ -968,7 +978,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     at_plate_end = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
-    score = length * _median(depth) * info["valid_fraction"] * likeness
+    # A band as wide as a plate's side face would be is ranked below one that is not (its width
+    # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
+    info["face_likeness"] = _face_likeness(info["face_ratio"], p.face_width_tolerance)
+    score = length * _median(depth) * info["valid_fraction"] * likeness * (1.0 - info["face_likeness"])
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
     margin = 0.5 * width_med + p.truncation_margin_px
@@ -1431,7 +1444,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction)
         (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
         if candidate is not None:
-            accepted_strength = max(accepted_strength, chain_strength)
+            # A band ranked down as a plate's face does not keep weaker chains from being refined.
+            accepted_strength = max(accepted_strength, chain_strength * (1.0 - candidate[3]["face_likeness"]))
     if not candidates and p.hough_fallback:
         # No chain was a seam: look for a long faint line, its ridges aligned but broken by texture.
         tried = np.vstack(chains) if chains else np.zeros((0, 2))
