@@ -56,6 +56,7 @@ from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
 from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
 from ..types import Detection, start_detection, Seam, ends_at_border, start_first
+from ..units import MM
 from . import MethodParams, register_method
 
 __all__ = ["RobustParams", "detect_robust"]
@@ -566,12 +567,14 @@ def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | 
             & (w >= 0.4 * stats.width) & (w <= 2.5 * stats.width))
 
 
-def _hanging_face_ratio(plane, fine: int, lower: np.ndarray, upper: np.ndarray, middle: np.ndarray,
+def _hanging_face_ratio(plane, fine: int, minus: np.ndarray, plus: np.ndarray, middle: np.ndarray,
                         normals: np.ndarray) -> float:
-    """How tall a face hanging from the band's upper edge to its lower one is, over the plate's thickness.
+    """How tall a face hanging from one of the band's edges to the other is, over the plate's thickness.
 
-    The band's edge up the image of the vertical (``+Z``) is taken as a plate's top edge, on the
-    seam plane; the height down the vertical from it at which the other edge is reached
+    ``minus``, ``plus``: the band's edges, before and after its ``middle`` along the ``normals``
+    (``grey`` px, ``fine`` times the input image's). The edge up the image of the vertical
+    (``+Z``) is taken as a plate's top edge, on the seam plane; the height down the vertical
+    from it at which the other edge is reached
     (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`), in units of the plane's height above
     the table (``Z = 0``): 1 for the plate's side face seen whole. The median over the band;
     NaN without a plate (the plane on the table) or where the vertical runs along the band.
@@ -584,13 +587,13 @@ def _hanging_face_ratio(plane, fine: int, lower: np.ndarray, upper: np.ndarray, 
     good = np.isfinite(along) & (np.abs(along) >= 0.5)
     if good.sum() < 3:
         return float("nan")
-    top = np.where((along > 0)[:, None], upper, lower)[good]
-    bottom = np.where((along > 0)[:, None], lower, upper)[good]
+    top = np.where((along > 0)[:, None], plus, minus)[good]
+    bottom = np.where((along > 0)[:, None], minus, plus)[good]
     drop = -plane.vertical_reach_mm(top, bottom, fine)
     drop = drop[np.isfinite(drop)]
     if len(drop) < 3:
         return float("nan")
-    return float(np.median(drop)) / (plane.z_m / 1e-3)
+    return float(np.median(drop)) / (plane.z_m / MM)
 
 
 def _face_likeness(face_ratio: float, tolerance: float) -> float:
@@ -830,7 +833,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
         return None, info
-    consistent = _consistent(located, stats, None, faint=_faint(p))
+    faint = _faint(p)
+    consistent = _consistent(located, stats, None, faint=faint)
     run = _longest_through(consistent, np.ones(len(consistent), bool),
                            int(round(p.bridge_fraction * diagonal / p.profile_step_px)))
     if run is None:
@@ -839,6 +843,13 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     sel = slice(a, b)
     valid = consistent[sel]
     length = float(np.linalg.norm(np.diff(located.points[sel], axis=0), axis=1).sum())
+    # A faint band only carries a seam on: the length a seam needs is the full-depth band's
+    # (a short line on a surface is not made a seam by the faint stretches beside it).
+    full_length = length
+    if faint is not None:
+        seen = np.flatnonzero(_consistent(located, stats)[sel])
+        full_length = (float(np.linalg.norm(np.diff(located.points[sel][seen[0]: seen[-1] + 1], axis=0), axis=1).sum())
+                       if len(seen) > 1 else 0.0)
     vw = located.width[sel][valid]
     depth = located.depth[sel][valid]
     width_mm = float("nan")
@@ -908,7 +919,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                 width_median_mm=width_mm, face_ratio=face_ratio)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
-        (length >= min_len, f"length {length:.0f} px < {min_len:.0f} px"),
+        (full_length >= min_len, f"length {full_length:.0f} px < {min_len:.0f} px"),
         (info["valid_fraction"] >= min_valid,
          f"band found on {info['valid_fraction']:.0%} of it < {min_valid:.0%}"),
         (info["width_variation"] <= p.max_width_variation,
@@ -935,7 +946,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         # matched a face's prediction by chance (docs/detectors.md).
         (not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= p.face_width_tolerance
               and width_med >= 2.0 * float(np.mean(spread))),
-         f"as wide as the plate's side face below its edge ({face_ratio:.2f} of a {ctx.plane.z_m / 1e-3 if ctx.plane else 0:.1f} mm "
+         f"as wide as the plate's side face below its edge ({face_ratio:.2f} of a {ctx.plane.z_m / MM if ctx.plane else 0:.1f} mm "
          "face's width): a plate's outer edge, not a gap"),
         (likeness >= p.min_likeness,
          f"not seam-like (likeness {likeness:.2f} < {p.min_likeness}: edge roughness "
