@@ -199,9 +199,10 @@ class RobustParams(MethodParams):
         butt gap closing to a few tenths of a mm were covered short. A band at least this
         fraction of the seam's depth, its floor within ``faint_floor_fraction`` of the depth
         above the seam's, is kept where both flanks are still the seam's plates
-        (``faint_flank_k``); 0 (the default): off. Measured at 0.2 (docs/detectors.md): 5 more
-        of the 160 shop development scenes, none more of the judging ones, and 2-3 more false
-        seams on seam-free scenes (short lines on a surface lengthened past the length limit).
+        (``faint_flank_k``); its stretches do not count towards the length a seam needs.
+        0 (the default): off. Measured at 0.2 (docs/detectors.md): 4 more of the 160 shop
+        development scenes, one fewer of the 100 judging ones, and 1-3 more false seams on
+        seam-free scenes.
     faint_floor_fraction : float
         ... its floor at most this many seam depths above the seam's floor.
     faint_flank_k : float
