@@ -298,6 +298,7 @@ def test_coarse_approach_and_retract_leave_the_weld_as_fine_steps_do(gantry, mon
     cases = [(RobotConfig(), None),
              (RobotConfig(friction=20.0, backlash_mm=0.3, encoder_resolution_mm=0.05), 0.05)]
     for config, count in cases:
+        monkeypatch.setattr(robot, "WELD_OMEGA_DT", 0.0)  # the weld at 1 kHz in both: the transit apart
         coarse = robot.execute(gantry, path, config, 4)
         monkeypatch.setattr(robot, "TRANSIT_OMEGA_DT", 0.0)
         fine = robot.execute(gantry, path, config, 4)
@@ -321,6 +322,43 @@ def test_coarse_approach_and_retract_leave_the_weld_as_fine_steps_do(gantry, mon
             a = metrics.score_trial(coarse, path.points_mm, path)[key]
             b = metrics.score_trial(fine, path.points_mm, path)[key]
             assert a == pytest.approx(b, abs=tol)
+
+
+def test_a_stiff_drive_train_is_welded_at_the_record_period_within_its_step_error(gantry, arm, monkeypatch):
+    """The gantry's weld without play, friction or encoder at 5 ms steps against the 1 kHz one.
+
+    The servo is a linear PD loop: its ramp lag is the same at any step, and
+    its transients (the path's accelerations, at most ``max_accel_mm_s2``)
+    differ by at most ``a_max dt / omega_n`` (``robot.weld_step_error_mm``:
+    36 um for the gantry's bridge). The trace and the metrics stay within
+    that bound. With play, or where the stiffest axis' ``omega_n dt`` would
+    pass ``WELD_OMEGA_DT`` (the arm's light forearm), the weld keeps the 1 kHz step.
+    """
+    path = make_path(arc_points((-400, -300), 60.0, -90, 0))  # both axes accelerate along the curve
+    config = RobotConfig()
+    coarse = robot.execute(gantry, path, config, 5)
+    monkeypatch.setattr(robot, "WELD_OMEGA_DT", 0.0)
+    fine = robot.execute(gantry, path, config, 5)
+    monkeypatch.undo()
+    assert coarse.info["weld_dt_s"] == pytest.approx(1.0 / config.record_hz)
+    assert fine.info["weld_dt_s"] == pytest.approx(robot.SERVO_PERIOD_S)
+    assert coarse.info["steps"] < 0.5 * fine.info["steps"]
+    np.testing.assert_array_equal(coarse.t, fine.t)
+    gains = {"kp": coarse.info["kp"], "m_eff": np.asarray(coarse.info["m_eff"])}
+    tol = robot.weld_step_error_mm(gains, config.max_accel_mm_s2, coarse.info["weld_dt_s"])
+    assert 0.0 < tol < 0.05
+    difference = np.hypot(*(coarse.actual_mm - fine.actual_mm).T)
+    assert difference[coarse.welding].max() > 0.0  # the weld did run coarser
+    assert difference[coarse.welding].max() <= tol
+    for key in ("cte_max_mm", "cte_rmse_mm", "tracking_cte_max_mm", "coverage"):
+        a = metrics.score_trial(coarse, path.points_mm, path)[key]
+        b = metrics.score_trial(fine, path.points_mm, path)[key]
+        assert a == pytest.approx(b, abs=tol)
+    played = robot.execute(gantry, path, RobotConfig(backlash_mm=0.2), 5)
+    assert played.info["weld_dt_s"] == pytest.approx(robot.SERVO_PERIOD_S)
+    stiff = robot.execute(arm, make_path(arc_points((-200, -100), 80.0, 180, 220)), RobotConfig(model="arm"), 5)
+    omega = np.sqrt(stiff.info["kp"] / np.min(stiff.info["m_eff"]))
+    assert omega * 5e-3 > robot.WELD_OMEGA_DT and stiff.info["weld_dt_s"] == pytest.approx(robot.SERVO_PERIOD_S)
 
 
 def test_an_open_loop_command_is_rolled_out_to_the_bit_of_the_stepping_loop(gantry, monkeypatch):

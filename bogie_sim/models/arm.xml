@@ -122,6 +122,12 @@
     <position name="elbow_servo" class="arm" joint="elbow_motor" kv="179"/>
   </actuator>
 
+  <!-- The torch tip in the world: what bogie_sim.robot.servo records, read from a rollout
+       without re-running the kinematics of every recorded state. -->
+  <sensor>
+    <framepos name="torch_tip_pos" objtype="site" objname="torch_tip"/>
+  </sensor>
+
   <!-- Folded back beside the pedestal, out of the fixed camera's view: the tip
        at (-0.3, -0.45) m, elbow "up" (bent 136.8 degrees clockwise), the
        upper arm pointing away from the table. qpos order: shoulder_motor,

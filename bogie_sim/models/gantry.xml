@@ -119,6 +119,12 @@
     <position name="y_servo" class="gantry" joint="y_motor" kv="1449.1"/>
   </actuator>
 
+  <!-- The torch tip in the world: what bogie_sim.robot.servo records, read from a rollout
+       without re-running the kinematics of every recorded state. -->
+  <sensor>
+    <framepos name="torch_tip_pos" objtype="site" objname="torch_tip"/>
+  </sensor>
+
   <!-- Parked out of the fixed camera's view: the bridge at y = -0.4 m and the
        torch at the -x end, where the planner starts the weld. -->
   <keyframe>

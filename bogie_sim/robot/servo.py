@@ -25,7 +25,11 @@ planned weld with the robot of ``models/gantry.xml`` or ``models/arm.xml``:
    the stiff gains are stable at a 1 ms step. The approach and the retract,
    which no metric reads, are stepped at up to the record period
    (:func:`transit_stride`): a third fewer steps for a weld of the paper's
-   length, the weld itself unchanged to a few micrometres. The damping acts on the true
+   length, the weld itself unchanged to a few micrometres. A drive train
+   without play, friction or encoder (the default robot) is a linear loop:
+   its weld is stepped at up to the record period as well
+   (:func:`weld_stride`, within :func:`weld_step_error_mm`, 0.04 mm for the
+   gantry, measured under a micrometre on the paper's tests). The damping acts on the true
    motor velocity (a tachometer / high-resolution velocity observer), not on
    a differentiated quantised position.
    ``kv = 2 damping_ratio sqrt(kp m_eff)``, ``m_eff`` the inertia the motor
@@ -91,6 +95,8 @@ __all__ = [
     "home_joints",
     "SERVO_PERIOD_S",
     "SETTLE_S",
+    "weld_stride",
+    "weld_step_error_mm",
 ]
 
 # Servo rate of an industrial drive's position loop (1 kHz) and the physics
@@ -112,6 +118,12 @@ JOINT_MOVE_SAMPLES = 256
 # damping implicit is stable below 2, and at 0.5 the servo's response to a
 # ramp is still within a few per cent of the continuous one.
 TRANSIT_OMEGA_DT = 0.5
+# The weld of a stiff, frictionless drive train (no play, friction or encoder) is stepped coarser than the
+# servo's 1 kHz too, at up to the record period: the largest ``omega_n dt`` of that step (see
+# :func:`weld_stride`). A linear servo's ramp lag is exact at any step (``kp e = kv v`` holds between the
+# steps of semi-implicit Euler as in continuous time), and its transients differ by at most
+# ``a_max dt / omega_n`` (:func:`weld_step_error_mm`): 0.04 mm at 5 ms for the paper's gantry.
+WELD_OMEGA_DT = 0.3
 # Without an encoder the servo's command does not depend on the state: it is stepped by
 # ``mujoco.rollout`` (C) instead of a Python loop of ``mj_step`` (a third of the loop's time).
 OPEN_LOOP_ROLLOUT = True
@@ -546,7 +558,7 @@ def _prepare_model(model: mujoco.MjModel, config: RobotConfig, axes, gains, dt) 
 def transit_stride(gains: dict, dt: float, every: int) -> int:
     """Servo ticks per physics step on the approach and the retract: the largest divisor of ``every`` allowed.
 
-    Physics needs 1 kHz on the weld: the drive train's play is a tendon
+    Physics needs 1 kHz on the weld of a drive train with play or friction: the play is a tendon
     limit with a 2 ms time constant (models/gantry.xml), and MuJoCo softens
     any constraint to at least twice the step, so a 2 ms step halves the
     drive train's stiffness there (measured: 0.16 mm more torch error with
@@ -561,6 +573,40 @@ def transit_stride(gains: dict, dt: float, every: int) -> int:
         if every % stride == 0 and omega * stride * dt <= TRANSIT_OMEGA_DT:
             return stride
     return 1
+
+
+def weld_stride(gains: dict, dt: float, every: int) -> int:
+    """Servo ticks per physics step on the weld and its dwells: the largest divisor of ``every`` allowed.
+
+    1 (the servo's own 1 kHz) when the drive train has play, friction or an
+    encoder: the play and the guides' friction are constraints with a 2 ms
+    time constant that switch (take up, stick, slip) along the weld, and the
+    encoder's count closes the loop at the servo rate (see
+    :func:`transit_stride`). Without them the servo is a linear PD loop
+    whose drive train holds together: coarser steps leave its steady ramp
+    lag exact and change its transients by at most
+    :func:`weld_step_error_mm`, as long as the stiffest axis'
+    ``omega_n dt`` stays within :data:`WELD_OMEGA_DT`.
+    """
+    if np.any(gains["backlash"] > 0.0) or np.any(gains["friction"] > 0.0) or np.any(gains["encoder"] > 0.0):
+        return 1
+    omega = math.sqrt(gains["kp"] / float(np.min(gains["m_eff"])))
+    for stride in range(every, 0, -1):
+        if every % stride == 0 and omega * stride * dt <= WELD_OMEGA_DT:
+            return stride
+    return 1
+
+
+def weld_step_error_mm(gains: dict, accel_mm_s2: float, step_s: float) -> float:
+    """Bound on how far a weld stepped at ``step_s`` strays from the 1 kHz one, mm: ``a_max dt / omega_n``.
+
+    The servo's following error obeys ``e'' + 2 zeta omega e' + omega^2 e = -r''``
+    with ``|r''| <= a_max`` (the profile's acceleration limit): its transient
+    is at most ``a_max / omega^2``, and first-order steps err on it by
+    ``omega dt`` of that. The slowest axis (the smallest ``omega_n``) bounds it.
+    """
+    omega = math.sqrt(gains["kp"] / float(np.max(gains["m_eff"])))
+    return float(accel_mm_s2 * step_s / omega)
 
 
 def _check_warnings(data: mujoco.MjData) -> None:
@@ -640,7 +686,8 @@ def execute(model: mujoco.MjModel, path, config: RobotConfig, rng=None, *,
     ticks = np.arange(0, len(command), every)
     actual = np.empty((len(ticks), 2))
     stride = transit_stride(gains, dt, every)
-    segments = _segments(motion.phase, every, stride)
+    weld = weld_stride(gains, dt, every)
+    segments = _segments(motion.phase, every, stride, weld)
     _run_servo(sim, data, axes, command, gains["encoder"], phase_enc, site, every, actual, segments, dt)
     _check_warnings(data)
 
@@ -650,29 +697,32 @@ def execute(model: mujoco.MjModel, path, config: RobotConfig, rng=None, *,
         welding=motion.welding[ticks].copy(), phase=motion.phase[ticks].copy(),
         info={"kind": kin.kind, "kp": gains["kp"], "kv": gains["kv"].tolist(),
               "m_eff": gains["m_eff"].tolist(), "dt_s": dt, "transit_dt_s": stride * dt,
+              "weld_dt_s": weld * dt,
               "steps": int(sum(len(range(*segment)) for segment in segments)), "ticks": int(len(command)),
               "record_every": every, "sim_time_s": float(len(command) * dt), "wall_s": wall,
               "velocity_feedforward": bool(velocity_feedforward)},
     )
 
 
-def _segments(phase: np.ndarray, every: int, stride: int) -> list[tuple[int, int, int]]:
-    """``(start, stop, stride)`` tick ranges: the approach and the retract at ``stride``, the rest at every tick.
+def _segments(phase: np.ndarray, every: int, stride: int, weld: int = 1) -> list[tuple[int, int, int]]:
+    """``(start, stop, stride)`` tick ranges: the approach and the retract at ``stride``, the rest at ``weld``.
 
     The boundaries are rounded up to a recorded tick, so each coarse step
-    starts on a multiple of ``stride`` (a divisor of ``every``) and every
+    starts on a multiple of its stride (a divisor of ``every``) and every
     recorded tick starts a step.
     """
     count = len(phase)
-    if stride <= 1:
+    if stride <= 1 and weld <= 1:
         return [(0, count, 1)]
+    if stride == weld:
+        return [(0, count, stride)]
     not_approach = np.flatnonzero(phase != APPROACH)
     retract = np.flatnonzero(phase == RETRACT)
     fine_start = int(not_approach[0]) if len(not_approach) else count
     fine_stop = int(retract[0]) if len(retract) else count
     fine_start = min(-(-fine_start // every) * every, count)
     fine_stop = max(min(-(-fine_stop // every) * every, count), fine_start)
-    return [(0, fine_start, stride), (fine_start, fine_stop, 1), (fine_stop, count, stride)]
+    return [(0, fine_start, stride), (fine_start, fine_stop, weld), (fine_stop, count, stride)]
 
 
 def _run_servo(sim, data, axes, command, encoder, phase, site, every, out, segments, dt) -> None:
@@ -720,12 +770,24 @@ def _run_servo(sim, data, axes, command, encoder, phase, site, every, out, segme
     sim.opt.timestep = dt
 
 
+def _tip_sensor(sim: mujoco.MjModel, site: int) -> int | None:
+    """Where the ``torch_tip_pos`` sensor (the tip's world position) starts in ``sensordata``; None without it."""
+    sensor = _id(sim, mujoco.mjtObj.mjOBJ_SENSOR, "torch_tip_pos")
+    if (sensor < 0 or sim.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_FRAMEPOS
+            or sim.sensor_objid[sensor] != site or sim.sensor_refid[sensor] >= 0
+            or sim.sensor_noise[sensor] != 0.0 or sim.sensor_cutoff[sensor] != 0.0):
+        return None
+    return int(sim.sensor_adr[sensor])
+
+
 def _rollout_segments(sim, data, axes, command, site, every, out, segments, dt) -> None:
     """:func:`_run_servo` without an encoder: each segment one ``mujoco.rollout`` call, the tip from the states.
 
-    The rollout returns the state after each step; the tip recorded at tick
-    ``k`` is that of the state the step of tick ``k`` starts from (the one
-    before it), put through MuJoCo's kinematics as ``mj_step`` does.
+    The tip recorded at tick ``k`` is that of the state the step of tick
+    ``k`` starts from: the model's ``torch_tip_pos`` sensor, which
+    ``mj_step`` computes from that state before it integrates (the rollout
+    returns it per step); in a model without it, the rollout's state before
+    the step put through MuJoCo's kinematics, as ``mj_step`` does.
     """
     from mujoco import rollout
 
@@ -733,6 +795,7 @@ def _rollout_segments(sim, data, axes, command, site, every, out, segments, dt) 
     state = np.empty(mujoco.mj_stateSize(sim, spec))
     qpos_at = 1  # the state vector: time, then qpos
     scratch = mujoco.MjData(sim)
+    sensor = _tip_sensor(sim, site)
     row = 0
     for start, stop, stride in segments:
         ticks = np.arange(start, stop, stride)
@@ -744,10 +807,16 @@ def _rollout_segments(sim, data, axes, command, site, every, out, segments, dt) 
         control[:, axes[1].actuator] = command[ticks, 1]
         mujoco.mj_getState(sim, data, state, spec)
         # The solver's warm start carries over, as it does from one mj_step to the next.
-        after, _ = rollout.rollout(sim, data, state[None], control[None],
-                                   initial_warmstart=data.qacc_warmstart[None].copy())
+        after, sensed = rollout.rollout(sim, data, state[None], control[None],
+                                        initial_warmstart=data.qacc_warmstart[None].copy())
+        recorded = np.flatnonzero(ticks % every == 0)
+        if sensor is not None:
+            out[row:row + len(recorded)] = sensed[0, recorded, sensor:sensor + 2]
+            row += len(recorded)
+            _check_warnings(data)
+            continue
         before = np.concatenate([state[None], after[0, :-1]])
-        for index in np.flatnonzero(ticks % every == 0):
+        for index in recorded:
             scratch.qpos[:] = before[index, qpos_at:qpos_at + sim.nq]
             mujoco.mj_kinematics(sim, scratch)
             out[row] = scratch.site_xpos[site, :2]
