@@ -237,6 +237,41 @@ disc_above(double elevation, double horizon_angle, double radius)
     return 0.5 + (u * sqrt(1.0 - u * u) + asin(u)) / M_PI;
 }
 
+/* shading.shadow_visibility for one point ``p``: the fraction of the lamp's disc (unit direction ``l`` from the
+ * point, ``lamp_distance`` metres away, ``radius`` its angular radius) that the height field leaves in view. */
+static float
+disc_visibility(const Field *f, const double *p, const double *l, double lamp_distance, double radius)
+{
+    double lx = l[0], ly = l[1], lz = l[2];
+    double horizontal = sqrt(lx * lx + ly * ly);
+    if (horizontal < 1e-9) return 1.0f; /* the lamp straight above: nothing overhangs */
+    double ux = lx / horizontal, uy = ly / horizontal;
+    double elevation = atan2(lz, horizontal);
+    double low = elevation - radius;
+    double lowest = tan(low > -1.5 ? low : -1.5);
+    double highest = elevation + radius >= 0.5 * M_PI - 1e-9 ? INFINITY : tan(elevation + radius);
+    double reach = lamp_distance * horizontal; /* no occluder beyond the lamp */
+    /* Start one cell out, a little above the surface (no self-shadowing). */
+    double cell = f->cell;
+    double s = 1.0 * cell;
+    double z0 = p[2] + 0.5 * cell;
+    double best = -INFINITY;
+    npy_intp row, col;
+    while (s < reach) {
+        if (!cell_of(f, p[0] + s * ux, p[1] + s * uy, &row, &col)) break;
+        double rise = ((double)f->heights[row * f->cols + col] - z0) / s;
+        if (rise > best) {
+            best = rise;
+            if (best >= highest) break; /* the whole disc is hidden */
+        }
+        npy_intp index = next_level(f, z0 + s * lowest);
+        if (index < 0) break; /* above everything: nothing can rise into the disc any more */
+        double skip = (double)f->distances[(index * f->rows + row) * f->cols + col] - 0.75 * cell;
+        s += skip > 0.5 * cell ? skip : 0.5 * cell;
+    }
+    return best > lowest ? (float)disc_above(elevation, atan(best), radius) : 1.0f;
+}
+
 static PyObject *
 visibility(PyObject *self, PyObject *args)
 {
@@ -263,36 +298,116 @@ visibility(PyObject *self, PyObject *args)
     const double *lamp_distance = data[0], *angular_radius = data[1];
     float *o = data[2];
     Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++)
+        o[i] = disc_visibility(&f, p + 3 * i, l + 3 * i, lamp_distance[i], angular_radius[i]);
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* The columns of shade()'s lamp table (shading.lamp_table), one row per lamp. */
+enum { L_POS = 0, L_DIR = 3, L_DIRECTIONAL = 6, L_DIFFUSE = 7, L_SPECULAR = 10, L_ATTENUATION = 13, L_COS_CUTOFF = 16,
+       L_EXPONENT = 17, L_CASTSHADOW = 18, L_RADIUS = 19, L_ANY_SPECULAR = 20, L_COLUMNS = 21 };
+
+static inline double
+clip01(double x)
+{
+    return x < 0.0 ? 0.0 : x > 1.0 ? 1.0 : x;
+}
+
+/* shading.shade, point by point: the ambient sky and every lamp (its fall-off, cone, facing, shadow over the
+ * height field and Phong highlight) in float64, the colours in float32, in the NumPy version's order of
+ * operations (tests/shading_reference.py). */
+static PyObject *
+shade(PyObject *self, PyObject *args)
+{
+    PyObject *oalbedo, *opoints, *onormals, *osky, *ospecular, *oshininess, *oambient, *ocamera, *olamps;
+    PyObject *oheights, *olevels, *odistances, *oout;
+    double origin_x, origin_y, cell;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOdddO:shade", &oalbedo, &opoints, &onormals, &osky, &ospecular,
+                          &oshininess, &oambient, &ocamera, &olamps, &oheights, &olevels, &odistances, &origin_x,
+                          &origin_y, &cell, &oout))
+        return NULL;
+    const char *func = "shade";
+    PyArrayObject *albedo = array_arg(func, "albedo", oalbedo, NPY_FLOAT32, 2, -1, 3, 0);
+    if (!albedo) return NULL;
+    npy_intp n = PyArray_DIM(albedo, 0);
+    PyArrayObject *points = array_arg(func, "points", opoints, NPY_FLOAT64, 2, n, 3, 0);
+    PyArrayObject *normals = points ? array_arg(func, "normals", onormals, NPY_FLOAT64, 2, n, 3, 0) : NULL;
+    PyArrayObject *ambient = normals ? array_arg(func, "ambient", oambient, NPY_FLOAT32, 1, 3, -1, 0) : NULL;
+    PyArrayObject *camera = ambient ? array_arg(func, "camera_pos", ocamera, NPY_FLOAT64, 1, 3, -1, 0) : NULL;
+    PyArrayObject *lamps = camera ? array_arg(func, "lamps", olamps, NPY_FLOAT64, 2, -1, L_COLUMNS, 0) : NULL;
+    PyArrayObject *out = lamps ? array_arg(func, "out", oout, NPY_FLOAT32, 2, n, 3, 1) : NULL;
+    if (!out) return NULL;
+    const char *names[] = {"sky", "specular", "shininess"};
+    PyObject *objs[] = {osky, ospecular, oshininess};
+    const int types[] = {NPY_FLOAT32, NPY_FLOAT32, NPY_FLOAT32};
+    void *data[3];
+    for (int k = 0; k < 3; k++) {
+        PyArrayObject *a = array_arg(func, names[k], objs[k], types[k], 1, n, -1, 0);
+        if (!a) return NULL;
+        data[k] = PyArray_DATA(a);
+    }
+    Field f;
+    if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
+    const float *a = PyArray_DATA(albedo), *sky = data[0], *specular = data[1], *shininess = data[2];
+    const float *amb = PyArray_DATA(ambient);
+    const double *p = PyArray_DATA(points), *nrm = PyArray_DATA(normals), *cam = PyArray_DATA(camera);
+    const double *table = PyArray_DATA(lamps);
+    npy_intp nlamps = PyArray_DIM(lamps, 0);
+    float *o = PyArray_DATA(out);
+    Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = 0; i < n; i++) {
-        o[i] = 1.0f;
-        double lx = l[3 * i], ly = l[3 * i + 1], lz = l[3 * i + 2];
-        double horizontal = sqrt(lx * lx + ly * ly);
-        if (horizontal < 1e-9) continue; /* the lamp straight above: nothing overhangs */
-        double ux = lx / horizontal, uy = ly / horizontal;
-        double elevation = atan2(lz, horizontal);
-        double radius = angular_radius[i];
-        double low = elevation - radius;
-        double lowest = tan(low > -1.5 ? low : -1.5);
-        double highest = elevation + radius >= 0.5 * M_PI - 1e-9 ? INFINITY : tan(elevation + radius);
-        double reach = lamp_distance[i] * horizontal; /* no occluder beyond the lamp */
-        /* Start one cell out, a little above the surface (no self-shadowing). */
-        double s = 1.0 * cell;
-        double z0 = p[3 * i + 2] + 0.5 * cell;
-        double best = -INFINITY;
-        npy_intp row, col;
-        while (s < reach) {
-            if (!cell_of(&f, p[3 * i] + s * ux, p[3 * i + 1] + s * uy, &row, &col)) break;
-            double rise = ((double)f.heights[row * f.cols + col] - z0) / s;
-            if (rise > best) {
-                best = rise;
-                if (best >= highest) break; /* the whole disc is hidden */
+        const double *pi = p + 3 * i, *ni = nrm + 3 * i;
+        float diffuse[3], highlight[3] = {0.0f, 0.0f, 0.0f};
+        for (int c = 0; c < 3; c++) diffuse[c] = amb[c] * sky[i];
+        double view[3] = {cam[0] - pi[0], cam[1] - pi[1], cam[2] - pi[2]};
+        double length = sqrt((view[0] * view[0] + view[1] * view[1]) + view[2] * view[2]);
+        if (!(length >= 1e-12)) length = 1e-12;
+        for (int c = 0; c < 3; c++) view[c] /= length;
+        double exponent = 128.0 * (double)shininess[i];
+        for (npy_intp k = 0; k < nlamps; k++) {
+            const double *lamp = table + k * L_COLUMNS;
+            double to_lamp[3], strength, distance = INFINITY, reach;
+            if (lamp[L_DIRECTIONAL] != 0.0) {
+                for (int c = 0; c < 3; c++) to_lamp[c] = -lamp[L_DIR + c];
+                strength = 1.0;
+                double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
+                reach = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
             }
-            npy_intp index = next_level(&f, z0 + s * lowest);
-            if (index < 0) break; /* above everything: nothing can rise into the disc any more */
-            double skip = (double)f.distances[(index * f.rows + row) * f.cols + col] - 0.75 * cell;
-            s += skip > 0.5 * cell ? skip : 0.5 * cell;
+            else {
+                double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
+                distance = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+                reach = distance;
+                double safe = distance >= 1e-12 ? distance : 1e-12;
+                for (int c = 0; c < 3; c++) to_lamp[c] = d[c] / safe;
+                double fall = (lamp[L_ATTENUATION] + lamp[L_ATTENUATION + 1] * distance)
+                              + lamp[L_ATTENUATION + 2] * (distance * distance);
+                strength = 1.0 / (fall >= 1e-12 ? fall : 1e-12);
+                double cos_cone = -((to_lamp[0] * lamp[L_DIR] + to_lamp[1] * lamp[L_DIR + 1])
+                                    + to_lamp[2] * lamp[L_DIR + 2]);
+                strength *= cos_cone >= lamp[L_COS_CUTOFF] ? pow(clip01(cos_cone), lamp[L_EXPONENT]) : 0.0;
+            }
+            double facing = (ni[0] * to_lamp[0] + ni[2] * to_lamp[2]) + ni[1] * to_lamp[1];
+            int lit = facing > 0.0 && strength > 0.0;
+            if (!lit) continue; /* no light, no highlight */
+            if (lamp[L_CASTSHADOW] != 0.0) {
+                double radius = lamp[L_RADIUS] > 0.0 ? atan2(lamp[L_RADIUS], reach >= 1e-9 ? reach : 1e-9) : 0.0;
+                strength = strength * (double)disc_visibility(&f, pi, to_lamp, distance, radius);
+            }
+            float weight = (float)(facing * strength);
+            for (int c = 0; c < 3; c++) diffuse[c] += weight * (float)lamp[L_DIFFUSE + c];
+            if (lamp[L_ANY_SPECULAR] != 0.0) {
+                double reflected[3];
+                for (int c = 0; c < 3; c++) reflected[c] = 2.0 * facing * ni[c] - to_lamp[c];
+                double cosine = clip01((reflected[0] * view[0] + reflected[2] * view[2]) + reflected[1] * view[1]);
+                double spot = strength * (double)specular[i] * pow(cosine, exponent >= 1.0 ? exponent : 1.0);
+                for (int c = 0; c < 3; c++) highlight[c] += (float)spot * (float)lamp[L_SPECULAR + c];
+            }
         }
-        if (best > lowest) o[i] = (float)disc_above(elevation, atan(best), radius);
+        const float *ai = a + 3 * i;
+        float lit_colour[3];
+        for (int c = 0; c < 3; c++) lit_colour[c] = ai[c] * diffuse[c] + highlight[c];
+        for (int c = 0; c < 3; c++) o[3 * i + c] = lit_colour[c]; /* out may be albedo: written last */
     }
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
@@ -307,6 +422,10 @@ static PyMethodDef methods[] = {
      "visibility(points, to_lamp, lamp_distance, angular_radius, heights, levels, distances, origin_x, origin_y, "
      "cell, out): the fraction of each point's lamp disc over the height field (shading.shadow_visibility) "
      "into out float32 (N,)."},
+    {"shade", shade, METH_VARARGS,
+     "shade(albedo, points, normals, sky, specular, shininess, ambient, camera_pos, lamps, heights, levels, "
+     "distances, origin_x, origin_y, cell, out): shading.shade (the ambient sky and every lamp of the lamp table, "
+     "shadows over the height field) into out float32 (N, 3), which may be albedo."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["view_factors", "visibility", "set_threads", "threads"]
+__all__ = ["view_factors", "visibility", "shade", "set_threads", "threads"]
 
 try:
     from bogie_sim.world import _raster
@@ -103,3 +103,33 @@ def visibility(points: np.ndarray, to_lamp: np.ndarray, lamp_distance: np.ndarra
                  np.ascontiguousarray(angular_radius, dtype=np.float64)]
     out = np.empty(len(per_point[0]), np.float32)
     return _split(_raster.visibility, per_point, _field(field), out)
+
+
+def shade(albedo: np.ndarray, points: np.ndarray, normals: np.ndarray, sky: np.ndarray, ambient: np.ndarray,
+          lamps: np.ndarray, camera_pos: np.ndarray, specular: np.ndarray, shininess: np.ndarray, field,
+          out: np.ndarray | None = None) -> np.ndarray:
+    """Each point lit by the sky and the lamps, float32 (N, 3): the kernel behind :func:`shading.shade`.
+
+    Parameters
+    ----------
+    albedo : ndarray, shape (N, 3), float32
+    points, normals : ndarray, shape (N, 3), float64
+    sky, specular, shininess : ndarray, shape (N,), float32
+    ambient : ndarray, shape (3,), float32
+    lamps : ndarray, shape (L, 21), float64
+        :func:`shading.lamp_table`.
+    camera_pos : ndarray, shape (3,), float64
+    field : HeightField
+    out : ndarray, shape (N, 3), float32, optional
+        May be ``albedo`` (each point's albedo is read before its colour is written).
+    """
+    albedo = np.ascontiguousarray(albedo, dtype=np.float32)
+    per_point = [albedo, np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(normals, dtype=np.float64),
+                 np.ascontiguousarray(sky, dtype=np.float32), np.ascontiguousarray(specular, dtype=np.float32),
+                 np.ascontiguousarray(shininess, dtype=np.float32)]
+    if out is None:
+        out = np.empty_like(albedo)
+    shared = (np.ascontiguousarray(ambient, dtype=np.float32), np.ascontiguousarray(camera_pos, dtype=np.float64),
+              np.ascontiguousarray(lamps, dtype=np.float64), *_field(field))
+
+    return _split(_raster.shade, per_point, shared, out)

@@ -132,11 +132,6 @@ def _render_pass(scene: Scene, renderer, data, cam_id: int, lamps: bool = True,
         model.vis.headlight.ambient[:] = saved_ambient
 
 
-#: Points shaded at a time (:func:`_deferred`): a chunk's temporaries (a dozen (N, 3) float64 arrays per lamp)
-#: are 10 MB at this size.
-SHADE_CHUNK = 1 << 15
-
-
 def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_ids) -> np.ndarray:
     """The ``deferred`` backend: MuJoCo's albedo, lit per pixel by :func:`bogie_sim.world.shading.shade`."""
     model = scene.model
@@ -167,13 +162,9 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     del material, has_material
     camera_pos = -canvas.R.T @ canvas.t
     lamps = scene_lamps(model, data)
-    # A chunk of points at a time: each point is lit alone, and a whole 1280x960 frame's
-    # temporaries at once (a dozen (N, 3) float64 arrays per lamp) would double a worker's peak memory.
-    # Each chunk's light replaces its albedo in place.
-    for chunk in range(0, len(points), SHADE_CHUNK):
-        part = slice(chunk, chunk + SHADE_CHUNK)
-        colour[part] = shade(colour[part], points[part], normals[part], sky[part], model.vis.headlight.ambient, lamps,
-                             camera_pos, specular[part], shininess[part], field)
+    # Each point is lit alone (in C, no per-lamp temporaries): its light replaces its albedo in place.
+    shade(colour, points, normals, sky, model.vis.headlight.ambient, lamps, camera_pos, specular, shininess, field,
+          out=colour)
     del points, normals, sky, specular, shininess
     rgb[surface] = colour
     del colour

@@ -33,7 +33,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["Lamp", "scene_lamps", "shade", "shadow_visibility"]
+__all__ = ["Lamp", "scene_lamps", "lamp_table", "shade", "shadow_visibility"]
 
 
 class Lamp:
@@ -104,6 +104,19 @@ def shadow_visibility(points: np.ndarray, lamp: Lamp, field) -> np.ndarray:
     return raster.visibility(points, to_lamp, distance, angular, field)
 
 
+def lamp_table(lamps: list[Lamp]) -> np.ndarray:
+    """The lamps as the C shader reads them: one float64 row each (the columns of ``_raster.c``'s ``L_*``)."""
+    table = np.zeros((len(lamps), 21))
+    for row, lamp in zip(table, lamps):
+        row[0:3], row[3:6], row[6] = lamp.pos, lamp.direction, float(lamp.directional)
+        row[7:10], row[10:13], row[13:16] = lamp.diffuse, lamp.specular, lamp.attenuation
+        # The cone's edge as NumPy computes it, so that a point on it is inside or out as before.
+        row[16] = np.cos(np.deg2rad(lamp.cutoff_deg))
+        row[17], row[18], row[19] = lamp.exponent, float(lamp.castshadow), lamp.radius_m
+        row[20] = float(np.any(lamp.specular > 0))
+    return table
+
+
 def shade(
     albedo: np.ndarray,
     points: np.ndarray,
@@ -115,8 +128,15 @@ def shade(
     specular: np.ndarray,
     shininess: np.ndarray,
     field,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Linear RGB of each point lit by the ambient sky and the lamps (module docstring).
+
+    Each point is lit alone, in C (:func:`bogie_sim.world.raster.shade`):
+    per point and lamp the fall-off, cone, facing, the disc's visibility
+    over the height field (:func:`shadow_visibility`'s march) and the
+    highlight, with no per-lamp (N, 3) temporaries; the NumPy original is
+    tests/shading_reference.py, and the two agree to float32 rounding.
 
     Parameters
     ----------
@@ -135,41 +155,15 @@ def shade(
         The material's (MuJoCo convention, in [0, 1]).
     field : HeightField
         For shadows.
+    out : ndarray, shape (N, 3), float32, optional
+        Where to write the result; may be ``albedo`` itself.
 
     Returns
     -------
     ndarray, shape (N, 3), float32
         Not clipped.
     """
-    diffuse = np.asarray(ambient, dtype=np.float32)[None, :] * sky[:, None].astype(np.float32)
-    highlight = np.zeros_like(albedo, dtype=np.float32)
-    view = camera_pos[None, :] - points
-    view /= np.maximum(np.linalg.norm(view, axis=1, keepdims=True), 1e-12)
-    exponent = 128.0 * np.asarray(shininess, dtype=float)
-    for lamp in lamps:
-        if lamp.directional:
-            to_lamp = np.tile(-lamp.direction, (len(points), 1))
-            strength = np.ones(len(points))
-        else:
-            offset = lamp.pos - points
-            distance = np.linalg.norm(offset, axis=1)
-            to_lamp = offset / np.maximum(distance, 1e-12)[:, None]
-            c0, c1, c2 = lamp.attenuation
-            strength = 1.0 / np.maximum(c0 + c1 * distance + c2 * distance**2, 1e-12)
-            cos_cone = -(to_lamp @ lamp.direction)
-            inside = cos_cone >= np.cos(np.deg2rad(lamp.cutoff_deg))
-            strength *= np.where(inside, np.clip(cos_cone, 0.0, 1.0) ** lamp.exponent, 0.0)
-        facing = np.einsum("ij,ij->i", normals, to_lamp)
-        lit = (facing > 0) & (strength > 0)
-        if lamp.castshadow and lit.any():
-            visible = np.zeros(len(points), np.float32)
-            visible[lit] = shadow_visibility(points[lit], lamp, field)
-            strength = strength * visible
-        weight = np.where(lit, facing * strength, 0.0).astype(np.float32)
-        diffuse += weight[:, None] * lamp.diffuse[None, :]
-        if np.any(lamp.specular > 0):
-            reflected = 2.0 * facing[:, None] * normals - to_lamp
-            cosine = np.clip(np.einsum("ij,ij->i", reflected, view), 0.0, 1.0)
-            spot = np.where(lit, strength * specular * cosine ** np.maximum(exponent, 1.0), 0.0)
-            highlight += spot.astype(np.float32)[:, None] * lamp.specular[None, :]
-    return albedo * diffuse + highlight
+    from bogie_sim.world import raster
+
+    return raster.shade(albedo, points, normals, sky, np.asarray(ambient, dtype=np.float32), lamp_table(lamps),
+                        np.asarray(camera_pos, dtype=np.float64), specular, shininess, field, out=out)
