@@ -132,30 +132,64 @@ def _render_pass(scene: Scene, renderer, data, cam_id: int, lamps: bool = True,
         model.vis.headlight.ambient[:] = saved_ambient
 
 
-def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_ids) -> np.ndarray:
-    """The ``deferred`` backend: MuJoCo's albedo, lit per pixel by :func:`bogie_sim.world.shading.shade`."""
-    model = scene.model
+@dataclass(frozen=True)
+class _SurfaceView:
+    """What the deferred shader reads from the geometry and the view alone, for the pixels it lights.
+
+    Which pixels see the table or a plate (``mask``), their world points,
+    normals, sky view factors and geoms: the same for every light and finish
+    of one workpiece, seed and view, so an appearance sweep computes them once
+    (:meth:`Scene.kept_for_view`). Read only.
+    """
+
+    mask: np.ndarray  # (H, W) bool
+    points: np.ndarray  # (N, 3) float64, metres
+    normals: np.ndarray  # (N, 3) float64
+    sky: np.ndarray  # (N,) float32
+    geoms: np.ndarray  # (N,) geom ids
+
+
+def _surface_view(scene: Scene, canvas, depth, labels, geom_ids) -> _SurfaceView:
     field = scene.height_field()
-    surface = np.isin(labels, (LABELS["table"], LABELS["core"], LABELS["platband"])) & np.isfinite(depth)
-    # MuJoCo's own lighting only where the height field does not reach (robot, background).
-    if (~surface & np.isfinite(depth)).any():
-        rgb = _render_pass(scene, renderer, data, cam_id).astype(np.float32) / 255.0
-    else:
-        rgb = np.zeros((*depth.shape, 3), np.float32)
-    albedo = _render_pass(scene, renderer, data, cam_id, lamps=False, ambient=(1.0, 1.0, 1.0))
-    colour = albedo[surface].astype(np.float32) / 255.0
-    del albedo
+    mask = np.isin(labels, (LABELS["table"], LABELS["core"], LABELS["platband"])) & np.isfinite(depth)
     # The big per-pixel arrays are dropped as soon as they are used: a 1280x960 frame's (H, W, 3)
     # float64 points alone are 30 MB, and a worker's peak memory is the sum of what is alive at once.
     every_point = pixel_points(canvas, depth)
     if scene.config.render.ambient_occlusion:
-        sky = _sky(scene, canvas, depth, every_point)[surface]
+        sky = _sky(scene, canvas, depth, every_point)[mask]
     else:
-        sky = np.ones(len(colour), np.float32)
-    points = every_point[surface]
+        sky = np.ones(int(mask.sum()), np.float32)
+    points = every_point[mask]
     del every_point
     normals = surface_normals(points, field)
-    material = model.geom_matid[geom_ids[surface]]
+    view = _SurfaceView(mask, points, normals, sky, geom_ids[mask])
+    for array in (view.mask, view.points, view.normals, view.sky, view.geoms):
+        array.flags.writeable = False
+    return view
+
+
+def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_ids, digest=()) -> np.ndarray:
+    """The ``deferred`` backend: MuJoCo's albedo, lit per pixel by :func:`bogie_sim.world.shading.shade`.
+
+    ``digest``: the geometry's (:func:`_geometry_digest`), which decides the
+    labels and geoms the kept surface view was made from.
+    """
+    model = scene.model
+    field = scene.height_field()
+    options = scene.config.render
+    surface = scene.kept_for_view("deferred_surface", canvas, depth,
+                                  lambda: _surface_view(scene, canvas, depth, labels, geom_ids),
+                                  scene.height_field_key, options.ambient_occlusion, options.occlusion_azimuths,
+                                  *digest)
+    # MuJoCo's own lighting only where the height field does not reach (robot, background).
+    if (~surface.mask & np.isfinite(depth)).any():
+        rgb = _render_pass(scene, renderer, data, cam_id)
+    else:
+        rgb = np.zeros((*depth.shape, 3), np.uint8)
+    albedo = _render_pass(scene, renderer, data, cam_id, lamps=False, ambient=(1.0, 1.0, 1.0))
+    colour = albedo[surface.mask].astype(np.float32) / 255.0
+    del albedo
+    material = model.geom_matid[surface.geoms]
     has_material = material >= 0
     specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
     shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
@@ -163,16 +197,16 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     camera_pos = -canvas.R.T @ canvas.t
     lamps = scene_lamps(model, data)
     # Each point is lit alone (in C, no per-lamp temporaries): its light replaces its albedo in place.
-    shade(colour, points, normals, sky, model.vis.headlight.ambient, lamps, camera_pos, specular, shininess, field,
-          out=colour)
-    del points, normals, sky, specular, shininess
-    rgb[surface] = colour
-    del colour
-    # rint(rgb * 255) clipped to 8 bits, in place (the same float32 operations as out of place).
-    np.multiply(rgb, np.float32(255.0), out=rgb)
-    np.rint(rgb, out=rgb)
-    np.clip(rgb, 0, 255, out=rgb)
-    return rgb.astype(np.uint8)
+    shade(colour, surface.points, surface.normals, surface.sky, model.vis.headlight.ambient, lamps, camera_pos,
+          specular, shininess, field, out=colour)
+    del specular, shininess
+    # rint(colour * 255) clipped to 8 bits, in place. MuJoCo's own pixels stay as rendered: through
+    # float32 (x / 255 * 255, rounded) they came back to the same byte.
+    np.multiply(colour, np.float32(255.0), out=colour)
+    np.rint(colour, out=colour)
+    np.clip(colour, 0, 255, out=colour)
+    rgb[surface.mask] = colour.astype(np.uint8)
+    return rgb
 
 
 def _sky(scene: Scene, canvas, depth: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
@@ -439,7 +473,7 @@ def capture(
     canvas = scene_camera.canvas_at(*pose)
     options = scene.config.render
     if options.backend == "deferred":
-        rgb = _deferred(scene, renderer, data, cam_id, canvas, depth, labels, geom_ids)
+        rgb = _deferred(scene, renderer, data, cam_id, canvas, depth, labels, geom_ids, digest)
     else:
         rgb = _render_pass(scene, renderer, data, cam_id)
         if options.ambient_occlusion and np.any(model.vis.headlight.ambient > 0):
