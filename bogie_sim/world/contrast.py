@@ -60,12 +60,13 @@ def _distance_to(mask: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 3)
 
 
-def _pair(values: np.ndarray, a: np.ndarray, b: np.ndarray, prefix: str) -> dict:
-    out: dict = {f"{prefix}_pixels": [int(a.sum()), int(b.sum())]}
-    if not a.any() or not b.any():
+def _pair(a: np.ndarray, b: np.ndarray, prefix: str) -> dict:
+    """The contrast of two regions from their pixels' grey values (1-D each)."""
+    out: dict = {f"{prefix}_pixels": [int(len(a)), int(len(b))]}
+    if not len(a) or not len(b):
         return out | {f"{prefix}_{k}": None for k in ("mean_grey", "michelson", "rms", "separability")}
-    mean_a, mean_b = float(values[a].mean()), float(values[b].mean())
-    var_a, var_b = float(values[a].var()), float(values[b].var())
+    mean_a, mean_b = float(a.mean()), float(b.mean())
+    var_a, var_b = float(a.var()), float(b.var())
     step = abs(mean_a - mean_b)
     pooled = np.sqrt(0.5 * (var_a + var_b))
     middle = 0.5 * (mean_a + mean_b)
@@ -75,6 +76,55 @@ def _pair(values: np.ndarray, a: np.ndarray, b: np.ndarray, prefix: str) -> dict
         f"{prefix}_rms": float(np.sqrt(pooled**2 + 0.25 * step**2) / middle) if middle > 0 else None,
         f"{prefix}_separability": float(step / pooled) if pooled > 0 else None,
     }
+
+
+def _regions(labels: np.ndarray, coverage: np.ndarray | None, band: int) -> dict:
+    """The compared regions (module docstring) as flat pixel indices, in row-major order: the labels' alone.
+
+    A pair of region names per measure: ``plate_table``, ``seam_plate``, ``plate_plate``.
+    """
+    plate = np.isin(labels, (LABELS["core"], LABELS["platband"]))
+    table = labels == LABELS["table"]
+    gap = labels == LABELS["gap"]
+    seam = gap & (coverage >= 0.5) if coverage is not None and (gap & (coverage >= 0.5)).any() else gap
+
+    # "Clean" pixels: no other label within EDGE_PX.
+    kernel = np.ones((2 * EDGE_PX + 1, 2 * EDGE_PX + 1), np.uint8)
+    eroded = {}
+    for name, mask in (("plate", plate), ("table", table)):
+        eroded[name] = cv2.erode(mask.astype(np.uint8), kernel, borderValue=1).astype(bool)
+    near_table, near_plate, near_gap = _distance_to(table), _distance_to(plate), _distance_to(gap)
+    plate_edge = eroded["plate"] & (near_table <= band + EDGE_PX)
+    table_edge = eroded["table"] & (near_plate <= band + EDGE_PX)
+    plate_by_seam = eroded["plate"] & (near_gap <= band + EDGE_PX)
+    # The two plates beside the seam, each on its own (a butt joint of two
+    # batches, a lamp nearer one of them).
+    core = cv2.erode((labels == LABELS["core"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
+    platband = cv2.erode((labels == LABELS["platband"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
+    near = near_gap <= band + EDGE_PX
+    pairs = {"plate_table": (plate_edge, table_edge), "seam_plate": (seam, plate_by_seam),
+             "plate_plate": (core & near, platband & near)}
+    return {name: tuple(np.flatnonzero(mask) for mask in masks) for name, masks in pairs.items()}
+
+
+# The last frame's regions by a digest of its labels and gap coverage: the trials of an
+# appearance sweep (other light, finish, noise) share them, and their distance transforms
+# cost more than the rest of the measure.
+_LAST_REGIONS: list = []
+
+
+def _kept_regions(labels: np.ndarray, coverage: np.ndarray | None, band: int) -> dict:
+    import hashlib
+
+    digest = hashlib.sha256(np.ascontiguousarray(labels).tobytes())
+    digest.update(b"-" if coverage is None else np.ascontiguousarray(coverage, dtype=np.float32).tobytes())
+    key = (labels.shape, int(band), digest.hexdigest())
+    if _LAST_REGIONS and _LAST_REGIONS[0][0] == key:
+        return _LAST_REGIONS[0][1]
+    _LAST_REGIONS.clear()
+    regions = _regions(labels, coverage, band)
+    _LAST_REGIONS.append((key, regions))
+    return regions
 
 
 def measure_contrast(frame) -> dict:
@@ -96,21 +146,12 @@ def measure_contrast(frame) -> dict:
         not in the image.
     """
     labels = np.asarray(frame.labels)
-    values = grey(np.asarray(frame.rgb))
-    if labels.shape != values.shape:
-        raise ValueError(f"labels {labels.shape} and rgb {values.shape[:2]} must have the same size")
-    plate = np.isin(labels, (LABELS["core"], LABELS["platband"]))
-    table = labels == LABELS["table"]
-    gap = labels == LABELS["gap"]
+    rgb = np.asarray(frame.rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise ValueError(f"expected an RGB image of shape (H, W, 3), got shape {rgb.shape}")
+    if labels.shape != rgb.shape[:2]:
+        raise ValueError(f"labels {labels.shape} and rgb {rgb.shape[:2]} must have the same size")
     coverage = getattr(frame, "gap_coverage", None)
-    seam = gap & (coverage >= 0.5) if coverage is not None and (gap & (coverage >= 0.5)).any() else gap
-
-    # "Clean" pixels: no other label within EDGE_PX.
-    kernel = np.ones((2 * EDGE_PX + 1, 2 * EDGE_PX + 1), np.uint8)
-    eroded = {}
-    for name, mask in (("plate", plate), ("table", table)):
-        eroded[name] = cv2.erode(mask.astype(np.uint8), kernel, borderValue=1).astype(bool)
-    near_table, near_plate, near_gap = _distance_to(table), _distance_to(plate), _distance_to(gap)
 
     band = BAND_PX
     camera = getattr(frame, "camera", None)
@@ -118,18 +159,11 @@ def measure_contrast(frame) -> dict:
         footprint = camera.footprint_m(0.0)
         if np.isfinite(footprint) and footprint > 0:
             band = max(3, int(round(BAND_MM * MM / footprint)))
-    plate_edge = eroded["plate"] & (near_table <= band + EDGE_PX)
-    table_edge = eroded["table"] & (near_plate <= band + EDGE_PX)
-    plate_by_seam = eroded["plate"] & (near_gap <= band + EDGE_PX)
+    pixels = rgb.reshape(-1, 3)
     result = {"grey": "0.3 R + 0.6 G + 0.1 B", "band_px": band}
-    result |= _pair(values, plate_edge, table_edge, "plate_table")
-    result |= _pair(values, seam, plate_by_seam, "seam_plate")
-    # The two plates beside the seam, each on its own (a butt joint of two
-    # batches, a lamp nearer one of them).
-    core = cv2.erode((labels == LABELS["core"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
-    platband = cv2.erode((labels == LABELS["platband"]).astype(np.uint8), kernel, borderValue=1).astype(bool)
-    near = near_gap <= band + EDGE_PX
-    result |= _pair(values, core & near, platband & near, "plate_plate")
+    for name, (a, b) in _kept_regions(labels, coverage, band).items():
+        # The grey image (eq. 1) at the regions' pixels only: the same values as grey(rgb) there.
+        result |= _pair(grey(pixels[a][None]).ravel(), grey(pixels[b][None]).ravel(), name)
     return result | ratios(result)
 
 
