@@ -48,11 +48,11 @@ def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
             assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
             if name != "second":
                 assert scene.height_field() is field, "the same geometry's height field was made again"
-                # ... and what depends on the geometry and the view alone (sky view factor, gap coverage,
-                # MuJoCo's depth and segmentation passes).
+                # ... and what depends on the geometry and the view alone (the lit pixels' points, normals and
+                # sky view factors, gap coverage, MuJoCo's depth and segmentation passes).
                 assert all(scene_mod._LAST[kind] is kept[kind] for kind in kept), "a view's sky or coverage was made again"
             field = scene.height_field()
-            kept = {kind: scene_mod._LAST[kind] for kind in ("sky", "gap_coverage", "depth_segmentation")}
+            kept = {kind: scene_mod._LAST[kind] for kind in ("deferred_surface", "gap_coverage", "depth_segmentation")}
     for name, config in (("second", second), ("third", third), ("fourth", fourth)):
         _forget_everything()
         with scene_mod.build(config) as scene:

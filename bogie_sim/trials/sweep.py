@@ -163,6 +163,7 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
 
     # One trial per worker keeps every core busy already: a frame's marches stay on this thread.
     raster.set_threads(1)
+    _map_large_arrays()
     from bogie_sim.config import validate_dict
     from bogie_sim.trials.experiment import Views, mujoco_warnings, run_trial, summary_record
 
@@ -182,6 +183,32 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
                     records.append(failed_record(trial_id, config, method, err, warned))
     _release_freed_memory()
     return records
+
+
+#: Allocations at least this large are mapped afresh and unmapped when freed (glibc's ``M_MMAP_THRESHOLD``).
+MMAP_THRESHOLD_BYTES = 4 << 20
+
+
+def _map_large_arrays() -> None:
+    """Have glibc map a frame's big arrays (>= :data:`MMAP_THRESHOLD_BYTES`) on their own and unmap them when freed.
+
+    By default glibc raises its mmap threshold each time such a block is freed
+    (up to 32 MB), after which a 1280x960 frame's per-pixel arrays (5-30 MB
+    each) come from the heap and stay resident when freed until the end of
+    the scene: measured, a worker's peak 597 -> 574 MB at 1280x960 for the
+    same CPU time (their pages are faulted in afresh, a small share of what
+    filling them costs). A fixed threshold ends that. Elsewhere than glibc
+    this does nothing.
+    """
+    import ctypes
+    import ctypes.util
+
+    M_MMAP_THRESHOLD = -3
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+    except (OSError, AttributeError):
+        pass
 
 
 def _release_freed_memory() -> None:

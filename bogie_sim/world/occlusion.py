@@ -117,6 +117,10 @@ class HeightField:
             self._smooth = cv2.GaussianBlur(self.heights, (0, 0), 2.0)
         return self._smooth
 
+    def release_smoothed(self) -> None:
+        """Let the blur go (a worker's memory): :meth:`smoothed` makes it again when asked."""
+        self._smooth = None
+
     def distance_to(self, level: float) -> np.ndarray:
         """Distance (metres) from each cell to the nearest cell at least ``level`` high, made once per level.
 

@@ -139,14 +139,24 @@ class _SurfaceView:
     Which pixels see the table or a plate (``mask``), their world points,
     normals, sky view factors and geoms: the same for every light and finish
     of one workpiece, seed and view, so an appearance sweep computes them once
-    (:meth:`Scene.kept_for_view`). Read only.
+    (:meth:`Scene.kept_for_view`). Read only. The normals point up but on the
+    walls, so only the walls' are kept (a 1280x960 frame's full (N, 3) array
+    is 30 MB of a worker's memory).
     """
 
     mask: np.ndarray  # (H, W) bool
     points: np.ndarray  # (N, 3) float64, metres
-    normals: np.ndarray  # (N, 3) float64
+    walls: np.ndarray  # (W,) indices into points
+    wall_normals: np.ndarray  # (W, 3) float64
     sky: np.ndarray  # (N,) float32
     geoms: np.ndarray  # (N,) geom ids
+
+    def normals(self) -> np.ndarray:
+        """Unit normals (N, 3): :func:`surface_normals` of the points."""
+        normals = np.zeros((len(self.points), 3))
+        normals[:, 2] = 1.0
+        normals[self.walls] = self.wall_normals
+        return normals
 
 
 def _surface_view(scene: Scene, canvas, depth, labels, geom_ids) -> _SurfaceView:
@@ -156,15 +166,20 @@ def _surface_view(scene: Scene, canvas, depth, labels, geom_ids) -> _SurfaceView
     # float64 points alone are 30 MB, and a worker's peak memory is the sum of what is alive at once.
     every_point = pixel_points(canvas, depth)
     if scene.config.render.ambient_occlusion:
-        sky = _sky(scene, canvas, depth, every_point)[mask]
+        # Not kept as an image: the view keeps the surface's share.
+        sky = occlusion_image(canvas, depth, field, scene.config.render.occlusion_azimuths, points=every_point,
+                              seam_xy=scene.truth.centreline_m[:, :2] if scene.truth is not None else None)[mask]
     else:
         sky = np.ones(int(mask.sum()), np.float32)
     points = every_point[mask]
     del every_point
     normals = surface_normals(points, field)
-    view = _SurfaceView(mask, points, normals, sky, geom_ids[mask])
-    for array in (view.mask, view.points, view.normals, view.sky, view.geoms):
+    walls = np.flatnonzero(normals[:, 2] != 1.0)
+    view = _SurfaceView(mask, points, walls, normals[walls], sky, geom_ids[mask])
+    for array in (view.mask, view.points, view.walls, view.wall_normals, view.sky, view.geoms):
         array.flags.writeable = False
+    # The field's blur served the walls' normals; as large as the field, it is made again for another view.
+    field.release_smoothed()
     return view
 
 
@@ -197,7 +212,7 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     camera_pos = -canvas.R.T @ canvas.t
     lamps = scene_lamps(model, data)
     # Each point is lit alone (in C, no per-lamp temporaries): its light replaces its albedo in place.
-    shade(colour, surface.points, surface.normals, surface.sky, model.vis.headlight.ambient, lamps, camera_pos,
+    shade(colour, surface.points, surface.normals(), surface.sky, model.vis.headlight.ambient, lamps, camera_pos,
           specular, shininess, field, out=colour)
     del specular, shininess
     # rint(colour * 255) clipped to 8 bits, in place. MuJoCo's own pixels stay as rendered: through
