@@ -8,13 +8,19 @@ trials): ``ratio`` is the run's worker-seconds (wall x workers) over those
 parts, so what start-up, scene building, metrics and file writing add stays
 visible.
 
-- ``sweep_640x480`` / ``sweep_1280x960``: a sweep of ``trials`` trials
-  (the paper's parabolic test 2 under every lighting preset and several
-  contrasts, one method, no report), trials per hour on ``workers`` local
-  processes, and the peak resident memory of the largest worker;
-  ``cpu_bound_per_hour`` is what the CPU seconds would allow on ``workers``
-  otherwise idle cores (3600 x workers / CPU seconds per trial): on a shared
-  machine, the figure to set beside the goal;
+- ``sweep_640x480`` / ``sweep_1280x960``: a sweep (the paper's parabolic
+  test 2 under every lighting preset and several contrasts, one method, no
+  report) on ``workers`` local processes, and the peak resident memory of
+  the largest worker. Trials per hour are those of an hour-long sweep: the
+  sweep is run twice, ``trials`` and :data:`LONG_SWEEP` times as many
+  trials, and the trials the long one adds over the seconds it adds give the
+  rate (``value``; ``cpu_s_per_trial`` likewise), while what both pay once
+  (the parent's and each worker's start-up, each worker's first scene of a
+  geometry) is ``startup_s``; ``whole_run_per_hour`` is the short sweep's
+  own rate, start-up included. ``cpu_bound_per_hour`` is what the CPU
+  seconds would allow on ``workers`` otherwise idle cores (3600 x workers /
+  CPU seconds per trial): on a shared machine, the figure to set beside the
+  goal;
 - ``demo_s``: ``bogie-sim reproduce`` (what ``make demo`` runs: both
   methods' 8 tests at 1280x960 with figures and the report).
 """
@@ -33,6 +39,8 @@ __all__ = ["GOALS", "throughput_figures", "sweep_probe", "PARTS"]
 GOALS = {"sweep_640x480": 10_000.0, "sweep_1280x960": 5_000.0, "worker_peak_mb": 600.0, "demo_s": 30.0}
 #: The parts of a trial that its record times (metrics ``time_<part>``), as the report names them.
 PARTS = {"render_s": "render_s", "detect_s": "detect_s", "physics_s": "execute_s"}
+#: The long sweep's trials, as a multiple of the short one's (``--trials``).
+LONG_SWEEP = 3
 LIGHTS = ["workshop", "diffuse", "low_angle", "hand_lamp", "ring_light", "overhead_strips", "daylight_side"]
 
 
@@ -107,28 +115,41 @@ def throughput_figures(workdir: Path, runs: int = 1, trials: int = 20, workers: 
     figures: dict = {}
     peaks = []
     for width, height in sizes:
-        sweep = _sweep_toml(workdir, width, height, trials)
-        timed = Runs()
-        done = [_probe(sweep, workdir / f"sweep_{width}x{height}_{i}", workers, trials, timed) for i in range(runs)]
-        count = done[0]["trials"]
-        whole = timed.summary(scale=1.0 / count)  # per trial
-        per_hour = 3600.0 / whole["wall_s"]
-        parts = {k: _median_of(done, lambda r, k=k: r["parts_s"][k] / r["trials"]) for k in PARTS}
-        worker_s = whole["wall_s"] * workers
-        peak = max(r["worker_peak_mb"] for r in done)
+        sizes_run = {}
+        for count in (trials, LONG_SWEEP * trials):
+            sweep = _sweep_toml(workdir, width, height, count)
+            timed = Runs()
+            done = [_probe(sweep, workdir / f"sweep_{width}x{height}_{count}_{i}", workers, count, timed)
+                    for i in range(runs)]
+            sizes_run[count] = (timed.summary(), done)
+        (short, short_done), (long, long_done) = sizes_run[trials], sizes_run[LONG_SWEEP * trials]
+        short_count, long_count = short_done[0]["trials"], long_done[0]["trials"]
+        added = long_count - short_count
+        wall = (long["wall_s"] - short["wall_s"]) / added  # per trial, start-up out
+        cpu = (long["cpu_s"] - short["cpu_s"]) / added
+        per_hour = 3600.0 / wall
+        parts = {k: _median_of(long_done, lambda r, k=k: r["parts_s"][k] / r["trials"]) for k in PARTS}
+        worker_s = wall * workers
+        peak = max(r["worker_peak_mb"] for r in short_done + long_done)
         peaks.append(peak)
         key = f"sweep_{width}x{height}"
         figures[key] = {
-            "value": per_hour, "unit": "trials/h", "goal": GOALS[key], "workers": workers, "trials": count,
-            "runs": whole["runs"], "wall_s_per_trial": whole["wall_s"], "worker_s_per_trial": worker_s,
-            "cpu_s_per_trial": whole["cpu_s"], "cpu_bound_per_hour": 3600.0 * workers / whole["cpu_s"],
-            "load_1min": whole["load_1min"], "parts": parts, "ratio": worker_s / sum(parts.values()),
-            "worker_peak_mb": peak, "errors": max(r["errors"] for r in done),
-            "command": f"bogie-sim bench --throughput ({count}-trial sweep of {sweep.name}, {workers} workers)"}
+            "value": per_hour, "unit": "trials/h", "goal": GOALS[key], "workers": workers,
+            "trials": [short_count, long_count], "runs": long["runs"], "wall_s_per_trial": wall,
+            "worker_s_per_trial": worker_s, "cpu_s_per_trial": cpu, "cpu_bound_per_hour": 3600.0 * workers / cpu,
+            "startup_s": short["wall_s"] - short_count * wall, "startup_cpu_s": short["cpu_s"] - short_count * cpu,
+            "whole_run_per_hour": 3600.0 * short_count / short["wall_s"],
+            "whole_run_cpu_s_per_trial": short["cpu_s"] / short_count,
+            "load_1min": [short["load_1min"][0], long["load_1min"][1]], "parts": parts,
+            "ratio": worker_s / sum(parts.values()), "worker_peak_mb": peak,
+            "errors": max(r["errors"] for r in short_done + long_done),
+            "command": f"bogie-sim bench --throughput ({short_count}- and {long_count}-trial sweeps of "
+                       f"{sweep.name}, {workers} workers)"}
         progress(f"sweep {width}x{height}: {per_hour:.0f} trials/h on {workers} workers ({worker_s:.2f} worker-s, "
-                 f"{whole['cpu_s']:.2f} CPU-s per trial, so {3600.0 * workers / whole['cpu_s']:.0f}/h on idle cores; "
-                 f"render {parts['render_s']:.2f}, detect {parts['detect_s']:.2f}, physics {parts['physics_s']:.2f} s); "
-                 f"peak worker {peak:.0f} MB")
+                 f"{cpu:.2f} CPU-s per trial, so {3600.0 * workers / cpu:.0f}/h on idle cores; "
+                 f"render {parts['render_s']:.2f}, detect {parts['detect_s']:.2f}, physics {parts['physics_s']:.2f} s; "
+                 f"start-up {figures[key]['startup_s']:.1f} s, so {figures[key]['whole_run_per_hour']:.0f}/h for "
+                 f"{short_count} trials); peak worker {peak:.0f} MB")
     figures["worker_peak_mb"] = {"value": max(peaks), "unit": "MB", "goal": GOALS["worker_peak_mb"],
                                  "command": "the largest sweep worker's peak RSS in the sweeps above"}
     if demo:
