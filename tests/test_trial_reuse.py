@@ -108,11 +108,20 @@ def test_figures_drawn_in_the_background_are_the_bytes_drawn_inline(tmp_path):
     from bogie_sim.reports.figure_worker import FigureWriter
     from bogie_sim.reports.trial_figures import trial_figures
 
+    from bogie_sim.trials.experiment import write_trial
+
     config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}, "seed": 1})
-    result = run_trial(config, method="robust")
-    assert result.trace is not None
-    inline = trial_figures(result, tmp_path / "inline")
+    result = run_trial(config, method="robust", out_dir=tmp_path / "inline", figures=False)
+    assert result.trace is not None and result.detection.stages
+    inline = trial_figures(result, tmp_path / "inline" / result.trial)
     with FigureWriter(background=True) as drawer:
         drawer.submit(result, tmp_path / "worker")
+        # The trial's files with its image and stage images written by the worker too.
+        write_trial(result, tmp_path / "worker", figures=False, writer=drawer)
         assert drawer._pool is not None or not drawer.background
     assert inline and all((tmp_path / "worker" / p.name).read_bytes() == p.read_bytes() for p in inline)
+    images = sorted((tmp_path / "inline" / result.trial).rglob("*.png"))
+    assert len(images) > len(inline) + 3  # the image and the stages
+    for path in images:
+        assert (tmp_path / "worker" / path.relative_to(tmp_path / "inline" / result.trial)).read_bytes() == \
+            path.read_bytes(), path.name

@@ -1,4 +1,4 @@
-"""Trial figures drawn in a background process while the next trial runs.
+"""Trial figures (and images) drawn in a background process while the next trial runs.
 
 Drawing and saving a trial's two or three matplotlib figures costs about as
 much as the trial's detection and physics together; on two cores they can
@@ -7,7 +7,8 @@ sends each finished trial (without its images: the figures draw the paths,
 the trace, the truth and the camera's footprint) to one worker process that
 runs :func:`bogie_sim.reports.trial_figures.trial_figures`, and waits for
 all of them when it closes, so the figures exist before a report links
-them. The figures are the same bytes as drawn in the calling process.
+them. The figures are the same bytes as drawn in the calling process. It
+writes a trial's image and stage images too (:meth:`FigureWriter.submit_images`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,12 @@ def _draw(result, trial_dir: str) -> list[str]:
     return [str(p) for p in trial_figures(result, Path(trial_dir))]
 
 
+def _write_images(rgb, detection, trial_dir: str) -> list[str]:
+    from bogie_sim.trials.experiment import write_trial_images
+
+    return [str(p) for p in write_trial_images(rgb, detection, Path(trial_dir))]
+
+
 class FigureWriter:
     """Write trials' figures in one background process (inline where there is one CPU or ``background=False``).
 
@@ -51,13 +58,30 @@ class FigureWriter:
         if not self.background:
             _draw(result, str(trial_dir))
             return
+        self._start()
+        self._futures.append(self._pool.submit(_draw, slim_result(result), str(trial_dir)))
+
+    def submit_images(self, rgb, detection, trial_dir: Path) -> None:
+        """Write a trial's ``image.png`` and stage images into ``trial_dir`` (now, or in the worker).
+
+        PNG encoding a 1280x960 frame and its stages costs about half a
+        second a trial: on two cores it overlaps the next trial too. Only the
+        image and what the stages page reads (the stages and the seams) are sent.
+        """
+        stages = SimpleNamespace(stages=detection.stages, seams=detection.seams) if detection is not None else None
+        if not self.background:
+            _write_images(rgb, stages, str(trial_dir))
+            return
+        self._start()
+        self._futures.append(self._pool.submit(_write_images, rgb, stages, str(trial_dir)))
+
+    def _start(self) -> None:
         if self._pool is None:
             import multiprocessing
             from concurrent.futures import ProcessPoolExecutor
 
             # spawn, as the sweep's workers: a forked copy of a process holding a GL context is undefined.
             self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        self._futures.append(self._pool.submit(_draw, slim_result(result), str(trial_dir)))
 
     def close(self) -> None:
         """Wait for every submitted figure; the first drawing error is raised here."""

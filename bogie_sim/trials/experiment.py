@@ -24,7 +24,7 @@ from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, wri
 from bogie_sim.provenance import provenance
 
 __all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
-           "mujoco_warnings"]
+           "mujoco_warnings", "write_trial_images"]
 
 # Where the planned path starts: the seam end nearest the robot's home corner,
 # so every trial welds in the same direction (-x to +x for the default pose).
@@ -212,6 +212,7 @@ def run_trial(
     program=None,
     views: Views | None = None,
     frame=None,
+    writer=None,
 ) -> TrialResult:
     """Run one trial: scene -> image -> detection -> path -> physics -> metrics.
 
@@ -249,6 +250,9 @@ def run_trial(
         seed (``result.frame``): used instead of rendering again, which gives
         the same bytes (``bogie-sim regress`` runs several detectors on one
         render of each scene). Not with ``views``.
+    writer : bogie_sim.reports.figure_worker.FigureWriter, optional
+        Writes the trial's ``image.png`` and stage images (in its background
+        process) instead of this one; the caller closes it before reading them.
     """
     seed = config.seed if seed is None else int(seed)
     if seed != config.seed:
@@ -277,7 +281,7 @@ def run_trial(
     result.metrics["mujoco_warnings"] = float(len(warned))
     result.mujoco_warnings = list(warned[:20])
     if out_dir is not None:
-        write_trial(result, Path(out_dir) / trial, figures=figures)
+        write_trial(result, Path(out_dir) / trial, figures=figures, writer=writer)
     return result
 
 
@@ -419,20 +423,34 @@ def summary_record(result: TrialResult) -> dict:
     }
 
 
-def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> None:
-    """Write a trial's image, detection, path, trace, metrics and figures to ``trial_dir``."""
+def write_trial_images(rgb: np.ndarray, detection, trial_dir: Path) -> list[Path]:
+    """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``)."""
     import pipeline
+
+    written = [write_png_atomic(trial_dir / "image.png", rgb)]
+    if detection is not None and detection.stages:
+        written += pipeline.save_debug(detection, rgb, trial_dir / "stages")
+    return written
+
+
+def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writer=None) -> None:
+    """Write a trial's image, detection, path, trace, metrics and figures to ``trial_dir``.
+
+    ``writer`` (a :class:`bogie_sim.reports.figure_worker.FigureWriter`):
+    the image and the stage images are written by it, in the background.
+    """
     from bogie_sim.reports.render_files import truth_record
 
     output_dir(trial_dir)
-    write_png_atomic(trial_dir / "image.png", result.frame.rgb)
+    if writer is not None:
+        writer.submit_images(result.frame.rgb, result.detection, trial_dir)
+    else:
+        write_trial_images(result.frame.rgb, result.detection, trial_dir)
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
     # The same truth.json as `bogie-sim render` writes (docs/conventions.md, 'File contracts').
     write_json_atomic(trial_dir / "truth.json", truth_record(result.truth, result.frame.camera, result.contrast,
                                                              result.frame.seam_in_view, result.plane_z_m))
-    if result.detection is not None and result.detection.stages:
-        pipeline.save_debug(result.detection, result.frame.rgb, trial_dir / "stages")
     if result.path is not None:
         result.path.save_json(trial_dir / "path.json")
         result.path.save_csv(trial_dir / "path.csv")
@@ -440,7 +458,9 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True) -> N
         trace = result.trace
         table = np.column_stack([trace.t, trace.commanded_mm, trace.actual_mm, trace.welding.astype(float)])
         header = "t_s,commanded_x_mm,commanded_y_mm,actual_x_mm,actual_y_mm,welding"
-        lines = [header] + [",".join(f"{v:.6g}" for v in row) for row in table]
+        # One %-format per row of Python floats: the text of f"{v:.6g}" per value, a third of its time.
+        row = ",".join(["%.6g"] * table.shape[1])
+        lines = [header] + [row % tuple(values) for values in table.tolist()]
         write_text_atomic(trial_dir / "trace.csv", "\n".join(lines) + "\n")
     if figures and result.trace is not None:
         from bogie_sim.reports import trial_report as report
@@ -504,7 +524,7 @@ def run_suite(
                 for m in methods:
                     bar.set_postfix_str(f"{name} {m}" if m else name)
                     result = run_trial(config, trial=name, method=m, out_dir=folders[m], program=program,
-                                       views=views, figures=False)
+                                       views=views, figures=False, writer=drawer)
                     if figures and result.trace is not None:
                         drawer.submit(result, folders[m] / result.trial)
                     results[m].append(result)
