@@ -316,13 +316,21 @@ def coverage(trace_or_points, truth, tolerance_mm: float = COVERAGE_TOLERANCE_MM
         points = _points(trace_or_points, "points")
         welding = np.ones(len(points), bool)
     line, _ = _truth_mm(truth)
-    polyline = _Polyline(line)
+    return _coverage(points, welding, _Polyline(line), tolerance_mm, max_step_mm)
+
+
+def _coverage(points, welding, polyline: _Polyline, tolerance_mm: float, max_step_mm: float | None) -> float:
+    """:func:`coverage` of ``points`` (M, 2) with their ``welding`` flags against a prepared polyline."""
     if len(points) < 2:
         return 0.0
-    proj = polyline.project(points)
-    valid = welding & (proj.distance <= tolerance_mm)
+    # Only welding samples can cover: the others (approach, retract) are not projected.
+    arc = np.full(len(points), np.nan)
+    distance = np.full(len(points), np.inf)
+    proj = polyline.project(points[welding])
+    arc[welding], distance[welding] = proj.arc, proj.distance
+    valid = welding & (distance <= tolerance_mm)
     step = tolerance_mm if max_step_mm is None else max_step_mm
-    return min(1.0, _covered_length(proj.arc, valid, step) / polyline.length)
+    return min(1.0, _covered_length(arc, valid, step) / polyline.length)
 
 
 def _overrun(arc: np.ndarray, length: float) -> float:
@@ -442,7 +450,7 @@ def score_trial(trace, truth, path=None, detected_mm=None, detected_gap_mm=None,
     error = torch - proj.closest
     out.update(_stats("x_err", error[:, 0], signed=True))
     out.update(_stats("y_err", error[:, 1], signed=True))
-    out["coverage"] = coverage(trace, line, tolerance_mm) if len(actual) >= 2 else 0.0
+    out["coverage"] = _coverage(actual, welding, polyline, tolerance_mm, None) if len(actual) >= 2 else 0.0
     out["overrun_mm"] = _overrun(proj.arc, polyline.length)
 
     pair = welding[:-1] & welding[1:]
