@@ -568,9 +568,14 @@ def transit_stride(gains: dict, dt: float, every: int) -> int:
     the step stays within :data:`TRANSIT_OMEGA_DT`. A divisor of the record
     stride, so that every recorded tick is still the start of a step.
     """
+    return _largest_stride(gains, dt, every, TRANSIT_OMEGA_DT)
+
+
+def _largest_stride(gains: dict, dt: float, every: int, omega_dt: float) -> int:
+    """The largest divisor of ``every`` whose step keeps the stiffest axis' ``omega_n dt`` within ``omega_dt``."""
     omega = math.sqrt(gains["kp"] / float(np.min(gains["m_eff"])))
     for stride in range(every, 0, -1):
-        if every % stride == 0 and omega * stride * dt <= TRANSIT_OMEGA_DT:
+        if every % stride == 0 and omega * stride * dt <= omega_dt:
             return stride
     return 1
 
@@ -590,11 +595,7 @@ def weld_stride(gains: dict, dt: float, every: int) -> int:
     """
     if np.any(gains["backlash"] > 0.0) or np.any(gains["friction"] > 0.0) or np.any(gains["encoder"] > 0.0):
         return 1
-    omega = math.sqrt(gains["kp"] / float(np.min(gains["m_eff"])))
-    for stride in range(every, 0, -1):
-        if every % stride == 0 and omega * stride * dt <= WELD_OMEGA_DT:
-            return stride
-    return 1
+    return _largest_stride(gains, dt, every, WELD_OMEGA_DT)
 
 
 def weld_step_error_mm(gains: dict, accel_mm_s2: float, step_s: float) -> float:

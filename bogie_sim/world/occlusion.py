@@ -50,6 +50,7 @@ __all__ = [
     "sky_view_factor",
     "pixel_points",
     "surface_normals",
+    "surface_walls",
     "occlusion_image",
     "slot_floor_view_factor",
     "slot_wall_view_factor",
@@ -160,6 +161,10 @@ class HeightField:
         key = int(azimuths)
         if key not in self._far:
             self._far[key] = self._far_grid(key)
+        if len(xy) > _FAR_CHUNK:
+            # Point by point: in chunks, a dozen float64 temporaries of a chunk at a time, not of a frame.
+            return np.concatenate([self.far_view_factor(xy[i:i + _FAR_CHUNK], z[i:i + _FAR_CHUNK], azimuths)
+                                   for i in range(0, len(xy), _FAR_CHUNK)])
         grid, grid_heights, step = self._far[key]
         gx = (xy[:, 0] - self.origin[0]) / step
         gy = (xy[:, 1] - self.origin[1]) / step
@@ -213,6 +218,9 @@ class HeightField:
 
     def sample(self, xy: np.ndarray) -> np.ndarray:
         """Height at world points ``(N, 2)`` (nearest cell; 0 outside the grid)."""
+        if len(xy) > _FAR_CHUNK:
+            # Point by point: in chunks, so that a frame's points need no frame-sized index arrays.
+            return np.concatenate([self.sample(xy[i:i + _FAR_CHUNK]) for i in range(0, len(xy), _FAR_CHUNK)])
         cols = np.rint((xy[:, 0] - self.origin[0]) / self.cell).astype(np.int64)
         rows = np.rint((xy[:, 1] - self.origin[1]) / self.cell).astype(np.int64)
         inside = (rows >= 0) & (rows < self.heights.shape[0]) & (cols >= 0) & (cols < self.heights.shape[1])
@@ -220,6 +228,9 @@ class HeightField:
         out[inside] = self.heights[rows[inside], cols[inside]]
         return out
 
+
+#: Points looked up at a time by HeightField.sample and far_view_factor.
+_FAR_CHUNK = 1 << 16
 
 #: Cells around a level's faces that its 3-cell closing may touch (1), with room to spare.
 _BOX_MARGIN = 3
@@ -372,11 +383,27 @@ def surface_normals(points: np.ndarray, field: HeightField) -> np.ndarray:
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     normals = np.zeros((len(points), 3))
     normals[:, 2] = 1.0
-    on_wall = np.abs(points[:, 2] - field.sample(points[:, :2])) > ON_SURFACE_M
-    if on_wall.any():
-        normals[on_wall, :2] = _wall_normals(field, points[on_wall, :2])
-        normals[on_wall, 2] = 0.0
+    walls, wall_normals = surface_walls(points, field)
+    normals[walls] = wall_normals
     return normals
+
+
+def surface_walls(points: np.ndarray, field: HeightField) -> tuple[np.ndarray, np.ndarray]:
+    """Which surface points (N, 3) lie on walls, and their normals: :func:`surface_normals` where not up.
+
+    Returns
+    -------
+    walls : ndarray, shape (W,), int64
+        Indices of the points on walls (ascending).
+    normals : ndarray, shape (W, 3), float64
+        Their unit normals, horizontal.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    walls = np.flatnonzero(np.abs(points[:, 2] - field.sample(points[:, :2])) > ON_SURFACE_M)
+    normals = np.zeros((len(walls), 3))
+    if len(walls):
+        normals[:, :2] = _wall_normals(field, points[walls, :2])
+    return walls, normals
 
 
 def _wall_normals(field: HeightField, xy: np.ndarray) -> np.ndarray:
@@ -424,8 +451,12 @@ def occlusion_image(camera, depth: np.ndarray, field: HeightField, azimuths: int
     factor = np.ones(len(points), np.float32)
     valid = np.isfinite(points).all(axis=1)
     xy = points[:, :2]
+    cols = np.rint((xy[:, 0] - field.origin[0]) / field.cell).astype(np.int64)
+    rows = np.rint((xy[:, 1] - field.origin[1]) / field.cell).astype(np.int64)
+    on_grid = valid & (rows >= 0) & (rows < field.heights.shape[0]) & (cols >= 0) & (cols < field.heights.shape[1])
+    # field.sample(xy[valid]), from the cells found once (a 1280x960 frame's copies of xy are 20 MB each).
     under = np.zeros(len(points), np.float32)
-    under[valid] = field.sample(xy[valid])
+    under[on_grid] = field.heights[rows[on_grid], cols[on_grid]]
     top = float(field.heights.max())
     reach = REACH_HEIGHTS * max(top, field.cell)
     # Points with something taller within reach: distance (in cells) to the
@@ -435,9 +466,7 @@ def occlusion_image(camera, depth: np.ndarray, field: HeightField, azimuths: int
     levels = field.distinct_levels()
     near = np.zeros(len(points), bool)
     clear = np.full(len(points), np.inf)
-    cols = np.rint((xy[:, 0] - field.origin[0]) / field.cell).astype(np.int64)
-    rows = np.rint((xy[:, 1] - field.origin[1]) / field.cell).astype(np.int64)
-    inside = candidate & (rows >= 0) & (rows < field.heights.shape[0]) & (cols >= 0) & (cols < field.heights.shape[1])
+    inside = candidate & on_grid
     for level in levels[1:]:
         distance = field.distance_to(level)
         concerned = inside & (points[:, 2] < level - ON_SURFACE_M)

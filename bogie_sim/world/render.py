@@ -36,7 +36,7 @@ import numpy as np
 from bogie_sim.world import renderers
 from bogie_sim.world.cameras import pose_from_data
 from bogie_sim.world.sensor import apply_sensor
-from bogie_sim.world.occlusion import occlusion_image, pixel_points, surface_normals
+from bogie_sim.world.occlusion import occlusion_image, pixel_points, surface_walls
 from bogie_sim.world.shading import scene_lamps, shade
 from bogie_sim.config import CameraConfig
 from bogie_sim.world.scene import LABELS, Scene
@@ -152,7 +152,7 @@ class _SurfaceView:
     geoms: np.ndarray  # (N,) geom ids
 
     def normals(self) -> np.ndarray:
-        """Unit normals (N, 3): :func:`surface_normals` of the points."""
+        """Unit normals (N, 3): :func:`bogie_sim.world.occlusion.surface_normals` of the points."""
         normals = np.zeros((len(self.points), 3))
         normals[:, 2] = 1.0
         normals[self.walls] = self.wall_normals
@@ -173,9 +173,8 @@ def _surface_view(scene: Scene, canvas, depth, labels, geom_ids) -> _SurfaceView
         sky = np.ones(int(mask.sum()), np.float32)
     points = every_point[mask]
     del every_point
-    normals = surface_normals(points, field)
-    walls = np.flatnonzero(normals[:, 2] != 1.0)
-    view = _SurfaceView(mask, points, walls, normals[walls], sky, geom_ids[mask])
+    walls, wall_normals = surface_walls(points, field)
+    view = _SurfaceView(mask, points, walls, wall_normals, sky, geom_ids[mask])
     for array in (view.mask, view.points, view.walls, view.wall_normals, view.sky, view.geoms):
         array.flags.writeable = False
     # The field's blur served the walls' normals; as large as the field, it is made again for another view.

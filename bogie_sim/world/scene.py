@@ -268,7 +268,9 @@ def _last_of(key: tuple, make):
     kept = _LAST.get(key[0])
     if kept is not None and kept[0] == key:
         return kept[1]
-    _LAST.pop(key[0], None)  # drop the old value before making the new: the peak memory stays one value's
+    # Drop the old value before making the new (this frame's reference too): the peak memory stays one value's.
+    del kept
+    _LAST.pop(key[0], None)
     value = make()
     _LAST[key[0]] = (key, value)
     return value
