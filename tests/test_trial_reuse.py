@@ -125,3 +125,21 @@ def test_figures_drawn_in_the_background_are_the_bytes_drawn_inline(tmp_path):
     for path in images:
         assert (tmp_path / "worker" / path.relative_to(tmp_path / "inline" / result.trial)).read_bytes() == \
             path.read_bytes(), path.name
+
+
+def test_another_seed_of_the_same_geometry_takes_the_view_over():
+    """The seed draws the finish and the noise, here not the geometry: the surface view is kept, the bytes fresh."""
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}})
+    _forget_everything()
+    with scene_mod.build(config, seed=0) as scene:
+        render.capture(scene)
+    kept = scene_mod._LAST["deferred_surface"]
+    with scene_mod.build(config, seed=1) as scene:
+        other = render.capture(scene)
+        truth = scene.truth_key
+    assert scene_mod._LAST["deferred_surface"] is kept
+    _forget_everything()
+    with scene_mod.build(config, seed=1) as scene:
+        fresh = render.capture(scene)
+        assert scene.truth_key == truth
+    _frames_equal(other, fresh)

@@ -127,6 +127,7 @@ class Scene:
     _renderers: dict = field(default_factory=dict, repr=False)
     _height_field: object = field(default=None, repr=False)
     height_field_key: tuple = field(default=(), repr=False)  # what the height field is made from (set by height_field)
+    _truth_key: str | None = field(default=None, repr=False)
 
     def height_field(self):
         """The workpiece as a height field for ambient occlusion (:mod:`bogie_sim.world.occlusion`), made once.
@@ -162,8 +163,10 @@ class Scene:
         For what depends on the workpiece and the view alone (the camera, the
         depth it sees), not on the light or the finish: the sky view factor,
         the gap coverage. The trials of an appearance sweep compute it once per
-        workpiece, seed and camera. The depth's digest is in the key, so a
-        robot parked elsewhere in the view is a new computation; ``key`` adds
+        workpiece geometry and camera. The depth's digest is in the key, so a
+        robot parked elsewhere in the view is a new computation; so is the
+        ground truth's (the seam, its edges and gap: what the seed draws of the
+        geometry), so the seeds of one geometry share it; ``key`` adds
         whatever else ``make`` reads.
         """
         import hashlib
@@ -172,7 +175,24 @@ class Scene:
         for array in (camera.K, camera.R, camera.t, getattr(camera, "dist", np.zeros(0)), depth):
             digest.update(np.ascontiguousarray(array).tobytes())
         view = (int(camera.width), int(camera.height), depth.shape, digest.hexdigest())
-        return _last_of((kind, self.config.workpiece.model_dump_json(), self.seed, view, *key), make)
+        return _last_of((kind, self.config.workpiece.model_dump_json(), self.truth_key, view, *key), make)
+
+    @property
+    def truth_key(self) -> str:
+        """A digest of the ground truth (its seam, edges, gap polygon and widths): equal digests, equal truth."""
+        if self._truth_key is None:
+            import dataclasses
+            import hashlib
+
+            digest = hashlib.sha256()
+            if self.truth is not None:
+                for item in dataclasses.fields(self.truth):
+                    name, value = item.name, getattr(self.truth, item.name)
+                    digest.update(name.encode())
+                    digest.update(np.ascontiguousarray(value).tobytes() if isinstance(value, np.ndarray)
+                                  else repr(value).encode())
+            self._truth_key = digest.hexdigest()
+        return self._truth_key
 
     def kept_for_geometry(self, kind: str, digest: tuple, make):
         """``make()``, or its value kept from the last scene whose model draws the same ``digest``.
