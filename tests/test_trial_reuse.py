@@ -48,11 +48,11 @@ def test_a_reused_rendering_context_renders_the_bytes_of_a_fresh_one():
             assert next(iter(scene._renderers.values())) is context, "the idle context was not taken over"
             if name != "second":
                 assert scene.height_field() is field, "the same geometry's height field was made again"
-                # ... and what depends on the geometry and the view alone (sky view factor, gap coverage,
-                # MuJoCo's depth and segmentation passes).
+                # ... and what depends on the geometry and the view alone (the lit pixels' points, normals and
+                # sky view factors, gap coverage, MuJoCo's depth and segmentation passes).
                 assert all(scene_mod._LAST[kind] is kept[kind] for kind in kept), "a view's sky or coverage was made again"
             field = scene.height_field()
-            kept = {kind: scene_mod._LAST[kind] for kind in ("sky", "gap_coverage", "depth_segmentation")}
+            kept = {kind: scene_mod._LAST[kind] for kind in ("deferred_surface", "gap_coverage", "depth_segmentation")}
     for name, config in (("second", second), ("third", third), ("fourth", fourth)):
         _forget_everything()
         with scene_mod.build(config) as scene:
@@ -108,11 +108,38 @@ def test_figures_drawn_in_the_background_are_the_bytes_drawn_inline(tmp_path):
     from bogie_sim.reports.figure_worker import FigureWriter
     from bogie_sim.reports.trial_figures import trial_figures
 
+    from bogie_sim.trials.experiment import write_trial
+
     config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}, "seed": 1})
-    result = run_trial(config, method="robust")
-    assert result.trace is not None
-    inline = trial_figures(result, tmp_path / "inline")
+    result = run_trial(config, method="robust", out_dir=tmp_path / "inline", figures=False)
+    assert result.trace is not None and result.detection.stages
+    inline = trial_figures(result, tmp_path / "inline" / result.trial)
     with FigureWriter(background=True) as drawer:
         drawer.submit(result, tmp_path / "worker")
+        # The trial's files with its image and stage images written by the worker too.
+        write_trial(result, tmp_path / "worker", figures=False, writer=drawer)
         assert drawer._pool is not None or not drawer.background
     assert inline and all((tmp_path / "worker" / p.name).read_bytes() == p.read_bytes() for p in inline)
+    images = sorted((tmp_path / "inline" / result.trial).rglob("*.png"))
+    assert len(images) > len(inline) + 3  # the image and the stages
+    for path in images:
+        assert (tmp_path / "worker" / path.relative_to(tmp_path / "inline" / result.trial)).read_bytes() == \
+            path.read_bytes(), path.name
+
+
+def test_another_seed_of_the_same_geometry_takes_the_view_over():
+    """The seed draws the finish and the noise, here not the geometry: the surface view is kept, the bytes fresh."""
+    config = ExperimentConfig.model_validate({"camera": SMALL, "workpiece": {"profile": "parabolic"}})
+    _forget_everything()
+    with scene_mod.build(config, seed=0) as scene:
+        render.capture(scene)
+    kept = scene_mod._LAST["deferred_surface"]
+    with scene_mod.build(config, seed=1) as scene:
+        other = render.capture(scene)
+        truth = scene.truth_key
+    assert scene_mod._LAST["deferred_surface"] is kept
+    _forget_everything()
+    with scene_mod.build(config, seed=1) as scene:
+        fresh = render.capture(scene)
+        assert scene.truth_key == truth
+    _frames_equal(other, fresh)
