@@ -24,30 +24,9 @@ def shade(
     shininess: np.ndarray,
     field,
 ) -> np.ndarray:
-    """Linear RGB of each point lit by the ambient sky and the lamps (module docstring).
+    """The NumPy shader that :func:`bogie_sim.world.shading.shade` replaced (its parameters, less ``out``).
 
-    Parameters
-    ----------
-    albedo : ndarray, shape (N, 3), float32 in [0, 1]
-    points : ndarray, shape (N, 3)
-        World points, metres.
-    normals : ndarray, shape (N, 3)
-        Unit surface normals.
-    sky : ndarray, shape (N,)
-        Sky view factors.
-    ambient : ndarray, shape (3,)
-        The ambient (sky) colour.
-    lamps : list of Lamp
-    camera_pos : ndarray, shape (3,)
-    specular, shininess : ndarray, shape (N,)
-        The material's (MuJoCo convention, in [0, 1]).
-    field : HeightField
-        For shadows.
-
-    Returns
-    -------
-    ndarray, shape (N, 3), float32
-        Not clipped.
+    Returns the linear RGB of each point, shape (N, 3), float32, not clipped.
     """
     diffuse = np.asarray(ambient, dtype=np.float32)[None, :] * sky[:, None].astype(np.float32)
     highlight = np.zeros_like(albedo, dtype=np.float32)

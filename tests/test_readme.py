@@ -84,8 +84,11 @@ def test_readme_command_runs_as_written(command, tmp_path, monkeypatch, capsys):
         copy.write_bytes((experiments_dir() / "baseline.json").read_bytes())
         argv += ["--baseline", str(copy)]
     if argv[0] == "bench":
-        # The example times the trials of a whole scene; once here, not five times.
+        # The example times the trials of a whole scene; once here, not five times, and the
+        # throughput's sweeps at their shortest (2 and 6 trials: the same code as 20 and 60).
         argv += ["--repeats", "1"]
+        if "--throughput" in argv:
+            argv += ["--trials", "2"]
         real = True
     code = main(argv if real else argv + ["--dry-run"])
     out = capsys.readouterr()
