@@ -1203,10 +1203,12 @@ def _evidence(info: dict, threshold: float, min_len: float) -> dict:
     a band at the threshold counts 0.39 and one at three times it 0.99;
     ``continuity``: the fraction of the seam where the band was found;
     ``length``: up to twice the shortest seam reported, a shorter one is
-    more easily a stray line.
+    more easily a stray line; ``not_a_face``: ``1 -`` how well, with a
+    camera, the band's width matches a plate's side face (1 without one).
     """
     return {
         "likeness": float(info["likeness"]),
+        "not_a_face": float(1.0 - info.get("face_likeness", 0.0)),
         "contrast": float(1.0 - np.exp(-0.5 * (info["depth_median"] / max(threshold, 1e-6)) ** 2)),
         "continuity": float(np.sqrt(info["valid_fraction"])),
         "length": float(min(1.0, info["length_px"] / max(2.0 * min_len, 1e-6))),
