@@ -60,7 +60,9 @@ class SeamPlane:
             uv = (uv + 0.5) * scale - 0.5
         world = self.camera.pixel_to_plane(uv, self.z_m)
         step = self.camera.project(world + np.array([0.0, 0.0, 1.0 * MM])) - uv
-        return step / np.linalg.norm(step, axis=1, keepdims=True)
+        # Where the viewing ray is vertical (a top-down camera's centre) up has no direction: NaN.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return step / np.linalg.norm(step, axis=1, keepdims=True)
 
     def vertical_reach_mm(self, a_px: np.ndarray, b_px: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """Height along the vertical through each ``a`` (on the plane) at which it reaches ``b``, mm (N,).
