@@ -853,17 +853,15 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                        if len(seen) > 1 else 0.0)
     vw = located.width[sel][valid]
     depth = located.depth[sel][valid]
-    width_mm = float("nan")
+    width_mm = face_ratio = float("nan")
     if ctx.plane is not None:
         pts, nrm = located.points[sel][valid], located.normals[sel][valid]
         centre = located.centre[sel][valid][:, None]
         half = 0.5 * located.width[sel][valid][:, None]
-        across = ctx.plane.distance_mm(pts + (centre - half) * nrm, pts + (centre + half) * nrm, ctx.fine)
+        minus, plus = pts + (centre - half) * nrm, pts + (centre + half) * nrm
+        across = ctx.plane.distance_mm(minus, plus, ctx.fine)
         width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
-        face_ratio = _hanging_face_ratio(ctx.plane, ctx.fine, pts + (centre - half) * nrm, pts + (centre + half) * nrm,
-                                         pts + centre * nrm, nrm)
-    else:
-        face_ratio = float("nan")
+        face_ratio = _hanging_face_ratio(ctx.plane, ctx.fine, minus, plus, pts + centre * nrm, nrm)
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
                                                _median(vw), p.flank_span_px)
     width_med = _median(vw)
