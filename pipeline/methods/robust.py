@@ -31,6 +31,10 @@ plate edges) and for sub-pixel accuracy:
    a gap only as dark as the texture (diffuse light) breaks into ridges too
    short to chain, but they line up.
 
+7. with a camera, when still no band is a seam, a tee's junction with no
+   dark line (:mod:`pipeline.methods.junction`): a step with a wall standing
+   on it.
+
 The best-scoring seam (length x depth x found fraction x likeness) is
 reported; ``max_seams`` more only when they score nearly as well.
 
@@ -266,6 +270,36 @@ class RobustParams(MethodParams):
     hough_min_valid_fraction : float
         ``min_valid_fraction`` for those lines: such a gap is seen only where
         the table under it is brighter than the texture's dark patches.
+    junction_search : bool
+        With a camera, where no dark band is a seam, look for a tee's junction: a step from
+        the plate to a wall whose top edge runs along it at one height
+        (:mod:`pipeline.methods.junction`).
+    junction_candidates : int
+        Longest edge chains tried.
+    junction_high_k, junction_low_k : float
+        Canny's thresholds in units of the image's median gradient (its texture's edges).
+    junction_side_fraction : float
+        The step's levels are read beyond this fraction of the diagonal either side (px on
+        the fine image; at least 3 px): clear of the blur and of a resolved root gap.
+    junction_step_k : float
+        The step must be at least this many depth thresholds (noise) high.
+    junction_sign_share : float
+        ... and keep one sign along this share of the line (a texture edge changes sides).
+    junction_edge_k : float
+        An edge along the vertical (a wall's top, a face's foot) is a derivative this many
+        times the image's median gradient.
+    junction_wall_share : float
+        The wall's top edge must be found at one height along this share of the line.
+    junction_face_share : float
+        An edge at the table below the line along this share of it is the foot of a plate's
+        side face hanging from the line: refused.
+    junction_max_wall_mm : float
+        Tallest wall looked for.
+    junction_own_face_tolerance : float
+        A side face's edge is looked for within this fraction of the seam plane's height (the
+        plate's thickness) below the line (its foot: the line is a plate's top edge) and above
+        it (its top: the line is the crease at its foot, on the table); either along
+        ``junction_face_share`` of the line refuses it.
     output_step_px : float
         Spacing of the output points along the seam.
     """
@@ -330,6 +364,18 @@ class RobustParams(MethodParams):
     hough_vote_cap: float = 4.0
     hough_min_valid_fraction: float = 0.3
     output_step_px: float = 1.0
+    junction_search: bool = True
+    junction_candidates: int = 12
+    junction_high_k: float = 6.0
+    junction_low_k: float = 3.0
+    junction_side_fraction: float = 0.005
+    junction_step_k: float = 4.0
+    junction_sign_share: float = 0.9
+    junction_edge_k: float = 4.0
+    junction_wall_share: float = 0.6
+    junction_face_share: float = 0.5
+    junction_max_wall_mm: float = 1000.0
+    junction_own_face_tolerance: float = 0.25
 
     def __post_init__(self):
         checks = [
@@ -365,6 +411,15 @@ class RobustParams(MethodParams):
              "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
             (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
+            (0.0 < self.junction_low_k <= self.junction_high_k, "need 0 < junction_low_k <= junction_high_k"),
+            (int(self.junction_candidates) == self.junction_candidates and self.junction_candidates >= 0,
+             "junction_candidates must be an integer >= 0"),
+            (self.junction_side_fraction > 0 and self.junction_step_k > 0 and self.junction_edge_k > 0,
+             "junction_side_fraction, junction_step_k and junction_edge_k must be > 0"),
+            (all(0.0 <= x <= 1.0 for x in (self.junction_sign_share, self.junction_wall_share, self.junction_face_share)),
+             "junction_sign_share, junction_wall_share and junction_face_share must be in [0, 1]"),
+            (self.junction_max_wall_mm > 1.0, "junction_max_wall_mm must be > 1"),
+            (0.0 <= self.junction_own_face_tolerance < 1.0, "junction_own_face_tolerance must be in [0, 1)"),
         ]
         self._require(checks)
         self.grey_weights = tuple(float(x) for x in self.grey_weights)
@@ -1468,6 +1523,15 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction)
             info["source"] = "hough"
             (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+    if not candidates and plane is not None and p.junction_search:
+        # No dark band is a seam: perhaps a tee's junction, a step to a wall standing on the plate.
+        # (Imported here: most frames never need it, and `robust` alone loads its own module.)
+        from .junction import junction_candidates
+
+        found_j, rejected_j = junction_candidates(ctx)
+        candidates += found_j
+        rejected += rejected_j
+        diag["junction_candidates"] = len(found_j) + len(rejected_j)
     timer.lap("refine")
     candidates.sort(key=lambda c: -c[0])
     for score, points, width, info in candidates:

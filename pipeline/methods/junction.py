@@ -1,0 +1,329 @@
+"""`robust`'s junction pass: a tee's seam where the wall meets the plate, with no dark line to follow.
+
+The valley filter finds a gap by its dark band. At a tee whose root gap is
+closed or narrower than the blur, the camera sees only a *step* from the lit
+plate to the wall's face, and plates' outer edges, shadows and rust borders
+are steps too. With a camera and the seam plane
+(:class:`pipeline.plane.SeamPlane`) a junction is told by what stands on it:
+
+- the wall rises from the line along the image's vertical (``up_px``) and
+  its top edge runs along it at one height (any height: a platband's is not
+  known), found on at least ``junction_wall_share`` of the line;
+- a plate's outer edge is the top of its side face, whose foot is at the
+  table: an edge at the seam plane's height below the line along
+  ``junction_face_share`` of it refuses it (and the face's top that high
+  above the crease at its foot);
+- the wall's top and the junction are corners of cut steel, equally sharp;
+  a shadow's border on the table, with the plate's top edge above it, has
+  the lamp's penumbra (``max_sharpness_ratio``).
+
+Steps (:mod:`pipeline.stages.junction`): Canny chains of the working image,
+relative to its own gradient level; per chain at the fine scale, profiles
+across a robust spline, the step located to sub-pixel (or, where a root gap
+is resolved, the notch's centre), a second fit, the longest run where the
+step holds its sign and size. Runs only where the valley pass found no seam
+(``junction_search``), and only with a camera: without one nothing tells a
+wall from the plate's own far edge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..stages.gap_edges import smooth_along
+from ..stages.junction import StepProfile, locate_steps, step_edge_chains, vertical_edge_share
+from ..stages.profile import normal_profiles, normals_of
+from ..stages.spline import fit_spline_curve
+from ..types import ends_at_border
+
+__all__ = ["junction_candidates"]
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _bridged(valid: np.ndarray, bridge: int) -> np.ndarray:
+    """``valid`` with its inner breaks up to ``bridge`` samples long filled."""
+    closed = valid.copy()
+    for a, b in _runs(~valid):
+        if 0 < a and b < len(valid) and b - a <= bridge:
+            closed[a:b] = True
+    return closed
+
+
+def _longest_run(valid: np.ndarray, bridge: int) -> tuple[int, int] | None:
+    """``[start, stop)`` of the longest run of ``valid``, breaks up to ``bridge`` samples bridged."""
+    runs = _runs(_bridged(valid, bridge))
+    if not runs:
+        return None
+    a, b = max(runs, key=lambda r: int(valid[r[0]:r[1]].sum()))
+    idx = np.flatnonzero(valid[a:b])
+    return (a + int(idx[0]), a + int(idx[-1]) + 1) if len(idx) else None
+
+
+def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
+    """Points on the step along ``curve`` at ``t``: positions, normals (turned towards +Z), the step on each."""
+    points, normals = curve.evaluate(t), curve.normal(t)
+    # The wall is on the side the vertical points to: the normals are turned towards it.
+    up = plane.up_px(points, fine)
+    if np.nanmedian(np.sum(normals * up, axis=1)) < 0:
+        normals = -normals
+    offsets, profiles = normal_profiles(grey, points, normals, 3.0 * side_px, 0.5)
+    return points, normals, locate_steps(offsets, smooth_along(profiles, along_window), side_px, notch_depth)
+
+
+def _holds(located, sign: float, min_step: float, within_px: float = 2.0) -> np.ndarray:
+    """Where the step is there: found, of the line's sign and height, within ``within_px`` of the fitted line."""
+    return np.isfinite(located.centre) & (sign * located.step >= min_step) & (np.abs(located.centre) <= within_px)
+
+
+def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolerance, passes: int = 6):
+    """Carry the line on past each end of its chain while the step holds (Canny breaks a chain where
+    texture crosses it, and a short chain's spline is refitted as it grows). Never beyond the image;
+    a side's level more than three times its own spread along the chain (at least ``level_tolerance``)
+    from its median ends it."""
+    h, w = grey.shape
+    for _ in range(passes):
+        lo, hi = curve.t_range
+        reach = max(20.0, 0.1 * (hi - lo))
+        t = np.arange(lo - reach, hi + reach, 1.0)
+        points, normals, located = _locate(grey, curve, t, *args)
+        own = (t >= lo) & (t <= hi)
+        sign = np.sign(np.nanmedian(located.step[own]))
+        inside = (points[:, 0] >= 0) & (points[:, 0] <= w - 1) & (points[:, 1] >= 0) & (points[:, 1] <= h - 1)
+        # Within a pixel of the extrapolated line: the step's position is good to a fraction of
+        # one, and more would let the line walk into the wall's texture over the passes.
+        valid = _holds(located, sign, min_step, 1.0) & inside
+        # Past the plates' end another edge may go on (the table's against a wall's end face): the
+        # line is carried on only while both sides keep their own levels along it.
+        for level in (located.near_level, located.far_level):
+            centre = np.median(level[own])
+            spread = max(1.4826 * np.median(np.abs(level[own] - centre)), level_tolerance)
+            valid &= np.abs(level - centre) <= 3.0 * spread
+        middle = int(np.searchsorted(t, 0.5 * (lo + hi)))
+        run = next(((a, b) for a, b in _runs(_bridged(valid, bridge)) if a <= middle < b), None)
+        if run is None:
+            return curve
+        idx = run[0] + np.flatnonzero(valid[run[0]:run[1]])
+        if len(idx) < 8 or (t[idx[0]] >= lo - 1.0 and t[idx[-1]] <= hi + 1.0):
+            return curve
+        keep = np.zeros(len(t), bool)
+        keep[idx[0]: idx[-1] + 1] = valid[idx[0]: idx[-1] + 1]
+        curve = fit_spline_curve(points[keep] + located.centre[keep, None] * normals[keep], smoothing_px=smoothing_px)
+    return curve
+
+
+def _refined(grey, chain, args, min_step, smoothing_px, passes: int = 2):
+    """A spline through the chain, then twice through the step's own positions (a better line to
+    measure across than the chain's pixels); None when the step is not there."""
+    curve = fit_spline_curve(chain, smoothing_px=smoothing_px)
+    side_px = args[2]
+    for _ in range(passes):
+        t = np.arange(curve.t_range[0], curve.t_range[1], 1.0)
+        if len(t) < 8:
+            return None
+        points, normals, located = _locate(grey, curve, t, *args)
+        sign = np.sign(np.nanmedian(located.step))
+        valid = np.isfinite(located.centre) & (sign * located.step >= min_step) & (np.abs(located.centre) <= side_px)
+        if valid.sum() < 8:
+            return curve
+        curve = fit_spline_curve(points[valid] + located.centre[valid, None] * normals[valid], smoothing_px=smoothing_px)
+    return curve
+
+
+@dataclass
+class _Line:
+    """The step measured along a fitted curve, over its longest run."""
+
+    points: np.ndarray  # (N, 2) the junction's positions over the run
+    keep: np.ndarray  # (N,) bool: the step holds there
+    located: StepProfile  # the profiles' measures over the run
+    sign: float
+    length: float
+
+    def summary(self) -> dict:
+        keep, located = self.keep, self.located
+        return {"length_px": self.length, "step_median": float(np.median(np.abs(located.step[keep]))),
+                "step_sign_share": float(np.mean(np.sign(located.step) == self.sign)),
+                "valid_fraction": float(keep.mean()), "notch_share": float(located.notch[keep].mean()),
+                "width_median_px": float(np.median(located.width[keep]))}
+
+
+def _measured(grey, curve, args, min_step, bridge) -> "_Line | None":
+    """The step along ``curve``, cut to its longest run (breaks up to ``bridge`` samples bridged)."""
+    t = np.arange(curve.t_range[0], curve.t_range[1], 1.0)
+    if len(t) < 8:
+        return None
+    points, normals, located = _locate(grey, curve, t, *args)
+    sign = float(np.sign(np.nanmedian(located.step)))
+    valid = _holds(located, sign, min_step)
+    run = _longest_run(valid, bridge)
+    if run is None:
+        return None
+    sel = slice(*run)
+    keep = valid[sel]
+    if keep.sum() < 2:
+        return None
+    pts = points[sel] + np.nan_to_num(located.centre[sel])[:, None] * normals[sel]
+    part = StepProfile(**{f.name: getattr(located, f.name)[sel] for f in fields(StepProfile)})
+    return _Line(pts, keep, part, sign, float(np.linalg.norm(np.diff(pts[keep], axis=0), axis=1).sum()))
+
+
+def _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx) -> float:
+    """How many times wider a step the line is than the wall's top edge found above it (their
+    steps' height over steepest slope, medians along each; NaN where the top is not measured)."""
+    own = float(np.nanmedian(line.located.spread[line.keep]))
+    world = plane.camera.pixel_to_plane((probe + 0.5) * ctx.fine - 0.5, plane.z_m)
+    top = (plane.camera.project(world + np.array([0.0, 0.0, wall_mm / 1000.0])) + 0.5) / ctx.fine - 0.5
+    if len(top) < 4 or not np.isfinite(top).all():
+        return float("nan")
+    offsets, profiles = normal_profiles(grey, top, normals_of(top), 3.0 * side_px, 0.5)
+    # Side windows a third as wide as the junction's: the top edge has the wall on one side and,
+    # close beyond, the wall's top face.
+    theirs = float(np.nanmedian(locate_steps(offsets, profiles, side_px / 3.0, ctx.threshold).spread))
+    return max(own, theirs) / max(min(own, theirs), 0.5)
+
+
+def junction_candidates(ctx) -> tuple[list, list]:
+    """Junction seams of one image: ``(candidates, rejected)`` in the form of ``robust``'s chains.
+
+    Parameters
+    ----------
+    ctx : robust's ``_Context``
+        The fine image, the working image and its factor, thresholds, the
+        plane (required: without one, nothing is returned).
+
+    Returns
+    -------
+    candidates : list of (score, points, width, info)
+        Fine-image pixels; ``info["kind"] == "junction"``.
+    rejected : list of dict
+        ``{"reason": ..., "sample_px": ...}`` per chain refused.
+    """
+    p, grey, plane = ctx.p, ctx.grey, ctx.plane
+    if plane is None or not p.junction_search:
+        return [], []
+    factor, diagonal, min_len = ctx.factor, ctx.diagonal, ctx.min_len
+    edges = step_edge_chains(ctx.small, min_len / factor, p.join_gap_fraction * diagonal / factor,
+                             high_k=p.junction_high_k, low_k=p.junction_low_k)
+    # Profiles reach three times side_px across: the step's two levels are read beyond it, clear
+    # of the blur and of a resolved root gap's notch.
+    # At least the widest root gap (max_gap_width_mm, on the plane where its pixels are largest),
+    # so that a resolved gap's notch lies inside and the levels are read beyond it.
+    h0, w0 = (n * ctx.fine for n in grey.shape)
+    footprint = plane.finest_footprint_mm(w0, h0)
+    gap_px = p.max_gap_width_mm / footprint / ctx.fine if np.isfinite(footprint) and footprint > 0 else 0.0
+    side_px = max(3.0, p.junction_side_fraction * diagonal, min(gap_px, 0.05 * diagonal))
+    min_step = p.junction_step_k * ctx.threshold
+    # An edge along the vertical: several times as steep as the texture's edges on average.
+    edge_threshold = p.junction_edge_k * edges.level / factor
+    heights = np.geomspace(1.0, p.junction_max_wall_mm, 240)
+    face_depth_mm = plane.z_m * 1000.0
+    # A plate's side face drops from the line to the table: its foot at the plane's height below;
+    # seen from its own foot (the crease at the table), its top edge is about that high above (the
+    # line is then on the table, not the plane, and the height read off the plane is a little less).
+    args = (plane, ctx.fine, side_px, ctx.threshold, p.along_window)
+    bridge = int(round(p.bridge_fraction * diagonal))
+    candidates, rejected = [], []
+    ordered = sorted(edges.chains, key=len, reverse=True)[: p.junction_candidates]
+    for chain in ordered:
+        chain_full = (chain + 0.5) * factor - 0.5
+        sample = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
+        curve = _refined(grey, chain_full, args, min_step, ctx.smoothing_px) if len(chain_full) >= 8 else None
+        line = _measured(grey, curve, args, min_step, bridge) if curve is not None else None
+        if line is None:
+            rejected.append({"reason": "junction: no step along the fitted curve", "sample_px": sample, "kind": "junction"})
+            continue
+        info = {"kind": "junction", "sample_px": sample, **line.summary()}
+        checks = [
+            (line.length >= min_len, f"junction: length {line.length:.0f} px < {min_len:.0f} px"),
+            (info["valid_fraction"] >= p.min_valid_fraction,
+             f"junction: step found on {info['valid_fraction']:.0%} of it < {p.min_valid_fraction:.0%}"),
+            (info["step_sign_share"] >= p.junction_sign_share,
+             f"junction: the step keeps its sign on {info['step_sign_share']:.0%} of it < {p.junction_sign_share:.0%} "
+             "(texture)"),
+        ]
+        failed = [message for ok, message in checks if not ok]
+        if failed:
+            rejected.append({**info, "reason": failed[0]})
+            continue
+        # What stands on the line, and what hangs from it (the costlier tests: only for a step that holds).
+        probe = line.points[line.keep][:: max(1, int(line.keep.sum() // 40))]
+        # The wall's top is looked for beyond the junction's own step and root gap (side_px); a
+        # face's foot or top where the face predicts it, which may be a few pixels away: clear of
+        # the line's own edge only (three pixels), and then only a peak of the derivative counts.
+        wall_mm, wall_share = vertical_edge_share(grey, plane, probe, heights, edge_threshold, 2.0 * side_px,
+                                                  scale=ctx.fine)
+        face_share = own_face_share = 0.0
+        if face_depth_mm > 0:
+            # (A seam plane on the table, Z = 0, has no face below it.) The foot, or the top, at one
+            # height within the face's window, as the wall's top is looked for.
+            window = np.geomspace((1.0 - p.junction_own_face_tolerance) * face_depth_mm,
+                                  (1.0 + p.junction_own_face_tolerance) * face_depth_mm, 24)
+            _, face_share = vertical_edge_share(grey, plane, probe, -window[::-1], edge_threshold, 3.0,
+                                                scale=ctx.fine, peaks=True)
+            _, own_face_share = vertical_edge_share(grey, plane, probe, window, edge_threshold, 3.0,
+                                                    scale=ctx.fine, peaks=True)
+        info.update(wall_height_mm=wall_mm, wall_share=wall_share, face_share=face_share,
+                    own_face_share=own_face_share)
+        checks = [
+            (face_share < p.junction_face_share,
+             f"junction: a side face hangs below it to the table on {face_share:.0%} of it: a plate's outer edge"),
+            # A "wall" as tall as the plate is thick, standing on the line, is the plate's own side
+            # face seen from the table at its foot (the line is then the crease below a plate's edge).
+            (own_face_share < p.junction_face_share,
+             f"junction: an edge as high above it as the plate is thick on {own_face_share:.0%} of it: the crease "
+             "at the foot of a plate's side face"),
+            (wall_share >= p.junction_wall_share,
+             f"junction: no wall's top edge at one height above it (best {wall_share:.0%} at {wall_mm:.0f} mm "
+             f"< {p.junction_wall_share:.0%})"),
+        ]
+        failed = [message for ok, message in checks if not ok]
+        if failed:
+            rejected.append({**info, "reason": failed[0]})
+            continue
+        # The junction and the wall's top are both corners of cut steel, as sharp as the optics; a
+        # shadow's border on the table under a plate's edge is a step too, and the plate's top edge
+        # above it is a "wall", but the shadow's border has the lamp's penumbra.
+        sharpness = _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx)
+        info["sharpness_ratio"] = sharpness
+        if not sharpness <= p.max_sharpness_ratio:
+            rejected.append({**info, "reason": f"junction: {sharpness:.1f}x as soft as the wall's top edge "
+                                               f"(> {p.max_sharpness_ratio}): a shadow's border, not a corner"})
+            continue
+        # A junction: carried on to where the step ends, and measured again over its whole length.
+        longer = _measured(grey, _follow_ends(grey, curve, args, min_step, bridge, ctx.smoothing_px, ctx.threshold),
+                           args, min_step, bridge)
+        if longer is not None and longer.length >= line.length:
+            line = longer
+            info.update(line.summary())
+        pts, keep, located = line.points, line.keep, line.located
+        length, step = line.length, info["step_median"]
+        final = fit_spline_curve(pts[keep], smoothing_px=ctx.smoothing_px)
+        out, t_out = final.sample(p.output_step_px)
+        h, w = grey.shape
+        inside = (out[:, 0] >= 0) & (out[:, 0] <= w - 1) & (out[:, 1] >= 0) & (out[:, 1] <= h - 1)
+        runs = _runs(inside)
+        if not runs:
+            rejected.append({**info, "reason": "junction: the fitted seam lies outside the image"})
+            continue
+        a, b = max(runs, key=lambda r: r[1] - r[0])
+        out, t_out = out[a:b], t_out[a:b]
+        width = np.interp(t_out, final.params, located.width[keep])
+        info["truncated"] = ends_at_border(out, (w, h), side_px + p.truncation_margin_px)
+        info["fit_rms_px"] = final.residual_rms_px
+        info["evidence"] = {
+            "contrast": float(1.0 - np.exp(-0.5 * (step / max(min_step, 1e-6)) ** 2)),
+            "continuity": float(np.sqrt(info["valid_fraction"])),
+            "length": float(min(1.0, length / max(2.0 * min_len, 1e-6))),
+            "wall": float(wall_share),
+            "not_a_face": float(1.0 - face_share),
+        }
+        info["confidence"] = float(np.prod(list(info["evidence"].values())))
+        info["score"] = length * step * info["valid_fraction"] * wall_share
+        candidates.append((info["score"], out, width, info))
+    return candidates, rejected

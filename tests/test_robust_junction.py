@@ -1,0 +1,147 @@
+"""A tee's junction with no dark line: a step from the plate to a wall, told by the wall standing on it.
+
+The scenes are ray cast through a tilted camera (no renderer): a plate
+``THICKNESS_MM`` thick whose far edge is at world y = 0 and, for the tee, a
+wall (the platband on edge) standing on the table just beyond it, its face
+towards the camera. The root gap between them is narrower than a pixel's
+footprint, so the camera sees a step from the lit plate to the darker wall
+and no dark band.
+"""
+
+import numpy as np
+import cv2
+import pytest
+
+import pipeline
+from pipeline.camera import CameraModel
+from pipeline.plane import SeamPlane
+from pipeline.stages.junction import locate_steps, vertical_edge_share
+from pipeline.units import MM
+
+WIDTH, HEIGHT = 640, 480
+THICKNESS_MM = 10.0
+WALL_MM = 60.0  # the wall's height above the table
+WALL_THICKNESS_MM = 10.0
+HALF_LENGTH_MM = 90.0  # the plate and the wall run from x = -90 to 90 mm
+TILT_DEG = 35.0
+
+
+def _camera(distance_mm: float = 420.0, focal_px: float = 700.0) -> CameraModel:
+    """Looks at the world point (0, 0, THICKNESS_MM) tilted ``TILT_DEG`` from straight down, along +y."""
+    a = np.radians(TILT_DEG)
+    target = np.array([0.0, 0.0, THICKNESS_MM]) * MM
+    centre = target + np.array([0.0, -np.sin(a), np.cos(a)]) * distance_mm * MM
+    z = (target - centre) / np.linalg.norm(target - centre)
+    x = np.array([1.0, 0.0, 0.0])
+    y = np.cross(z, x)
+    R = np.vstack([x, y, z])
+    K = np.array([[focal_px, 0.0, (WIDTH - 1) / 2.0], [0.0, focal_px, (HEIGHT - 1) / 2.0], [0.0, 0.0, 1.0]])
+    return CameraModel(width=WIDTH, height=HEIGHT, K=K, dist=np.zeros(5), R=R, t=-R @ centre)
+
+
+def _cast(camera: CameraModel, wall: bool, gap_mm: float = 0.2, seed: int = 5) -> np.ndarray:
+    """Ray cast the plate (y from -120 to 0 mm) and, with ``wall``, the wall from y = gap to gap + 10 mm."""
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+    rays = camera.rays_world(np.column_stack([u.ravel(), v.ravel()]))
+    c = camera.centre_world / MM
+    best = np.full(len(rays), np.inf)
+    shade = np.full(len(rays), 110.0)  # the table
+
+    def hit(t, ok, value):
+        nonlocal best, shade
+        take = ok & (t > 0) & (t < best)
+        best = np.where(take, t, best)
+        shade = np.where(take, value, shade)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for z_mm, y_lo, y_hi, value in [(THICKNESS_MM, -120.0, 0.0, 160.0),  # the plate's top
+                                        (0.0, -1e9, 1e9, 110.0)] + (  # the table
+                [(WALL_MM, gap_mm, gap_mm + WALL_THICKNESS_MM, 185.0)] if wall else []):  # the wall's top
+            t = (z_mm - c[2]) / rays[:, 2]
+            p = c + t[:, None] * rays
+            hit(t, (p[:, 1] >= y_lo) & (p[:, 1] < y_hi) & (np.abs(p[:, 0]) <= HALF_LENGTH_MM), value)
+        # The plate's near side face (towards the camera), from the table to its top.
+        t = (-120.0 - c[1]) / rays[:, 1]
+        p = c + t[:, None] * rays
+        hit(t, (p[:, 2] >= 0) & (p[:, 2] <= THICKNESS_MM) & (np.abs(p[:, 0]) <= HALF_LENGTH_MM), 70.0)
+        if wall:
+            # The wall's face towards the camera: dark in the slot below the plate's top.
+            t = (gap_mm - c[1]) / rays[:, 1]
+            p = c + t[:, None] * rays
+            face = np.where(p[:, 2] < THICKNESS_MM, 40.0, 95.0)
+            hit(t, (p[:, 2] >= 0) & (p[:, 2] <= WALL_MM) & (np.abs(p[:, 0]) <= HALF_LENGTH_MM), face)
+    image = shade.reshape(HEIGHT, WIDTH)
+    rng = np.random.default_rng(seed)
+    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
+    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+@pytest.fixture(scope="module")
+def tee():
+    camera = _camera()
+    return camera, SeamPlane(camera, THICKNESS_MM * MM), _cast(camera, wall=True)
+
+
+def test_a_step_and_a_notch_are_located_to_a_fraction_of_a_pixel():
+    offsets = np.arange(-12.0, 12.0 + 1e-9, 0.5)
+    fine = np.linspace(-12.0, 12.0, 4801)
+    sigma = 1.0
+
+    def blurred(levels_at):
+        profile = levels_at(fine)
+        kernel = np.exp(-0.5 * (np.arange(-400, 401) * 0.005 / sigma) ** 2)
+        smooth = np.convolve(profile, kernel / kernel.sum(), mode="same")
+        return np.interp(offsets, fine, smooth)
+
+    # A bare step (plate 150 to wall 80) at +0.7 px: found at its half-level crossing.
+    step = blurred(lambda x: np.where(x < 0.7, 150.0, 80.0))
+    # A root gap 5 px wide, its floor 30, from -1 to +4 px: its centre (+1.5) found, and its width.
+    notch = blurred(lambda x: np.where(x < -1.0, 150.0, np.where(x < 4.0, 30.0, 80.0)))
+    located = locate_steps(offsets, np.vstack([step, notch]), side_px=6.0, notch_depth=8.0)
+    assert not located.notch[0] and located.notch[1]
+    assert located.centre[0] == pytest.approx(0.7, abs=0.1)
+    assert located.centre[1] == pytest.approx(1.5, abs=0.2)
+    assert located.width[1] == pytest.approx(5.0, abs=0.5)
+    assert located.step[0] == pytest.approx(-70.0, abs=2.0)
+
+
+def test_the_wall_standing_on_the_junction_is_found_at_its_height(tee):
+    camera, plane, rgb = tee
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    foot = camera.project(np.column_stack([np.linspace(-60, 60, 25), np.zeros(25),
+                                           np.full(25, THICKNESS_MM)]) * MM)
+    height, share = vertical_edge_share(grey, plane, foot, np.geomspace(1.0, 1000.0, 240), threshold=8.0,
+                                        clear_px=6.0)
+    assert share > 0.9
+    # The wall's top is WALL_MM above the table, WALL_MM - THICKNESS_MM above the plane (2 % bins).
+    assert height == pytest.approx(WALL_MM - THICKNESS_MM, rel=0.03)
+
+
+def test_a_tee_without_a_dark_line_is_found_as_a_junction_with_the_camera_only(tee):
+    camera, plane, rgb = tee
+    # The valley pass alone sees no gap (the root is narrower than a pixel) ...
+    assert not pipeline.detect(rgb, method="robust", plane=plane, params={"junction_search": False}).found
+    detection = pipeline.detect(rgb, method="robust", plane=plane)
+    assert detection.found, detection.reason
+    seam = detection.seams[0]
+    assert seam.info["kind"] == "junction"
+    assert seam.info["wall_height_mm"] == pytest.approx(WALL_MM - THICKNESS_MM, rel=0.05)
+    assert 0.0 < seam.confidence <= 1.0 and set(seam.info["evidence"]) >= {"wall", "not_a_face"}
+    world = camera.pixel_to_plane(seam.points_px, THICKNESS_MM * MM) / MM
+    # On the junction (y = 0 to the 0.2 mm root) within a pixel's footprint (0.7 mm here) ...
+    footprint_mm = camera.footprint_m(THICKNESS_MM * MM) / MM
+    assert np.abs(world[:, 1] - 0.1).max() < footprint_mm
+    # ... and along 90 % of it (the plates end 90 mm either side of x = 0).
+    assert np.ptp(world[:, 0]) > 0.9 * 2 * HALF_LENGTH_MM
+    # Without a camera nothing tells the wall from a plate's far edge: no junction is looked for.
+    blind = pipeline.detect(rgb, method="robust")
+    assert not any(s.info.get("kind") == "junction" for s in blind.seams)
+
+
+def test_a_single_plate_is_no_junction():
+    camera = _camera()
+    plate = _cast(camera, wall=False)
+    detection = pipeline.detect(plate, method="robust", plane=SeamPlane(camera, THICKNESS_MM * MM))
+    assert not detection.found, [s.info for s in detection.seams]
+    reasons = [r["reason"] for r in detection.diagnostics["rejected"] if r.get("kind") == "junction"]
+    assert reasons, detection.reason
