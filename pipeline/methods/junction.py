@@ -37,6 +37,7 @@ from ..stages.junction import StepProfile, locate_steps, step_edge_chains, verti
 from ..stages.profile import normal_profiles, normals_of
 from ..stages.spline import fit_spline_curve
 from ..types import ends_at_border
+from ..units import MM
 
 __all__ = ["junction_candidates"]
 
@@ -178,7 +179,7 @@ def _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx) -> float:
     steps' height over steepest slope, medians along each; NaN where the top is not measured)."""
     own = float(np.nanmedian(line.located.spread[line.keep]))
     world = plane.camera.pixel_to_plane((probe + 0.5) * ctx.fine - 0.5, plane.z_m)
-    top = (plane.camera.project(world + np.array([0.0, 0.0, wall_mm / 1000.0])) + 0.5) / ctx.fine - 0.5
+    top = (plane.camera.project(world + np.array([0.0, 0.0, wall_mm * MM])) + 0.5) / ctx.fine - 0.5
     if len(top) < 4 or not np.isfinite(top).all():
         return float("nan")
     offsets, profiles = normal_profiles(grey, top, normals_of(top), 3.0 * side_px, 0.5)
@@ -210,10 +211,9 @@ def junction_candidates(ctx) -> tuple[list, list]:
     factor, diagonal, min_len = ctx.factor, ctx.diagonal, ctx.min_len
     edges = step_edge_chains(ctx.small, min_len / factor, p.join_gap_fraction * diagonal / factor,
                              high_k=p.junction_high_k, low_k=p.junction_low_k)
-    # Profiles reach three times side_px across: the step's two levels are read beyond it, clear
-    # of the blur and of a resolved root gap's notch.
-    # At least the widest root gap (max_gap_width_mm, on the plane where its pixels are largest),
-    # so that a resolved gap's notch lies inside and the levels are read beyond it.
+    # Profiles reach three times side_px across; the step's two levels are read beyond side_px,
+    # which is at least the widest root gap (max_gap_width_mm, on the plane where its pixels are
+    # largest), so that a resolved gap's notch lies inside and the levels are clear of it.
     h0, w0 = (n * ctx.fine for n in grey.shape)
     footprint = plane.finest_footprint_mm(w0, h0)
     gap_px = p.max_gap_width_mm / footprint / ctx.fine if np.isfinite(footprint) and footprint > 0 else 0.0
@@ -222,10 +222,7 @@ def junction_candidates(ctx) -> tuple[list, list]:
     # An edge along the vertical: several times as steep as the texture's edges on average.
     edge_threshold = p.junction_edge_k * edges.level / factor
     heights = np.geomspace(1.0, p.junction_max_wall_mm, 240)
-    face_depth_mm = plane.z_m * 1000.0
-    # A plate's side face drops from the line to the table: its foot at the plane's height below;
-    # seen from its own foot (the crease at the table), its top edge is about that high above (the
-    # line is then on the table, not the plane, and the height read off the plane is a little less).
+    face_depth_mm = plane.z_m / MM
     args = (plane, ctx.fine, side_px, ctx.threshold, p.along_window)
     bridge = int(round(p.bridge_fraction * diagonal))
     candidates, rejected = [], []
@@ -260,8 +257,11 @@ def junction_candidates(ctx) -> tuple[list, list]:
                                                   scale=ctx.fine)
         face_share = own_face_share = 0.0
         if face_depth_mm > 0:
-            # (A seam plane on the table, Z = 0, has no face below it.) The foot, or the top, at one
-            # height within the face's window, as the wall's top is looked for.
+            # A plate's side face drops from the line to the table: its foot at the plane's height
+            # below. Seen from its own foot (the crease at the table), its top edge is about that
+            # high above (the line is then on the table, not the plane, and the height read off the
+            # plane is a little less). Each at one height within the window, as the wall's top is
+            # looked for. (A seam plane on the table, Z = 0, has no face below it.)
             window = np.geomspace((1.0 - p.junction_own_face_tolerance) * face_depth_mm,
                                   (1.0 + p.junction_own_face_tolerance) * face_depth_mm, 24)
             _, face_share = vertical_edge_share(grey, plane, probe, -window[::-1], edge_threshold, 3.0,
