@@ -276,12 +276,13 @@ def cmd_reproduce(args) -> int:
     # The paper's method as published, and the default detector beside it.
     methods = args.method or ["paper", "robust"]
     _check_methods(methods)
+    _check_workers(args.workers)
     _check_budget(args, estimate_suite([config for _, config in suite], runs_per_config=len(methods),
                                        source="reproduce"))
     output_dir(args.out, "--out")
     # DIR/METHOD/TRIAL whatever the number of methods: a script finds a trial in the same place.
     # Each test's scene is rendered once for all methods.
-    all_results = run_suite(suite, Path(args.out), methods=methods, figures=args.figures)
+    all_results = run_suite(suite, Path(args.out), methods=methods, figures=args.figures, workers=args.workers)
     # One summary.json for all methods, side by side, as the README names it.
     write_summary(args.out, [summary_record(r) for r in all_results])
     title = "The paper's 8 tests, reproduced" if len(suite) == 8 else f"The paper's tests, {len(suite)} of 8, reproduced"
@@ -621,6 +622,8 @@ def build_parser(detailed_export: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--tests", type=int, default=None, help="run only the first N of each joint type")
     p.add_argument("--figures", action=argparse.BooleanOptionalAction, default=True,
                    help="write each trial's figures (default); --no-figures writes the data and the report only")
+    p.add_argument("--workers", type=int, default=2,
+                   help="local worker processes the tests run on, each test's methods in one (default 2)")
     p.add_argument("--ablation", action="store_true",
                    help="the published method, each paper_plus addition alone and all of them: ablation.csv, "
                         "a sensitivity figure and the report")

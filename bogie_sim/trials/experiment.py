@@ -492,6 +492,7 @@ def run_suite(
     program=None,
     methods: list[str] | None = None,
     figures: bool = True,
+    workers: int = 1,
 ) -> list[TrialResult]:
     """Run named trials in order into ``out_dir``, writing ``summary.json`` after each.
 
@@ -503,6 +504,11 @@ def run_suite(
     built and rendered once and every method detects on that same image
     (:class:`Views`). The results come method by method, as if each
     method's suite had run alone.
+
+    With ``workers`` > 1 (and no ``program``) the scenes run on that many
+    worker processes (:mod:`bogie_sim.trials.suite_pool`), each writing its
+    trials' files and figures; the results then hold no images (what the
+    summary and the report read, as :func:`bogie_sim.reports.figure_worker.slim_result`).
     """
     from tqdm import tqdm
 
@@ -517,6 +523,21 @@ def run_suite(
     results: dict = {m: [] for m in methods}
     bar = tqdm(total=len(configs) * len(methods), desc="trials", unit="trial", disable=not progress,
                dynamic_ncols=True)
+    if workers > 1 and len(configs) > 1 and program is None:
+        from bogie_sim.trials.suite_pool import run_scenes
+
+        finished: list = [None] * len(configs)  # per scene, one result per method
+
+        def on_scene(index, scene_results):
+            finished[index] = scene_results
+            bar.update(len(scene_results))
+            for k, m in enumerate(methods):
+                # The scenes finished so far, in the suite's order (an interrupted run leaves them).
+                write_summary(folders[m], [summary_record(scene[k]) for scene in finished if scene])
+
+        run_scenes(configs, folders, methods, workers, figures, on_scene)
+        bar.close()
+        return [scene[k] for k in range(len(methods)) for scene in finished]
     # The figures are drawn in a background process while the next trial runs; all are written on return.
     with FigureWriter(background=len(configs) * len(methods) > 1) as drawer:
         for name, config in configs:

@@ -22,7 +22,8 @@ from pydantic import Field, ValidationError, model_validator
 
 from bogie_sim.config import ConfigError, ExperimentConfig, Strict, _describe, config_hash, load_experiment, with_overrides, with_detector
 
-__all__ = ["SweepConfig", "SweepTrial", "load_sweep", "expand", "run_sweep", "trial_record", "trial_records"]
+__all__ = ["SweepConfig", "SweepTrial", "load_sweep", "expand", "run_sweep", "trial_record", "trial_records",
+           "worker_setup", "release_freed_memory"]
 
 Scalar = float | int | bool | str
 # Dask's own default is 30 s; the CLI has already checked that the port answers.
@@ -155,15 +156,7 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
     is built and rendered once (:class:`bogie_sim.trials.experiment.Views`).
     Each trial's failure is its own record.
     """
-    # A worker is an entry point of its own (a Dask worker is started by the user).
-    from bogie_sim.gl import use_offscreen_gl
-
-    use_offscreen_gl()
-    from bogie_sim.world import raster
-
-    # One trial per worker keeps every core busy already: a frame's marches stay on this thread.
-    raster.set_threads(1)
-    _map_large_arrays()
+    worker_setup()
     from bogie_sim.config import validate_dict
     from bogie_sim.trials.experiment import Views, mujoco_warnings, run_trial, summary_record
 
@@ -181,8 +174,25 @@ def trial_records(runs: list[tuple[str, str, dict]]) -> list[dict]:
                     # reason to stop the other trials: it is stored with its error and
                     # shown in the report, and a rerun does not try it again.
                     records.append(failed_record(trial_id, config, method, err, warned))
-    _release_freed_memory()
+    release_freed_memory()
     return records
+
+
+def worker_setup() -> None:
+    """Ready this process to run trials as one of several workers (a sweep's, or ``reproduce``'s).
+
+    A worker is an entry point of its own (a Dask worker is started by the
+    user): offscreen GL, the renderer's marches on this thread only (one
+    trial per worker keeps every core busy already), and big arrays mapped
+    on their own (:func:`_map_large_arrays`). Cheap to call again.
+    """
+    from bogie_sim.gl import use_offscreen_gl
+
+    use_offscreen_gl()
+    from bogie_sim.world import raster
+
+    raster.set_threads(1)
+    _map_large_arrays()
 
 
 #: Allocations at least this large are mapped afresh and unmapped when freed (glibc's ``M_MMAP_THRESHOLD``).
@@ -211,7 +221,7 @@ def _map_large_arrays() -> None:
         pass
 
 
-def _release_freed_memory() -> None:
+def release_freed_memory() -> None:
     """Hand the heap's free pages back to the system (glibc's ``malloc_trim``) once a scene's trials are done.
 
     A trial frees most of what it allocates (a frame's per-pixel arrays, the
@@ -309,6 +319,7 @@ def _die_with_parent(parent_pid: int) -> None:
 
 
 def _submit_local(workers: int):
+    """A local pool of ``workers`` spawned processes that die with this one: ``(pool, submit, as_completed)``."""
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
