@@ -15,7 +15,6 @@ it is, not blown up to fill the panel.
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 
@@ -25,11 +24,11 @@ matplotlib.use("Agg")  # files only: no display on a workshop PC or CI
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bogie_sim.files import write_bytes_atomic  # noqa: E402
+from bogie_sim.files import write_png_atomic  # noqa: E402
 from bogie_sim.trials.reproduce import PAPER_BOUND_MM  # noqa: E402
 from pipeline.units import MM  # noqa: E402
 
-__all__ = ["save_figure", "pixel_footprint_mm", "error_limits", "paths_figure", "errors_figure", "trial_figures"]
+__all__ = ["save_figure", "tight_pixels", "pixel_footprint_mm", "error_limits", "paths_figure", "errors_figure", "trial_figures"]
 
 TRUTH_STYLE = dict(color="k", lw=2.5, alpha=0.35)
 PLAN_STYLE = dict(color="tab:blue", ls="--", lw=1)
@@ -37,12 +36,47 @@ TORCH_STYLE = dict(color="tab:red", lw=1)
 BOUND_STYLE = dict(color="tab:purple", ls="--", lw=1)
 
 
+#: Figures' resolution (dots per inch) and the margin kept around what they draw (inches), as
+#: ``savefig(dpi=110, bbox_inches="tight")`` gives.
+FIGURE_DPI = 110
+PAD_INCHES = 0.1
+
+
+def tight_pixels(fig, dpi: int = FIGURE_DPI, pad_inches: float = PAD_INCHES) -> np.ndarray:
+    """``fig`` drawn once at ``dpi``, cropped to what it draws plus ``pad_inches``: (H, W, 3) uint8 RGB.
+
+    What ``savefig(bbox_inches="tight")`` shows, at half its cost: it draws
+    the figure twice (once only to measure it, once cropped), where this
+    draws it once and crops the pixels (where the drawing reaches past the
+    figure, the figure's colour pads it). A figure's background is opaque.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(pad_inches)
+    pixels = np.asarray(canvas.buffer_rgba())[:, :, :3]
+    height, width = pixels.shape[:2]
+    # Display pixels from the bottom left; rows from the top.
+    left, right = math.floor(box.x0 * dpi), math.ceil(box.x1 * dpi)
+    top, bottom = height - math.ceil(box.y1 * dpi), height - math.floor(box.y0 * dpi)
+    face = np.rint(np.asarray(fig.get_facecolor()[:3]) * 255).astype(np.uint8)
+    out = np.empty((bottom - top, right - left, 3), np.uint8)
+    out[:] = face
+    src_rows, src_cols = slice(max(top, 0), min(bottom, height)), slice(max(left, 0), min(right, width))
+    out[src_rows.start - top:src_rows.stop - top, src_cols.start - left:src_cols.stop - left] = \
+        pixels[src_rows, src_cols]
+    return out
+
+
 def save_figure(fig, path: Path) -> Path:
-    """Write ``fig`` as PNG atomically and close it."""
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return write_bytes_atomic(path, buffer.getvalue())
+    """Write ``fig`` as PNG atomically (:func:`tight_pixels`) and close it."""
+    try:
+        pixels = tight_pixels(fig)
+    finally:
+        plt.close(fig)
+    return write_png_atomic(path, pixels)
 
 
 def pixel_footprint_mm(result) -> float:
