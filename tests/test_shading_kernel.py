@@ -112,3 +112,46 @@ def test_shade_names_a_wrong_argument():
     with pytest.raises(ValueError, match="lamps must be 2-D"):
         c_shade(albedo, points, normals, sky, specular, shininess, ambient, camera, np.zeros((1, 20)), *rest,
                 np.empty_like(albedo))
+
+
+def _numpy_frame(albedo_img, mask, points, normals, sky, geoms, geom_specular, geom_shininess, ambient, lamps,
+                 camera, field, rgb):
+    """render._deferred's NumPy around the shader, as it was before ``shade_frame``: gather, shade, 8 bits, scatter."""
+    colour = albedo_img[mask].astype(np.float32) / 255.0
+    shade(colour, points, normals, sky, ambient, lamps, camera, geom_specular[geoms], geom_shininess[geoms], field,
+          out=colour)
+    np.multiply(colour, np.float32(255.0), out=colour)
+    np.rint(colour, out=colour)
+    np.clip(colour, 0, 255, out=colour)
+    rgb[mask] = colour.astype(np.uint8)
+    return rgb
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_shade_frame_writes_the_bytes_of_the_numpy_around_shade(monkeypatch, threads):
+    """The frame kernel (albedo from the 8-bit pass, materials by geom, walls' normals, 8 bits out) against
+    the NumPy it replaces around ``shade``: the same bytes, clipped highlights and untouched pixels included."""
+    from bogie_sim.world.shading import lamp_table
+
+    field = _plates_field(4)
+    rng = np.random.default_rng(7)
+    height, width = 120, 160
+    mask = rng.random((height, width)) < 0.8
+    _, points, normals, sky, _, _ = _scene(field, int(mask.sum()), 8)
+    albedo_img = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)
+    geom_specular = rng.uniform(0.0, 1.0, 5).astype(np.float32)
+    geom_shininess = rng.uniform(0.0, 1.0, 5).astype(np.float32)
+    geoms = rng.integers(0, 5, len(points))
+    walls = np.flatnonzero(normals[:, 2] == 0.0)
+    ambient, camera = np.array([0.3, 0.3, 0.35], np.float32), np.array([0.01, -0.4, 0.6])
+    background = rng.integers(0, 256, (height, width, 3), dtype=np.uint8)  # MuJoCo's own pixels, kept
+    expected = _numpy_frame(albedo_img, mask, points, normals, sky, geoms, geom_specular, geom_shininess, ambient,
+                            _lamps(), camera, field, background.copy())
+    monkeypatch.setattr(raster, "threads", threads)
+    monkeypatch.setattr(raster, "_MIN_POINTS_PER_THREAD", 1000)
+    got = raster.shade_frame(albedo_img, np.flatnonzero(mask), points, walls, normals[walls], sky, geoms,
+                             geom_specular, geom_shininess, ambient, lamp_table(_lamps()), camera, field,
+                             out=background.copy())
+    assert len(walls) and (expected[mask] == 255).any() and (expected[mask] < 255).any()  # clipped and not
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(got[~mask], background[~mask])

@@ -314,9 +314,63 @@ clip01(double x)
     return x < 0.0 ? 0.0 : x > 1.0 ? 1.0 : x;
 }
 
-/* shading.shade, point by point: the ambient sky and every lamp (its fall-off, cone, facing, shadow over the
+/* One point of shading.shade: the ambient sky and every lamp (its fall-off, cone, facing, shadow over the
  * height field and Phong highlight) in float64, the colours in float32, in the NumPy version's order of
- * operations (tests/shading_reference.py). */
+ * operations (tests/shading_reference.py). ``ai`` is its albedo; its lit colour goes to ``colour``. */
+static inline void
+shade_point(const float *ai, const double *pi, const double *ni, float sky, float specular, float shininess,
+            const float *amb, const double *cam, const double *table, npy_intp nlamps, const Field *f, float *colour)
+{
+    float diffuse[3], highlight[3] = {0.0f, 0.0f, 0.0f};
+    for (int c = 0; c < 3; c++) diffuse[c] = amb[c] * sky;
+    double view[3] = {cam[0] - pi[0], cam[1] - pi[1], cam[2] - pi[2]};
+    double length = sqrt((view[0] * view[0] + view[1] * view[1]) + view[2] * view[2]);
+    if (!(length >= 1e-12)) length = 1e-12;
+    for (int c = 0; c < 3; c++) view[c] /= length;
+    double exponent = 128.0 * (double)shininess;
+    for (npy_intp k = 0; k < nlamps; k++) {
+        const double *lamp = table + k * L_COLUMNS;
+        double to_lamp[3], strength, distance = INFINITY, reach;
+        if (lamp[L_DIRECTIONAL] != 0.0) {
+            for (int c = 0; c < 3; c++) to_lamp[c] = -lamp[L_DIR + c];
+            strength = 1.0;
+            double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
+            reach = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+        }
+        else {
+            double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
+            distance = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
+            reach = distance;
+            double safe = distance >= 1e-12 ? distance : 1e-12;
+            for (int c = 0; c < 3; c++) to_lamp[c] = d[c] / safe;
+            double fall = (lamp[L_ATTENUATION] + lamp[L_ATTENUATION + 1] * distance)
+                          + lamp[L_ATTENUATION + 2] * (distance * distance);
+            strength = 1.0 / (fall >= 1e-12 ? fall : 1e-12);
+            double cos_cone = -((to_lamp[0] * lamp[L_DIR] + to_lamp[1] * lamp[L_DIR + 1])
+                                + to_lamp[2] * lamp[L_DIR + 2]);
+            strength *= cos_cone >= lamp[L_COS_CUTOFF] ? pow(clip01(cos_cone), lamp[L_EXPONENT]) : 0.0;
+        }
+        double facing = (ni[0] * to_lamp[0] + ni[2] * to_lamp[2]) + ni[1] * to_lamp[1];
+        int lit = facing > 0.0 && strength > 0.0;
+        if (!lit) continue; /* no light, no highlight */
+        if (lamp[L_CASTSHADOW] != 0.0) {
+            double radius = lamp[L_RADIUS] > 0.0 ? atan2(lamp[L_RADIUS], reach >= 1e-9 ? reach : 1e-9) : 0.0;
+            strength = strength * (double)disc_visibility(f, pi, to_lamp, distance, radius);
+        }
+        float weight = (float)(facing * strength);
+        for (int c = 0; c < 3; c++) diffuse[c] += weight * (float)lamp[L_DIFFUSE + c];
+        if (lamp[L_ANY_SPECULAR] != 0.0) {
+            double reflected[3];
+            for (int c = 0; c < 3; c++) reflected[c] = 2.0 * facing * ni[c] - to_lamp[c];
+            double cosine = clip01((reflected[0] * view[0] + reflected[2] * view[2]) + reflected[1] * view[1]);
+            double spot = strength * (double)specular * pow(cosine, exponent >= 1.0 ? exponent : 1.0);
+            for (int c = 0; c < 3; c++) highlight[c] += (float)spot * (float)lamp[L_SPECULAR + c];
+        }
+    }
+    for (int c = 0; c < 3; c++) colour[c] = ai[c] * diffuse[c] + highlight[c];
+}
+
+/* shading.shade, point by point (shade_point). */
 static PyObject *
 shade(PyObject *self, PyObject *args)
 {
@@ -357,59 +411,98 @@ shade(PyObject *self, PyObject *args)
     float *o = PyArray_DATA(out);
     Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = 0; i < n; i++) {
-        const double *pi = p + 3 * i, *ni = nrm + 3 * i;
-        float diffuse[3], highlight[3] = {0.0f, 0.0f, 0.0f};
-        for (int c = 0; c < 3; c++) diffuse[c] = amb[c] * sky[i];
-        double view[3] = {cam[0] - pi[0], cam[1] - pi[1], cam[2] - pi[2]};
-        double length = sqrt((view[0] * view[0] + view[1] * view[1]) + view[2] * view[2]);
-        if (!(length >= 1e-12)) length = 1e-12;
-        for (int c = 0; c < 3; c++) view[c] /= length;
-        double exponent = 128.0 * (double)shininess[i];
-        for (npy_intp k = 0; k < nlamps; k++) {
-            const double *lamp = table + k * L_COLUMNS;
-            double to_lamp[3], strength, distance = INFINITY, reach;
-            if (lamp[L_DIRECTIONAL] != 0.0) {
-                for (int c = 0; c < 3; c++) to_lamp[c] = -lamp[L_DIR + c];
-                strength = 1.0;
-                double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
-                reach = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
-            }
-            else {
-                double d[3] = {lamp[L_POS] - pi[0], lamp[L_POS + 1] - pi[1], lamp[L_POS + 2] - pi[2]};
-                distance = sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2]);
-                reach = distance;
-                double safe = distance >= 1e-12 ? distance : 1e-12;
-                for (int c = 0; c < 3; c++) to_lamp[c] = d[c] / safe;
-                double fall = (lamp[L_ATTENUATION] + lamp[L_ATTENUATION + 1] * distance)
-                              + lamp[L_ATTENUATION + 2] * (distance * distance);
-                strength = 1.0 / (fall >= 1e-12 ? fall : 1e-12);
-                double cos_cone = -((to_lamp[0] * lamp[L_DIR] + to_lamp[1] * lamp[L_DIR + 1])
-                                    + to_lamp[2] * lamp[L_DIR + 2]);
-                strength *= cos_cone >= lamp[L_COS_CUTOFF] ? pow(clip01(cos_cone), lamp[L_EXPONENT]) : 0.0;
-            }
-            double facing = (ni[0] * to_lamp[0] + ni[2] * to_lamp[2]) + ni[1] * to_lamp[1];
-            int lit = facing > 0.0 && strength > 0.0;
-            if (!lit) continue; /* no light, no highlight */
-            if (lamp[L_CASTSHADOW] != 0.0) {
-                double radius = lamp[L_RADIUS] > 0.0 ? atan2(lamp[L_RADIUS], reach >= 1e-9 ? reach : 1e-9) : 0.0;
-                strength = strength * (double)disc_visibility(&f, pi, to_lamp, distance, radius);
-            }
-            float weight = (float)(facing * strength);
-            for (int c = 0; c < 3; c++) diffuse[c] += weight * (float)lamp[L_DIFFUSE + c];
-            if (lamp[L_ANY_SPECULAR] != 0.0) {
-                double reflected[3];
-                for (int c = 0; c < 3; c++) reflected[c] = 2.0 * facing * ni[c] - to_lamp[c];
-                double cosine = clip01((reflected[0] * view[0] + reflected[2] * view[2]) + reflected[1] * view[1]);
-                double spot = strength * (double)specular[i] * pow(cosine, exponent >= 1.0 ? exponent : 1.0);
-                for (int c = 0; c < 3; c++) highlight[c] += (float)spot * (float)lamp[L_SPECULAR + c];
-            }
-        }
-        const float *ai = a + 3 * i;
-        float lit_colour[3];
-        for (int c = 0; c < 3; c++) lit_colour[c] = ai[c] * diffuse[c] + highlight[c];
-        for (int c = 0; c < 3; c++) o[3 * i + c] = lit_colour[c]; /* out may be albedo: written last */
+        float lit[3];
+        shade_point(a + 3 * i, p + 3 * i, nrm + 3 * i, sky[i], specular[i], shininess[i], amb, cam, table, nlamps,
+                    &f, lit);
+        for (int c = 0; c < 3; c++) o[3 * i + c] = lit[c]; /* out may be albedo: written last */
     }
     Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
+/* render._deferred's per-pixel work for the points lo..hi-1 of a frame, in one pass: each lit pixel's albedo
+ * from MuJoCo's 8-bit pass as NumPy's astype(float32) / 255, its material's specular and shininess from its
+ * geom, its normal (up, or its wall's), shade_point, and rint(x * 255) clipped to 8 bits into the frame. */
+static PyObject *
+shade_frame(PyObject *self, PyObject *args)
+{
+    PyObject *oalbedo, *opixels, *opoints, *owalls, *owall_normals, *osky, *ogeoms, *ogspecular, *ogshininess;
+    PyObject *oambient, *ocamera, *olamps, *oheights, *olevels, *odistances, *oout;
+    double origin_x, origin_y, cell;
+    Py_ssize_t lo, hi;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOdddOnn:shade_frame", &oalbedo, &opixels, &opoints, &owalls,
+                          &owall_normals, &osky, &ogeoms, &ogspecular, &ogshininess, &oambient, &ocamera, &olamps,
+                          &oheights, &olevels, &odistances, &origin_x, &origin_y, &cell, &oout, &lo, &hi))
+        return NULL;
+    const char *func = "shade_frame";
+    PyArrayObject *albedo = array_arg(func, "albedo", oalbedo, NPY_UINT8, 2, -1, 3, 0);
+    PyArrayObject *out = albedo ? array_arg(func, "out", oout, NPY_UINT8, 2, PyArray_DIM(albedo, 0), 3, 1) : NULL;
+    PyArrayObject *pixels = out ? array_arg(func, "pixels", opixels, NPY_INT64, 1, -1, -1, 0) : NULL;
+    if (!pixels) return NULL;
+    npy_intp n = PyArray_DIM(pixels, 0), frame = PyArray_DIM(albedo, 0);
+    PyArrayObject *points = array_arg(func, "points", opoints, NPY_FLOAT64, 2, n, 3, 0);
+    PyArrayObject *walls = points ? array_arg(func, "walls", owalls, NPY_INT64, 1, -1, -1, 0) : NULL;
+    PyArrayObject *wall_normals = walls ? array_arg(func, "wall_normals", owall_normals, NPY_FLOAT64, 2,
+                                                    PyArray_DIM(walls, 0), 3, 0) : NULL;
+    PyArrayObject *gspecular = wall_normals ? array_arg(func, "geom_specular", ogspecular, NPY_FLOAT32, 1, -1, -1, 0)
+                                            : NULL;
+    PyArrayObject *gshininess = gspecular ? array_arg(func, "geom_shininess", ogshininess, NPY_FLOAT32, 1,
+                                                      PyArray_DIM(gspecular, 0), -1, 0) : NULL;
+    PyArrayObject *ambient = gshininess ? array_arg(func, "ambient", oambient, NPY_FLOAT32, 1, 3, -1, 0) : NULL;
+    PyArrayObject *camera = ambient ? array_arg(func, "camera_pos", ocamera, NPY_FLOAT64, 1, 3, -1, 0) : NULL;
+    PyArrayObject *lamps = camera ? array_arg(func, "lamps", olamps, NPY_FLOAT64, 2, -1, L_COLUMNS, 0) : NULL;
+    if (!lamps) return NULL;
+    const char *names[] = {"sky", "geoms"};
+    PyObject *objs[] = {osky, ogeoms};
+    const int types[] = {NPY_FLOAT32, NPY_INT64};
+    void *data[2];
+    for (int k = 0; k < 2; k++) {
+        PyArrayObject *v = array_arg(func, names[k], objs[k], types[k], 1, n, -1, 0);
+        if (!v) return NULL;
+        data[k] = PyArray_DATA(v);
+    }
+    if (lo < 0 || hi > n || lo > hi) {
+        PyErr_Format(PyExc_ValueError, "%s: points %zd..%zd outside 0..%zd", func, lo, hi, (Py_ssize_t)n);
+        return NULL;
+    }
+    Field f;
+    if (field_args(func, oheights, olevels, odistances, origin_x, origin_y, cell, &f) < 0) return NULL;
+    const npy_uint8 *a = PyArray_DATA(albedo);
+    npy_uint8 *o = PyArray_DATA(out);
+    const npy_int64 *pix = PyArray_DATA(pixels), *wall = PyArray_DATA(walls), *geom = data[1];
+    const float *sky = data[0], *gspec = PyArray_DATA(gspecular), *gshine = PyArray_DATA(gshininess);
+    const float *amb = PyArray_DATA(ambient);
+    const double *p = PyArray_DATA(points), *wn = PyArray_DATA(wall_normals), *cam = PyArray_DATA(camera);
+    const double *table = PyArray_DATA(lamps);
+    npy_intp nlamps = PyArray_DIM(lamps, 0), nwalls = PyArray_DIM(walls, 0), ngeoms = PyArray_DIM(gspecular, 0);
+    static const double up[3] = {0.0, 0.0, 1.0};
+    int bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    /* The walls are ascending: the first at or after lo, then one step per wall met. */
+    npy_intp w0 = 0, w1 = nwalls;
+    while (w0 < w1) {
+        npy_intp mid = w0 + (w1 - w0) / 2;
+        if (wall[mid] < lo) w0 = mid + 1; else w1 = mid;
+    }
+    for (npy_intp i = lo; i < hi; i++) {
+        npy_int64 px = pix[i], g = geom[i];
+        if (px < 0 || px >= frame || g < 0 || g >= ngeoms) { bad = 1; break; }
+        const double *ni = up;
+        if (w0 < nwalls && wall[w0] == i) ni = wn + 3 * w0++;
+        float ai[3], lit[3];
+        for (int c = 0; c < 3; c++) ai[c] = (float)a[3 * px + c] / 255.0f;
+        shade_point(ai, p + 3 * i, ni, sky[i], gspec[g], gshine[g], amb, cam, table, nlamps, &f, lit);
+        for (int c = 0; c < 3; c++) {
+            float v = rintf(lit[c] * 255.0f);
+            /* np.clip(0, 255) then astype(uint8); NaN as 0, as NumPy's cast leaves it on x86. */
+            o[3 * px + c] = v >= 255.0f ? 255 : v > 0.0f ? (npy_uint8)v : 0;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    if (bad) {
+        PyErr_Format(PyExc_ValueError, "%s: a pixel index outside the frame or a geom id outside the tables", func);
+        return NULL;
+    }
     Py_RETURN_NONE;
 }
 
@@ -426,6 +519,11 @@ static PyMethodDef methods[] = {
      "shade(albedo, points, normals, sky, specular, shininess, ambient, camera_pos, lamps, heights, levels, "
      "distances, origin_x, origin_y, cell, out): shading.shade (the ambient sky and every lamp of the lamp table, "
      "shadows over the height field) into out float32 (N, 3), which may be albedo."},
+    {"shade_frame", shade_frame, METH_VARARGS,
+     "shade_frame(albedo, pixels, points, walls, wall_normals, sky, geoms, geom_specular, geom_shininess, ambient, "
+     "camera_pos, lamps, heights, levels, distances, origin_x, origin_y, cell, out, lo, hi): render._deferred's "
+     "lighting of the frame's points lo..hi-1: albedo (H*W, 3) uint8 in, shade, rint(x * 255) clipped into out "
+     "(H*W, 3) uint8 at each point's pixel."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -16,7 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-__all__ = ["view_factors", "visibility", "shade", "set_threads", "threads"]
+__all__ = ["view_factors", "visibility", "shade", "shade_frame", "set_threads", "threads"]
 
 try:
     from bogie_sim.world import _raster
@@ -133,3 +133,53 @@ def shade(albedo: np.ndarray, points: np.ndarray, normals: np.ndarray, sky: np.n
               np.ascontiguousarray(lamps, dtype=np.float64), *_field(field))
 
     return _split(_raster.shade, per_point, shared, out)
+
+
+def shade_frame(albedo: np.ndarray, pixels: np.ndarray, points: np.ndarray, walls: np.ndarray,
+                wall_normals: np.ndarray, sky: np.ndarray, geoms: np.ndarray, geom_specular: np.ndarray,
+                geom_shininess: np.ndarray, ambient: np.ndarray, lamps: np.ndarray, camera_pos: np.ndarray, field,
+                out: np.ndarray) -> np.ndarray:
+    """Light a frame's points into its 8-bit pixels, in one C pass: what :func:`shade` and NumPy did around it.
+
+    Each point's albedo is its pixel's in ``albedo`` as ``astype(float32) / 255``,
+    its specular and shininess its geom's, its normal up or (``walls``) its
+    wall's; its colour is :func:`shade`'s, written as ``rint(x * 255)`` clipped
+    to 0..255 into its pixel of ``out``; the other pixels of ``out`` are left
+    as they are. The same bytes as that NumPy (tests/test_shading_kernel.py).
+
+    Parameters
+    ----------
+    albedo, out : ndarray, shape (H, W, 3), uint8
+        MuJoCo's unlit pass; the frame (C-contiguous, written in place).
+    pixels : ndarray, shape (N,)
+        Each point's pixel, as a flat index into H x W.
+    points : ndarray, shape (N, 3), float64
+    walls : ndarray, shape (M,), ascending
+        The points on walls; ``wall_normals`` (M, 3) theirs.
+    sky : ndarray, shape (N,), float32
+    geoms : ndarray, shape (N,)
+        Each point's geom id, into ``geom_specular`` and ``geom_shininess`` (float32).
+    ambient, lamps, camera_pos, field
+        As :func:`shade`.
+    """
+    if out.dtype != np.uint8 or not out.flags.c_contiguous or out.shape != albedo.shape:
+        raise ValueError("shade_frame: out must be a C-contiguous uint8 array shaped like albedo")
+    args = (np.ascontiguousarray(albedo, dtype=np.uint8).reshape(-1, 3),
+            np.ascontiguousarray(pixels, dtype=np.int64), np.ascontiguousarray(points, dtype=np.float64),
+            np.ascontiguousarray(walls, dtype=np.int64), np.ascontiguousarray(wall_normals, dtype=np.float64),
+            np.ascontiguousarray(sky, dtype=np.float32), np.ascontiguousarray(geoms, dtype=np.int64),
+            np.ascontiguousarray(geom_specular, dtype=np.float32), np.ascontiguousarray(geom_shininess, dtype=np.float32),
+            np.ascontiguousarray(ambient, dtype=np.float32), np.ascontiguousarray(camera_pos, dtype=np.float64),
+            np.ascontiguousarray(lamps, dtype=np.float64), *_field(field), out.reshape(-1, 3))
+    count = len(args[1])
+    parts = min(threads, max(1, count // _MIN_POINTS_PER_THREAD))
+    bounds = np.linspace(0, count, parts + 1).astype(int)
+    if parts <= 1:
+        _raster.shade_frame(*args, 0, count)
+        return out
+    # Each thread its own points (and so its own pixels): the frame is written without locks.
+    with ThreadPoolExecutor(parts) as pool:
+        for job in [pool.submit(_raster.shade_frame, *args, int(lo), int(hi))
+                    for lo, hi in zip(bounds[:-1], bounds[1:])]:
+            job.result()
+    return out

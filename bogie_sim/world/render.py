@@ -37,7 +37,8 @@ from bogie_sim.world import renderers
 from bogie_sim.world.cameras import pose_from_data
 from bogie_sim.world.sensor import apply_sensor
 from bogie_sim.world.occlusion import occlusion_image, pixel_points, surface_walls
-from bogie_sim.world.shading import scene_lamps, shade
+from bogie_sim.world.raster import shade_frame
+from bogie_sim.world.shading import lamp_table, scene_lamps
 from bogie_sim.config import CameraConfig
 from bogie_sim.world.scene import LABELS, Scene
 from pipeline.camera import CameraModel
@@ -141,7 +142,7 @@ class _SurfaceView:
     of one workpiece, seed and view, so an appearance sweep computes them once
     (:meth:`Scene.kept_for_view`). Read only. The normals point up but on the
     walls, so only the walls' are kept (a 1280x960 frame's full (N, 3) array
-    is 30 MB of a worker's memory).
+    is 30 MB of a worker's memory): the shader takes up for the others.
     """
 
     mask: np.ndarray  # (H, W) bool
@@ -150,13 +151,6 @@ class _SurfaceView:
     wall_normals: np.ndarray  # (W, 3) float64
     sky: np.ndarray  # (N,) float32
     geoms: np.ndarray  # (N,) geom ids
-
-    def normals(self) -> np.ndarray:
-        """Unit normals (N, 3): :func:`bogie_sim.world.occlusion.surface_normals` of the points."""
-        normals = np.zeros((len(self.points), 3))
-        normals[:, 2] = 1.0
-        normals[self.walls] = self.wall_normals
-        return normals
 
 
 def _surface_view(scene: Scene, canvas, depth, labels, geom_ids) -> _SurfaceView:
@@ -201,25 +195,22 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     else:
         rgb = np.zeros((*depth.shape, 3), np.uint8)
     albedo = _render_pass(scene, renderer, data, cam_id, lamps=False, ambient=(1.0, 1.0, 1.0))
-    colour = albedo[surface.mask].astype(np.float32) / 255.0
-    del albedo
-    material = model.geom_matid[surface.geoms]
+    # Each geom's material as the shader reads it (MuJoCo's 0.5 where a geom has none), per point in C.
+    material = model.geom_matid
     has_material = material >= 0
-    specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
-    shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
-    del material, has_material
+    if model.nmat:
+        specular = np.where(has_material, model.mat_specular[np.maximum(material, 0)], 0.5)
+        shininess = np.where(has_material, model.mat_shininess[np.maximum(material, 0)], 0.5)
+    else:
+        specular = shininess = np.full(model.ngeom, 0.5, np.float32)
     camera_pos = -canvas.R.T @ canvas.t
-    lamps = scene_lamps(model, data)
-    # Each point is lit alone (in C, no per-lamp temporaries): its light replaces its albedo in place.
-    shade(colour, surface.points, surface.normals(), surface.sky, model.vis.headlight.ambient, lamps, camera_pos,
-          specular, shininess, field, out=colour)
-    del specular, shininess
-    # rint(colour * 255) clipped to 8 bits, in place. MuJoCo's own pixels stay as rendered: through
-    # float32 (x / 255 * 255, rounded) they came back to the same byte.
-    np.multiply(colour, np.float32(255.0), out=colour)
-    np.rint(colour, out=colour)
-    np.clip(colour, 0, 255, out=colour)
-    rgb[surface.mask] = colour.astype(np.uint8)
+    lamps = lamp_table(scene_lamps(model, data))
+    # Each point is lit alone, in C (no per-lamp temporaries), from its pixel of the albedo pass straight into
+    # the frame's 8 bits: rint(colour * 255) clipped. MuJoCo's own pixels stay as rendered: through float32
+    # (x / 255 * 255, rounded) they came back to the same byte.
+    shade_frame(albedo, np.flatnonzero(surface.mask), surface.points, surface.walls, surface.wall_normals,
+                surface.sky, surface.geoms, specular, shininess, model.vis.headlight.ambient, lamps, camera_pos,
+                field, out=rgb)
     return rgb
 
 
