@@ -188,7 +188,7 @@ def _deferred(scene: Scene, renderer, data, cam_id, canvas, depth, labels, geom_
     surface = scene.kept_for_view("deferred_surface", canvas, depth,
                                   lambda: _surface_view(scene, canvas, depth, labels, geom_ids),
                                   scene.height_field_key, options.ambient_occlusion, options.occlusion_azimuths,
-                                  *digest)
+                                  *digest, depth_key=digest[0] if digest else None)
     # MuJoCo's own lighting only where the height field does not reach (robot, background).
     if (~surface.mask & np.isfinite(depth)).any():
         rgb = _render_pass(scene, renderer, data, cam_id)
@@ -492,7 +492,9 @@ def capture(
 
     cam = scene_camera.at(*pose)
     # A copy: the labels below and the frame's own array must not change the kept one.
-    coverage = scene.kept_for_view("gap_coverage", cam, depth, lambda: gap_coverage(cam, scene.truth, depth)).copy()
+    # The depth is the geometry's pass (its digest) through this camera's lens: the digest stands for its bytes.
+    coverage = scene.kept_for_view("gap_coverage", cam, depth, lambda: gap_coverage(cam, scene.truth, depth),
+                                   depth_key=digest[0] if digest else None).copy()
     seen_through = np.isin(labels, (LABELS["table"], LABELS["core"], LABELS["platband"]))
     labels[(coverage > COVERAGE_EPSILON) & seen_through] = LABELS["gap"]
     coverage[~seen_through] = 0.0

@@ -157,7 +157,7 @@ class Scene:
             self.height_field_key = key
         return self._height_field
 
-    def kept_for_view(self, kind: str, camera, depth: np.ndarray, make, *key):
+    def kept_for_view(self, kind: str, camera, depth: np.ndarray, make, *key, depth_key: str | None = None):
         """``make()``, or its value kept from the last scene with the same geometry and view.
 
         For what depends on the workpiece and the view alone (the camera, the
@@ -167,13 +167,19 @@ class Scene:
         robot parked elsewhere in the view is a new computation; so is the
         ground truth's (the seam, its edges and gap: what the seed draws of the
         geometry), so the seeds of one geometry share it; ``key`` adds
-        whatever else ``make`` reads.
+        whatever else ``make`` reads. ``depth_key``: a digest that decides
+        ``depth`` with ``camera`` (the geometry's, whose depth pass it is),
+        used instead of hashing the depth's bytes (10 MB a 1280x960 frame).
         """
         import hashlib
 
         digest = hashlib.sha256()
-        for array in (camera.K, camera.R, camera.t, getattr(camera, "dist", np.zeros(0)), depth):
+        for array in (camera.K, camera.R, camera.t, getattr(camera, "dist", np.zeros(0))):
             digest.update(np.ascontiguousarray(array).tobytes())
+        if depth_key is None:
+            digest.update(np.ascontiguousarray(depth).tobytes())
+        else:
+            digest.update(f"depth of {depth_key}".encode())
         view = (int(camera.width), int(camera.height), depth.shape, digest.hexdigest())
         return _last_of((kind, self.config.workpiece.model_dump_json(), self.truth_key, view, *key), make)
 
