@@ -21,6 +21,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on a workshop PC or CI
+# Figures are laid out at the resolution they are saved at (save_figure): the text measured for the layout is
+# then the text drawn (matplotlib keeps it by resolution), not measured twice.
+matplotlib.rcParams["figure.dpi"] = 110
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -38,35 +41,34 @@ BOUND_STYLE = dict(color="tab:purple", ls="--", lw=1)
 
 #: Figures' resolution (dots per inch) and the margin kept around what they draw (inches), as
 #: ``savefig(dpi=110, bbox_inches="tight")`` gives.
-FIGURE_DPI = 110
+FIGURE_DPI = matplotlib.rcParams["figure.dpi"]
 PAD_INCHES = 0.1
 
 
 def tight_pixels(fig, dpi: int = FIGURE_DPI, pad_inches: float = PAD_INCHES) -> np.ndarray:
     """``fig`` drawn once at ``dpi``, cropped to what it draws plus ``pad_inches``: (H, W, 3) uint8 RGB.
 
-    What ``savefig(bbox_inches="tight")`` shows, at half its cost: it draws
-    the figure twice (once only to measure it, once cropped), where this
-    draws it once and crops the pixels (where the drawing reaches past the
-    figure, the figure's colour pads it). A figure's background is opaque.
+    What ``savefig(bbox_inches="tight")`` shows, at less than half its cost:
+    it draws the figure twice (once only to measure it, once cropped) and
+    measures every artist's extent, where this draws it once and crops the
+    pixels to those that differ from the figure's colour (the margin in that
+    colour). A figure's background is opaque.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     fig.set_dpi(dpi)
     canvas.draw()
-    box = fig.get_tightbbox(canvas.get_renderer()).padded(pad_inches)
     pixels = np.asarray(canvas.buffer_rgba())[:, :, :3]
-    height, width = pixels.shape[:2]
-    # Display pixels from the bottom left; rows from the top.
-    left, right = math.floor(box.x0 * dpi), math.ceil(box.x1 * dpi)
-    top, bottom = height - math.ceil(box.y1 * dpi), height - math.floor(box.y0 * dpi)
     face = np.rint(np.asarray(fig.get_facecolor()[:3]) * 255).astype(np.uint8)
-    out = np.empty((bottom - top, right - left, 3), np.uint8)
+    drawn = np.any(pixels != face, axis=2)
+    rows, cols = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+    pad = int(round(pad_inches * dpi))
+    if not len(rows):  # nothing drawn: the margin alone
+        return np.broadcast_to(face, (2 * pad + 1, 2 * pad + 1, 3)).copy()
+    out = np.empty((rows[-1] - rows[0] + 1 + 2 * pad, cols[-1] - cols[0] + 1 + 2 * pad, 3), np.uint8)
     out[:] = face
-    src_rows, src_cols = slice(max(top, 0), min(bottom, height)), slice(max(left, 0), min(right, width))
-    out[src_rows.start - top:src_rows.stop - top, src_cols.start - left:src_cols.stop - left] = \
-        pixels[src_rows, src_cols]
+    out[pad:-pad or None, pad:-pad or None] = pixels[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
     return out
 
 
