@@ -21,7 +21,7 @@ visible.
   seconds would allow on ``workers`` otherwise idle cores (3600 x workers /
   CPU seconds per trial): on a shared machine, the figure to set beside the
   goal;
-- ``demo_s``: ``bogie-sim reproduce`` (what ``make demo`` runs: both
+- ``demo_s``: ``bogie-sim reproduce`` (what ``make demo`` runs, on its 2 worker processes: both
   methods' 8 tests at 1280x960 with figures and the report).
 """
 
