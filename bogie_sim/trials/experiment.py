@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml, with_detector
-from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
+from bogie_sim.files import output_dir, write_bytes_atomic, write_json_atomic, write_png_atomic, write_text_atomic
 from bogie_sim.provenance import provenance
 
 __all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
@@ -424,13 +424,21 @@ def summary_record(result: TrialResult) -> dict:
 
 
 def write_trial_images(rgb: np.ndarray, detection, trial_dir: Path) -> list[Path]:
-    """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``)."""
+    """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``).
+
+    With stages, ``image.png`` is the bytes of ``stages/00_input.png``, the
+    same image through the same PNG encoder: a 1280x960 frame is encoded once,
+    not twice (0.15 s).
+    """
     import pipeline
 
-    written = [write_png_atomic(trial_dir / "image.png", rgb)]
-    if detection is not None and detection.stages:
-        written += pipeline.save_debug(detection, rgb, trial_dir / "stages")
-    return written
+    if detection is None or not detection.stages:
+        return [write_png_atomic(trial_dir / "image.png", rgb)]
+    stages = pipeline.save_debug(detection, rgb, trial_dir / "stages")
+    first = stages[0]
+    if first.name != "00_input.png":  # not the input's stage: encode the image itself
+        return [write_png_atomic(trial_dir / "image.png", rgb)] + stages
+    return [write_bytes_atomic(trial_dir / "image.png", first.read_bytes())] + stages
 
 
 def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writer=None) -> None:
