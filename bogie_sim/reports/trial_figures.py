@@ -15,21 +15,23 @@ it is, not blown up to fill the panel.
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on a workshop PC or CI
+# Figures are laid out at the resolution they are saved at (save_figure): the text measured for the layout is
+# then the text drawn (matplotlib keeps it by resolution), not measured twice.
+matplotlib.rcParams["figure.dpi"] = 110
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bogie_sim.files import write_bytes_atomic  # noqa: E402
+from bogie_sim.files import write_png_atomic  # noqa: E402
 from bogie_sim.trials.reproduce import PAPER_BOUND_MM  # noqa: E402
 from pipeline.units import MM  # noqa: E402
 
-__all__ = ["save_figure", "pixel_footprint_mm", "error_limits", "paths_figure", "errors_figure", "trial_figures"]
+__all__ = ["save_figure", "tight_pixels", "pixel_footprint_mm", "error_limits", "paths_figure", "errors_figure", "trial_figures"]
 
 TRUTH_STYLE = dict(color="k", lw=2.5, alpha=0.35)
 PLAN_STYLE = dict(color="tab:blue", ls="--", lw=1)
@@ -37,12 +39,46 @@ TORCH_STYLE = dict(color="tab:red", lw=1)
 BOUND_STYLE = dict(color="tab:purple", ls="--", lw=1)
 
 
+#: Figures' resolution (dots per inch) and the margin kept around what they draw (inches), as
+#: ``savefig(dpi=110, bbox_inches="tight")`` gives.
+FIGURE_DPI = matplotlib.rcParams["figure.dpi"]
+PAD_INCHES = 0.1
+
+
+def tight_pixels(fig, dpi: int = FIGURE_DPI, pad_inches: float = PAD_INCHES) -> np.ndarray:
+    """``fig`` drawn once at ``dpi``, cropped to what it draws plus ``pad_inches``: (H, W, 3) uint8 RGB.
+
+    What ``savefig(bbox_inches="tight")`` shows, at less than half its cost:
+    it draws the figure twice (once only to measure it, once cropped) and
+    measures every artist's extent, where this draws it once and crops the
+    pixels to those that differ from the figure's colour (the margin in that
+    colour). A figure's background is opaque.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    pixels = np.asarray(canvas.buffer_rgba())[:, :, :3]
+    face = np.rint(np.asarray(fig.get_facecolor()[:3]) * 255).astype(np.uint8)
+    drawn = np.any(pixels != face, axis=2)
+    rows, cols = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+    pad = int(round(pad_inches * dpi))
+    if not len(rows):  # nothing drawn: the margin alone
+        return np.broadcast_to(face, (2 * pad + 1, 2 * pad + 1, 3)).copy()
+    out = np.empty((rows[-1] - rows[0] + 1 + 2 * pad, cols[-1] - cols[0] + 1 + 2 * pad, 3), np.uint8)
+    out[:] = face
+    out[pad:-pad or None, pad:-pad or None] = pixels[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    return out
+
+
 def save_figure(fig, path: Path) -> Path:
-    """Write ``fig`` as PNG atomically and close it."""
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return write_bytes_atomic(path, buffer.getvalue())
+    """Write ``fig`` as PNG atomically (:func:`tight_pixels`) and close it."""
+    try:
+        pixels = tight_pixels(fig)
+    finally:
+        plt.close(fig)
+    return write_png_atomic(path, pixels)
 
 
 def pixel_footprint_mm(result) -> float:

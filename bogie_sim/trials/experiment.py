@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml, with_detector
-from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
+from bogie_sim.files import output_dir, write_bytes_atomic, write_json_atomic, write_png_atomic, write_text_atomic
 from bogie_sim.provenance import provenance
 
 __all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
@@ -424,13 +424,21 @@ def summary_record(result: TrialResult) -> dict:
 
 
 def write_trial_images(rgb: np.ndarray, detection, trial_dir: Path) -> list[Path]:
-    """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``)."""
+    """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``).
+
+    With stages, ``image.png`` is the bytes of ``stages/00_input.png``, the
+    same image through the same PNG encoder: a 1280x960 frame is encoded once,
+    not twice (0.15 s).
+    """
     import pipeline
 
-    written = [write_png_atomic(trial_dir / "image.png", rgb)]
-    if detection is not None and detection.stages:
-        written += pipeline.save_debug(detection, rgb, trial_dir / "stages")
-    return written
+    if detection is None or not detection.stages:
+        return [write_png_atomic(trial_dir / "image.png", rgb)]
+    stages = pipeline.save_debug(detection, rgb, trial_dir / "stages")
+    first = stages[0]
+    if first.name != "00_input.png":  # not the input's stage: encode the image itself
+        return [write_png_atomic(trial_dir / "image.png", rgb)] + stages
+    return [write_bytes_atomic(trial_dir / "image.png", first.read_bytes())] + stages
 
 
 def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writer=None) -> None:
@@ -492,6 +500,7 @@ def run_suite(
     program=None,
     methods: list[str] | None = None,
     figures: bool = True,
+    workers: int = 1,
 ) -> list[TrialResult]:
     """Run named trials in order into ``out_dir``, writing ``summary.json`` after each.
 
@@ -503,6 +512,11 @@ def run_suite(
     built and rendered once and every method detects on that same image
     (:class:`Views`). The results come method by method, as if each
     method's suite had run alone.
+
+    With ``workers`` > 1 (and no ``program``) the scenes run on that many
+    worker processes (:mod:`bogie_sim.trials.suite_pool`), each writing its
+    trials' files and figures; the results then hold no images (what the
+    summary and the report read, as :func:`bogie_sim.reports.figure_worker.slim_result`).
     """
     from tqdm import tqdm
 
@@ -517,6 +531,21 @@ def run_suite(
     results: dict = {m: [] for m in methods}
     bar = tqdm(total=len(configs) * len(methods), desc="trials", unit="trial", disable=not progress,
                dynamic_ncols=True)
+    if workers > 1 and len(configs) > 1 and program is None:
+        from bogie_sim.trials.suite_pool import run_scenes
+
+        finished: list = [None] * len(configs)  # per scene, one result per method
+
+        def on_scene(index, scene_results):
+            finished[index] = scene_results
+            bar.update(len(scene_results))
+            for k, m in enumerate(methods):
+                # The scenes finished so far, in the suite's order (an interrupted run leaves them).
+                write_summary(folders[m], [summary_record(scene[k]) for scene in finished if scene])
+
+        run_scenes(configs, folders, methods, workers, figures, on_scene)
+        bar.close()
+        return [scene[k] for k in range(len(methods)) for scene in finished]
     # The figures are drawn in a background process while the next trial runs; all are written on return.
     with FigureWriter(background=len(configs) * len(methods) > 1) as drawer:
         for name, config in configs:
