@@ -109,10 +109,11 @@ bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
     return top * (1.0 - fy) + bottom * fy;
 }
 
-/* On x86-64 Linux the row loop is built twice, for AVX2 and for the baseline (SSE2), and the loader
- * picks one: the same IEEE operations either way (no FMA: -ffp-contract=off), four lanes or two. */
+/* On x86-64 Linux the row loop is built three times, for AVX-512, AVX2 and the baseline (SSE2), and the
+ * loader picks one: the same IEEE operations either way (no FMA: -ffp-contract=off; sqrt and division
+ * correctly rounded in every width), eight lanes, four or two. */
 #if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
-#define ROW_CLONES __attribute__((target_clones("avx2", "default")))
+#define ROW_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define ROW_CLONES
 #endif
