@@ -29,6 +29,7 @@ across the gap). Here:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -198,14 +199,19 @@ def _solve_banded_spd(band: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return native.solveh_banded_upper(np.ascontiguousarray(band, np.float64), np.ascontiguousarray(rhs, np.float64))
 
 
+@lru_cache(maxsize=256)
 def _band_penalty(n_coef: int, order: int, width: int) -> np.ndarray:
-    """Upper band storage (``width`` rows) of ``D^T D``, D the ``order``-th difference matrix."""
+    """Upper band storage (``width`` rows) of ``D^T D``, D the ``order``-th difference matrix.
+
+    Cached (a detection fits a hundred splines of a few sizes): read-only, scale it into a new array.
+    """
     stencil = np.diff(np.eye(order + 1), order, axis=0)[0]
     band = np.zeros((width, n_coef))
     rows = n_coef - order
     for a in range(order + 1):
         for c in range(a, order + 1):
             band[width - 1 - (c - a), c:c + rows] += stencil[a] * stencil[c]
+    band.flags.writeable = False
     return band
 
 
