@@ -58,7 +58,7 @@ from ..stages.lines import hough_peaks, line_run, oriented_hough
 from ..stages.profile import noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
-from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
+from ..stages.valley import hysteresis, ridge_thin, valley_response
 from ..types import Detection, start_detection, Seam, ends_at_border, start_first
 from ..units import MM
 from . import MethodParams, register_method
@@ -1470,10 +1470,12 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         chains += [extra[i] for i in new]
         strength += [extra_strength[i] for i in new]
         # Their scale and direction where the image's map has none.
+        # Copied into the image's own maps, which nothing else reads (OpenCV's masked copy: np.where on a
+        # mask this irregular branches at every pixel and builds three new maps, four times the cost).
         v2 = found[1][0]
-        take = (valley.response <= 0) & (v2.response > 0)
-        valley = ValleyMap(response=valley.response, nx=np.where(take, v2.nx, valley.nx),
-                           ny=np.where(take, v2.ny, valley.ny), sigma=np.where(take, v2.sigma, valley.sigma))
+        take = ((valley.response <= 0) & (v2.response > 0)).view(np.uint8)
+        for mine, theirs in ((valley.nx, v2.nx), (valley.ny, v2.ny), (valley.sigma, v2.sigma)):
+            cv2.copyTo(theirs, take, mine)
         mask = np.maximum(mask, mask2)
         diag["sqrt_candidates"] = len(new)
     timer.lap("hysteresis")
