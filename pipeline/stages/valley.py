@@ -131,9 +131,9 @@ def hysteresis(ridges: np.ndarray, low: float, high: float) -> np.ndarray:
     n, labels = cv2.connectedComponents(weak, connectivity=8)
     if n <= 1:
         return np.zeros(ridges.shape, np.uint8)
-    # 255 for each label holding a strong pixel (repeated ones set it again; by flat index, several times
-    # faster than a 2-D boolean mask), read back per pixel in one take.
-    strong = np.zeros(n, np.uint8)
-    strong[labels.ravel()[np.flatnonzero(ridges > high)]] = 255
-    strong[0] = 0
-    return np.take(strong, labels)
+    strong = np.zeros(n, bool)
+    # The labels of the strong pixels (repeated ones set it again); by flat index, several times faster
+    # than a 2-D boolean mask.
+    strong[labels.ravel()[np.flatnonzero(ridges > high)]] = True
+    strong[0] = False
+    return (strong[labels]).astype(np.uint8) * 255
