@@ -82,14 +82,17 @@ def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: floa
     nx = np.zeros((h, w), np.float32)
     ny = np.zeros((h, w), np.float32)
     scale = np.zeros((h, w), np.float32)
+    # Each scale's smoothed image in one buffer (a new map per scale is fresh memory to fault in: the
+    # cost of a blur).
+    g = np.empty((h, w), np.float32)
     for sigma in sigmas:
         k = 2 * int(np.ceil(3.0 * sigma)) + 1
-        g = cv2.GaussianBlur(src, (k, k), float(sigma), borderType=cv2.BORDER_REFLECT)
+        g = cv2.GaussianBlur(src, (k, k), float(sigma), dst=g, borderType=cv2.BORDER_REFLECT)
         # One scale of the bar test, the maximum kept in place (pipeline/_native.c, valley_scale). The sides
         # are read at the nearest pixel: g is smoothed by sigma >= 1 px already, and this map only finds
         # candidates (the seam is located on the full image later). Pixels closer than side + 1 to the
         # border get nothing.
-        native.valley_scale(np.ascontiguousarray(g, np.float32), float(np.float32(sigma)),
+        native.valley_scale(g, float(np.float32(sigma)),
                             float(np.float32(side_factor * sigma)), response, nx, ny, scale)
     return ValleyMap(response, nx, ny, scale)
 
