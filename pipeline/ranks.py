@@ -19,5 +19,6 @@ def values_at_ranks(values: np.ndarray, ranks) -> np.ndarray:
     """
     values = np.asarray(values).ravel()
     low = int(values.min())
-    cumulative = np.cumsum(np.bincount((values - low).astype(np.intp)))
+    # Offset and widened in one pass (no intermediate array of the input's type).
+    cumulative = np.cumsum(np.bincount(np.subtract(values, low, dtype=np.intp)))
     return np.searchsorted(cumulative, np.asarray(ranks), side="right").astype(np.float64) + low

@@ -74,8 +74,9 @@ def noise_level(image: np.ndarray, mask: np.ndarray | None = None) -> float:
     # Every third row is plenty for a median and a third of the cost.
     image = np.asarray(image)
     integer = image.dtype == np.uint8
-    image = np.asarray(image[::3], dtype=np.int16 if integer else np.float32)
-    diff = image[:, 1:] - image[:, :-1]
+    # The differences in one pass (8-bit: subtracted as int16 without an int16 copy of the rows first).
+    rows = image[::3] if integer else np.asarray(image[::3], dtype=np.float32)
+    diff = np.subtract(rows[:, 1:], rows[:, :-1], dtype=np.int16 if integer else np.float32)
     if mask is not None:
         mask = mask[::3]
         diff = diff[(mask[:, 1:] > 0) & (mask[:, :-1] > 0)]
