@@ -38,32 +38,9 @@ from ..stages.profile import normal_profiles, normals_of
 from ..stages.spline import fit_spline_curve
 from ..types import ends_at_border
 from ..units import MM
+from .robust import _close_runs, _longest_inside, _longest_through, _runs
 
 __all__ = ["junction_candidates"]
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
-
-
-def _bridged(valid: np.ndarray, bridge: int) -> np.ndarray:
-    """``valid`` with its inner breaks up to ``bridge`` samples long filled."""
-    closed = valid.copy()
-    for a, b in _runs(~valid):
-        if 0 < a and b < len(valid) and b - a <= bridge:
-            closed[a:b] = True
-    return closed
-
-
-def _longest_run(valid: np.ndarray, bridge: int) -> tuple[int, int] | None:
-    """``[start, stop)`` of the longest run of ``valid``, breaks up to ``bridge`` samples bridged."""
-    runs = _runs(_bridged(valid, bridge))
-    if not runs:
-        return None
-    a, b = max(runs, key=lambda r: int(valid[r[0]:r[1]].sum()))
-    idx = np.flatnonzero(valid[a:b])
-    return (a + int(idx[0]), a + int(idx[-1]) + 1) if len(idx) else None
 
 
 def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
@@ -106,7 +83,7 @@ def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolera
             spread = max(1.4826 * np.median(np.abs(level[own] - centre)), level_tolerance)
             valid &= np.abs(level - centre) <= 3.0 * spread
         middle = int(np.searchsorted(t, 0.5 * (lo + hi)))
-        run = next(((a, b) for a, b in _runs(_bridged(valid, bridge)) if a <= middle < b), None)
+        run = next(((a, b) for a, b in _runs(_close_runs(valid, bridge)) if a <= middle < b), None)
         if run is None:
             return curve
         idx = run[0] + np.flatnonzero(valid[run[0]:run[1]])
@@ -129,7 +106,7 @@ def _refined(grey, chain, args, min_step, smoothing_px, passes: int = 2):
             return None
         points, normals, located = _locate(grey, curve, t, *args)
         sign = np.sign(np.nanmedian(located.step))
-        valid = np.isfinite(located.centre) & (sign * located.step >= min_step) & (np.abs(located.centre) <= side_px)
+        valid = _holds(located, sign, min_step, side_px)
         if valid.sum() < 8:
             return curve
         curve = fit_spline_curve(points[valid] + located.centre[valid, None] * normals[valid], smoothing_px=smoothing_px)
@@ -162,7 +139,7 @@ def _measured(grey, curve, args, min_step, bridge) -> "_Line | None":
     points, normals, located = _locate(grey, curve, t, *args)
     sign = float(np.sign(np.nanmedian(located.step)))
     valid = _holds(located, sign, min_step)
-    run = _longest_run(valid, bridge)
+    run = _longest_through(valid, np.ones(len(valid), bool), bridge)
     if run is None:
         return None
     sel = slice(*run)
@@ -296,8 +273,9 @@ def junction_candidates(ctx) -> tuple[list, list]:
                                                f"(> {p.max_sharpness_ratio}): a shadow's border, not a corner"})
             continue
         # A junction: carried on to where the step ends, and measured again over its whole length.
-        longer = _measured(grey, _follow_ends(grey, curve, args, min_step, bridge, ctx.smoothing_px, ctx.threshold),
-                           args, min_step, bridge)
+        followed = _follow_ends(grey, curve, args, min_step, bridge, ctx.smoothing_px, ctx.threshold)
+        # (A curve not carried on is the one just measured.)
+        longer = _measured(grey, followed, args, min_step, bridge) if followed is not curve else None
         if longer is not None and longer.length >= line.length:
             line = longer
             info.update(line.summary())
@@ -306,13 +284,11 @@ def junction_candidates(ctx) -> tuple[list, list]:
         final = fit_spline_curve(pts[keep], smoothing_px=ctx.smoothing_px)
         out, t_out = final.sample(p.output_step_px)
         h, w = grey.shape
-        inside = (out[:, 0] >= 0) & (out[:, 0] <= w - 1) & (out[:, 1] >= 0) & (out[:, 1] <= h - 1)
-        runs = _runs(inside)
-        if not runs:
+        kept = _longest_inside(out, grey.shape)
+        if kept is None:
             rejected.append({**info, "reason": "junction: the fitted seam lies outside the image"})
             continue
-        a, b = max(runs, key=lambda r: r[1] - r[0])
-        out, t_out = out[a:b], t_out[a:b]
+        out, t_out = out[kept], t_out[kept]
         width = np.interp(t_out, final.params, located.width[keep])
         info["truncated"] = ends_at_border(out, (w, h), side_px + p.truncation_margin_px)
         info["fit_rms_px"] = final.residual_rms_px

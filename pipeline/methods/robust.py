@@ -558,6 +558,17 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
+def _longest_inside(points: np.ndarray, shape: tuple[int, int]) -> slice | None:
+    """The longest stretch of ``points`` inside an image of ``shape`` (H, W); None when none is."""
+    h, w = shape
+    inside = (points[:, 0] >= 0) & (points[:, 0] <= w - 1) & (points[:, 1] >= 0) & (points[:, 1] <= h - 1)
+    runs = _runs(inside)
+    if not runs:
+        return None
+    a, b = max(runs, key=lambda r: r[1] - r[0])
+    return slice(a, b)
+
+
 @dataclass
 class _Stats:
     """What the seam's band looks like: medians over its located points."""
@@ -1026,12 +1037,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     points, t_out = points[unfolded], t_out[unfolded]
     # Never past the border: a seam that leaves the frame is cut there and said to be (truncated).
     h, w = grey.shape
-    inside = (points[:, 0] >= 0) & (points[:, 0] <= w - 1) & (points[:, 1] >= 0) & (points[:, 1] <= h - 1)
-    runs = _runs(inside)
-    if not runs:
+    kept = _longest_inside(points, grey.shape)
+    if kept is None:
         return None, {**info, "reason": "the fitted seam lies outside the image"}
-    a, b = max(runs, key=lambda r: r[1] - r[0])
-    points, t_out = points[a:b], t_out[a:b]
+    points, t_out = points[kept], t_out[kept]
     out_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
