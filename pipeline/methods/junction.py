@@ -40,16 +40,18 @@ from ..types import ends_at_border
 from ..units import MM
 from .robust import _close_runs, _longest_inside, _longest_through, _runs
 
-__all__ = ["junction_candidates"]
+__all__ = ["junction_candidates", "step_extensions"]
 
 
 def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
-    """Points on the step along ``curve`` at ``t``: positions, normals (turned towards +Z), the step on each."""
+    """Points on the step along ``curve`` at ``t``: positions, normals (turned towards +Z with a
+    plane; the curve's own without), the step on each."""
     points, normals = curve.evaluate(t), curve.normal(t)
     # The wall is on the side the vertical points to: the normals are turned towards it.
-    up = plane.up_px(points, fine)
-    if np.nanmedian(np.sum(normals * up, axis=1)) < 0:
-        normals = -normals
+    if plane is not None:
+        up = plane.up_px(points, fine)
+        if np.nanmedian(np.sum(normals * up, axis=1)) < 0:
+            normals = -normals
     offsets, profiles = normal_profiles(grey, points, normals, 3.0 * side_px, 0.5)
     return points, normals, locate_steps(offsets, smooth_along(profiles, along_window), side_px, notch_depth)
 
@@ -93,6 +95,95 @@ def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolera
         keep[idx[0]: idx[-1] + 1] = valid[idx[0]: idx[-1] + 1]
         curve = fit_spline_curve(points[keep] + located.centre[keep, None] * normals[keep], smoothing_px=smoothing_px)
     return curve
+
+
+def step_extensions(grey, curve, ends, side_px, notch_depth, along_window, min_step, bridge, smoothing_px,
+                    passes: int = 40):
+    """Where a seam's band fades before its ends, the step between its two plates may go on.
+
+    Two plates of different finish or light meet along the seam: where the gap closes (or
+    narrows below the blur) the dark band fades, but the boundary between the plates' levels
+    is still there, as a tee's junction is. The step across ``curve`` (a band seam's fitted
+    centre line, ``grey`` px; ``ends``: the seam's first and last points on it) is followed
+    past both ends as a junction's is
+    (:func:`_follow_ends`: within a pixel of the extrapolated line, both sides at their own
+    levels, never past the image); nothing is added unless the step holds its sign and
+    ``min_step`` height along the band itself. Each piece ends where either side's mean level
+    over the profile's side window (``2 side_px + 1`` samples) ahead differs from the one
+    behind by more than three times that level's spread along the band (at least
+    ``notch_depth``): a plate's end, where a drift of the light moves it little.
+
+    Returns
+    -------
+    head, tail : ndarray, shape (K, 2)
+        Points (1 px apart, ``grey`` px) before the curve's start and after its end, in the
+        curve's order; empty where the step does not go on.
+    ended : list of bool
+        For the start and the end: whether both sides' levels step where the piece stops
+        (within a side window of each other), the two plates' end.
+    """
+    empty = np.zeros((0, 2))
+    args = (None, 1, side_px, notch_depth, along_window)
+    # Each pass reaches a tenth of the line's length (20 px at least) past its ends: as many as a
+    # seam across the whole frame needs.
+    followed = _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, notch_depth, passes)
+    if followed is curve:
+        return empty, empty, [False, False]
+    # Sampled a side window past the followed line's ends too: where it stops, whether both
+    # plates' levels step there is read across the stop.
+    persist = 2 * int(side_px) + 1
+    lo, hi = followed.t_range
+    samples, t = followed.sample(1.0, (lo - persist, hi + persist))
+    followed_here = (t >= lo - 0.5) & (t <= hi + 0.5)
+    near = [int(np.argmin(np.linalg.norm(samples - e, axis=1))) for e in ends]
+    if near[0] > near[1]:
+        samples, t, followed_here = samples[::-1], t[::-1], followed_here[::-1]
+        near = [len(samples) - 1 - near[0], len(samples) - 1 - near[1]]
+    # A plate's level drifts slowly along it (the light falls off) and changes at once where it
+    # ends (a wall's end face, the table): each piece stops where either side's level steps, over
+    # a profile's side window, by more than its texture's spread along the band allows.
+    _, _, located = _locate(grey, followed, t, *args)
+    pieces, ended = [], [False, False]
+    for end, k in enumerate(near):
+        # The followed line passes through the band's own end (within the pixel it is held to);
+        # an end that is not on it (carried on elsewhere) gets nothing.
+        if np.linalg.norm(samples[k] - ends[end]) > 1.5:
+            pieces.append(empty)
+            continue
+        # Indices from inside the band's last stretch outwards past its end.
+        order = np.arange(min(len(t) - 1, k + persist - 1), -1, -1) if end == 0 else np.arange(max(0, k - persist + 1), len(t))
+        first = int(np.flatnonzero(order == k)[0]) + 1
+        outward = followed_here[order[first:]]
+        reach = int(np.argmin(outward)) if not outward.all() else len(outward)
+        if reach == 0:
+            pieces.append(empty)
+            continue
+        steps, changes = [], []
+        for level in (located.near_level, located.far_level):
+            along = level[near[0]: near[1] + 1]
+            spread = max(3.0 * 1.4826 * np.median(np.abs(along - np.median(along))), notch_depth)
+            seq = level[order]
+            # At each sample outwards, the mean over a side window's length after it against the
+            # one before: a drift moves it by its slope times the window, a plate's end by its step.
+            change = np.array([abs(seq[j: j + persist].mean() - seq[max(0, j - persist): j].mean())
+                               for j in range(first, len(seq))])
+            steps.append(change > spread)
+            changes.append(change / spread)
+        either = steps[0] | steps[1]
+        stop = int(np.argmax(either)) if either.any() else reach
+        if stop < reach:
+            # The step itself is where the change peaks (the windows straddle it), not where it
+            # first exceeds the spread (half a window before).
+            strength = np.maximum(changes[0], changes[1])
+            while stop + 1 < len(strength) and strength[stop + 1] >= strength[stop]:
+                stop += 1
+        stop = min(stop, reach)
+        piece = samples[order[first: first + stop]]
+        pieces.append(piece[::-1] if end == 0 else piece)
+        # Both plates end there: both sides step within a side window of the stop.
+        window = slice(max(0, stop - persist), stop + persist + 1)
+        ended[end] = bool(steps[0][window].any() and steps[1][window].any())
+    return pieces[0], pieces[1], ended
 
 
 def _refined(grey, chain, args, min_step, smoothing_px, passes: int = 2):

@@ -274,6 +274,14 @@ class RobustParams(MethodParams):
         With a camera, where no dark band is a seam, look for a tee's junction: a step from
         the plate to a wall whose top edge runs along it at one height
         (:mod:`pipeline.methods.junction`).
+    follow_plate_step : bool
+        Where a seam's dark band fades before its ends (the gap closes, or narrows below the
+        blur) but its two plates differ in level, carry the seam on along the step between
+        them, as a junction is followed (within a pixel, both sides at their own levels).
+    plate_step_k : float
+        ... a step at least this many depth thresholds high, along the band too. Lower than
+        a junction's (``junction_step_k``): the band has already found the line, the step
+        only carries it on where it is held within a pixel.
     junction_candidates : int
         Longest edge chains tried.
     junction_high_k, junction_low_k : float
@@ -365,6 +373,8 @@ class RobustParams(MethodParams):
     hough_min_valid_fraction: float = 0.3
     output_step_px: float = 1.0
     junction_search: bool = True
+    follow_plate_step: bool = True
+    plate_step_k: float = 2.5
     junction_candidates: int = 12
     junction_high_k: float = 6.0
     junction_low_k: float = 3.0
@@ -416,6 +426,7 @@ class RobustParams(MethodParams):
              "junction_candidates must be an integer >= 0"),
             (self.junction_side_fraction > 0 and self.junction_step_k > 0 and self.junction_edge_k > 0,
              "junction_side_fraction, junction_step_k and junction_edge_k must be > 0"),
+            (self.plate_step_k > 0, "plate_step_k must be > 0"),
             (all(0.0 <= x <= 1.0 for x in (self.junction_sign_share, self.junction_wall_share, self.junction_face_share)),
              "junction_sign_share, junction_wall_share and junction_face_share must be in [0, 1]"),
             (self.junction_max_wall_mm > 1.0, "junction_max_wall_mm must be > 1"),
@@ -1052,6 +1063,12 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     at_plate_end = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
+    # An end not at the plates' end may be where the band fades while the plates go on.
+    carried = [0.0, 0.0]
+    if p.follow_plate_step and not all(at_plate_end):
+        points, width, carried, at_plate_end = _carry_on_plate_step(ctx, final, points, width, width_med,
+                                                                    at_plate_end)
+    info["carried_on_step_px"] = carried
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
     info["face_likeness"] = _face_likeness(info["face_ratio"], p.face_width_tolerance)
@@ -1070,6 +1087,36 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["evidence"] = _evidence(info, threshold, min_len)
     info["confidence"] = float(np.prod(list(info["evidence"].values())))
     return (score, points, width, info), info
+
+
+def _carry_on_plate_step(ctx: "_Context", curve: SplineCurve, points: np.ndarray, width: np.ndarray,
+                         band_width: float, at_plate_end: list):
+    """A seam carried on past a faded band's ends along the step between its two plates.
+
+    (:func:`pipeline.methods.junction.step_extensions`.) The step's levels are read beyond
+    the band's own width from the centre (clear of the gap and the blur); it must be
+    ``plate_step_k`` depth thresholds high. An end already at the plates' end
+    (``at_plate_end``) is left there. Returns the points and widths with the extensions (each
+    carried on at the band's width at that end), their lengths (px) and ``at_plate_end``
+    with the ends carried on to where both plates end.
+    """
+    from .junction import step_extensions
+
+    p = ctx.p
+    side_px = max(3.0, band_width + 1.0)
+    head, tail, ended = step_extensions(ctx.grey, curve, (points[0], points[-1]), side_px, ctx.threshold,
+                                        p.along_window, p.plate_step_k * ctx.threshold,
+                                        int(round(p.bridge_fraction * ctx.diagonal)), ctx.smoothing_px)
+    at_end = list(at_plate_end)
+    head = head[:0] if at_plate_end[0] else head
+    tail = tail[:0] if at_plate_end[1] else tail
+    for end, piece in enumerate((head, tail)):
+        at_end[end] = at_plate_end[end] or (len(piece) > 0 and ended[end])
+    if not len(head) and not len(tail):
+        return points, width, [0.0, 0.0], at_end
+    points = np.vstack([head, points, tail])
+    width = np.concatenate([np.full(len(head), width[0]), width, np.full(len(tail), width[-1])])
+    return points, width, [float(len(head)), float(len(tail))], at_end
 
 
 @dataclass
