@@ -61,11 +61,12 @@ def _holds(located, sign: float, min_step: float, within_px: float = 2.0) -> np.
     return np.isfinite(located.centre) & (sign * located.step >= min_step) & (np.abs(located.centre) <= within_px)
 
 
-def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolerance, passes: int = 6):
+def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolerance, passes: int = 6,
+                 min_growth_px: float = 0.0):
     """Carry the line on past each end of its chain while the step holds (Canny breaks a chain where
     texture crosses it, and a short chain's spline is refitted as it grows). Never beyond the image;
     a side's level more than three times its own spread along the chain (at least ``level_tolerance``)
-    from its median ends it."""
+    from its median ends it. Passes stop once one adds less than ``min_growth_px`` in all."""
     h, w = grey.shape
     for _ in range(passes):
         lo, hi = curve.t_range
@@ -94,6 +95,8 @@ def _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, level_tolera
         keep = np.zeros(len(t), bool)
         keep[idx[0]: idx[-1] + 1] = valid[idx[0]: idx[-1] + 1]
         curve = fit_spline_curve(points[keep] + located.centre[keep, None] * normals[keep], smoothing_px=smoothing_px)
+        if max(0.0, lo - t[idx[0]]) + max(0.0, t[idx[-1]] - hi) < min_growth_px:
+            break
     return curve
 
 
@@ -126,7 +129,10 @@ def step_extensions(grey, curve, ends, side_px, notch_depth, along_window, min_s
     args = (None, 1, side_px, notch_depth, along_window)
     # Each pass reaches a tenth of the line's length (20 px at least) past its ends: as many as a
     # seam across the whole frame needs.
-    followed = _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, notch_depth, passes)
+    # (Each pass costs the profiles of the whole line: once one adds less than the side window
+    # the levels are read beyond, the step has ended.)
+    followed = _follow_ends(grey, curve, args, min_step, bridge, smoothing_px, notch_depth, passes,
+                            side_px)
     if followed is curve:
         return empty, empty, [False, False]
     # Sampled a side window past the followed line's ends too: where it stops, whether both
