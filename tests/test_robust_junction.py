@@ -145,3 +145,29 @@ def test_a_single_plate_is_no_junction():
     assert not detection.found, [s.info for s in detection.seams]
     reasons = [r["reason"] for r in detection.diagnostics["rejected"] if r.get("kind") == "junction"]
     assert reasons, detection.reason
+
+
+@pytest.fixture(scope="module")
+def tees_behind_a_face(tmp_path_factory):
+    from dev_scenes import render_dev_scenes
+
+    out = tmp_path_factory.mktemp("tees")
+    return out, render_dev_scenes(out, {"p0030-s71000", "p0062-s71000"})
+
+
+def test_where_every_band_is_a_plates_face_the_junction_is_looked_for(tees_behind_a_face):
+    # Two development tees whose only dark band is the plate's near side face, as wide as the
+    # face hanging below its edge would be (ranked down, not refused: a narrow band's width is
+    # mostly the blur's). The tee's junction is the seam, within the shop sweep's rule.
+    from bogie_sim.learned.score import item_view, score_item
+
+    out, records = tees_behind_a_face
+    for record in records:
+        rgb, camera, plane_z = item_view(out, record)
+        bands = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z),
+                                params={"junction_search": False})
+        assert bands.found and bands.seams[0].info["face_likeness"] >= 0.5, record["id"]
+        found = score_item(out, record, "robust")
+        assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, (record["id"], found)
+        seam = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z)).seams[0]
+        assert seam.info["kind"] == "junction"

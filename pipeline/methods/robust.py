@@ -271,8 +271,9 @@ class RobustParams(MethodParams):
         ``min_valid_fraction`` for those lines: such a gap is seen only where
         the table under it is brighter than the texture's dark patches.
     junction_search : bool
-        With a camera, where no dark band is a seam, look for a tee's junction: a step from
-        the plate to a wall whose top edge runs along it at one height
+        With a camera, where no dark band is a seam (or every one is more likely a plate's
+        side face than not: ``face_likeness`` at least 0.5), look for a tee's junction: a step
+        from the plate to a wall whose top edge runs along it at one height
         (:mod:`pipeline.methods.junction`).
     follow_plate_step : bool
         Where a seam's dark band fades before its ends (the gap closes, or narrows below the
@@ -1581,7 +1582,10 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction)
             info["source"] = "hough"
             (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
-    if not candidates and plane is not None and p.junction_search:
+    # A band more likely a plate's side face than not (its width that of the face hanging below its
+    # edge) is ranked down, not refused: where every band is, a tee's junction may be the seam.
+    only_faces = all(c[3].get("face_likeness", 0.0) >= 0.5 for c in candidates)
+    if only_faces and plane is not None and p.junction_search:
         # No dark band is a seam: perhaps a tee's junction, a step to a wall standing on the plate.
         # (Imported here: most frames never need it, and `robust` alone loads its own module.)
         from .junction import junction_candidates
