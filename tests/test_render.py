@@ -70,6 +70,26 @@ def test_renderer_is_reused_and_freed():
     render.capture(scene)  # a closed scene makes a new renderer
 
 
+def test_one_frame_gives_the_segmentation_and_depth_passes():
+    """The depth read behind the segmentation image is the depth pass's, to the bit (one frame drawn, not two)."""
+    scene = scene_mod.build(_config(workpiece={"profile": "parabolic"}))
+    renderer = render.renderer_for(scene, *scene.scene_cameras["fixed"].canvas_size)
+    # The torch over the seam: robot, plates, table and the background's missed rays in one view.
+    renderer.update_scene(gantry_data(scene, 0.0, 0.0), camera=scene.model.camera("fixed").id,
+                          scene_option=render._render_option())
+    renderer.enable_depth_rendering()
+    depth = renderer.render()
+    renderer.disable_depth_rendering()
+    renderer.enable_segmentation_rendering()
+    segmentation = renderer.render()
+    renderer.disable_segmentation_rendering()
+    one_segmentation, one_depth = renderer.segmentation_and_depth()
+    assert len(np.unique(segmentation[..., 0])) > 3  # more than the table and the plates
+    np.testing.assert_array_equal(one_segmentation, segmentation)
+    assert one_depth.dtype == depth.dtype and one_depth.tobytes() == depth.tobytes()
+    scene.close()
+
+
 def test_unknown_camera_says_how_to_enable_it():
     scene = scene_mod.build(_config())
     with pytest.raises(ValueError, match="hand_eye.enabled"):

@@ -377,12 +377,15 @@ def _depth_and_segmentation(renderer) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
     Read only, by every scene that takes them over.
     """
-    renderer.enable_depth_rendering()
-    depth = renderer.render()
-    renderer.disable_depth_rendering()
-    renderer.enable_segmentation_rendering()
-    segmentation = renderer.render()
-    renderer.disable_segmentation_rendering()
+    if isinstance(renderer, renderers.ReusableRenderer):
+        segmentation, depth = renderer.segmentation_and_depth()  # one frame drawn for both
+    else:
+        renderer.enable_depth_rendering()
+        depth = renderer.render()
+        renderer.disable_depth_rendering()
+        renderer.enable_segmentation_rendering()
+        segmentation = renderer.render()
+        renderer.disable_segmentation_rendering()
     is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
     geom_ids = np.where(is_geom, segmentation[..., 0], 0)
     depth = np.where(segmentation[..., 0] >= 0, depth, np.inf).astype(np.float32)

@@ -23,6 +23,7 @@ import atexit
 import threading
 
 import mujoco
+import numpy as np
 
 __all__ = ["ReusableRenderer", "take", "give_back", "free_idle", "context_layout", "MAX_IDLE"]
 
@@ -69,6 +70,41 @@ class ReusableRenderer(mujoco.Renderer):
         for field in range(model.nhfield):
             mujoco.mjr_uploadHField(model, self._mjr_context, field)
         self._model = model
+
+    def segmentation_and_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's segmentation and depth passes from one frame drawn: the arrays ``render()`` gives in each mode.
+
+        ``mujoco.Renderer`` draws both with the same flags (segmented, in ID
+        colours), so the depth buffer behind its segmentation image is the
+        depth pass's: it is read with it (``mjr_readPixels`` of the same
+        frame) instead of drawing the scene once more (a 1280x960 canvas on
+        the CPU renderer: about 0.15 s). The depth is linearised as
+        ``render()`` does it (reversed Z, float64, then float32);
+        tests/test_render.py checks both against two ``render()`` calls.
+        """
+        self.enable_segmentation_rendering()
+        try:
+            segmentation = self.render()
+        finally:
+            self.disable_segmentation_rendering()
+        if self._gl_context:
+            self._gl_context.make_current()
+        depth = np.empty((self._height, self._width), np.float32)
+        mujoco.mjr_readPixels(None, depth, self._rect, self._mjr_context)
+        extent = self._model.stat.extent
+        zfar = np.float32(self._model.vis.map.zfar * extent)
+        znear = np.float32(self._model.vis.map.znear * extent)
+        window = depth.astype(np.float64)
+        if self._scene.camera[0].orthographic:
+            metric = zfar - window * (zfar - znear)
+        else:
+            c_coef = np.float32(-0.5) * (-(zfar + znear) / (zfar - znear)) - np.float32(0.5)
+            d_coef = np.float32(-0.5) * (-(np.float32(2) * zfar * znear) / (zfar - znear))
+            metric = d_coef / (window + c_coef)
+        depth[:] = metric.astype(np.float32)
+        if self._gl_context:  # EGL and OSMesa images come bottom row first, as render() flips them
+            depth[:] = np.flipud(depth)
+        return segmentation, depth
 
 
 def _idle() -> list:
