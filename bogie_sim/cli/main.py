@@ -49,12 +49,12 @@ def _user_errors():
 def _check_methods(methods, flag: str = "--method") -> None:
     """A method name the registry does not know is the user's typo: one line, exit 2."""
     import pipeline
-    from pipeline.methods import get_method
+    from pipeline.methods import get_method, is_method
 
     for name in methods:
         try:
-            if name is not None:
-                get_method(name)  # loads this method's module only, not every detector's libraries
+            if name is not None and not is_method(name):  # a built-in name: its module is loaded where it runs
+                get_method(name)
         except ValueError:
             raise UserError(f"{flag} {name!r}: expected one of {', '.join(pipeline.available_methods())}") from None
 

@@ -28,10 +28,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bogie_sim.files import write_png_atomic  # noqa: E402
+from bogie_sim.reports.footprint import pixel_footprint_mm  # noqa: E402  (here too: its older home)
 from bogie_sim.trials.reproduce import PAPER_BOUND_MM  # noqa: E402
 from pipeline.units import MM  # noqa: E402
 
-__all__ = ["save_figure", "tight_pixels", "pixel_footprint_mm", "error_limits", "paths_figure", "errors_figure", "trial_figures"]
+__all__ = ["save_figure", "tight_pixels", "fixed_layout", "pixel_footprint_mm", "error_limits", "paths_figure",
+           "errors_figure", "trial_figures"]
 
 TRUTH_STYLE = dict(color="k", lw=2.5, alpha=0.35)
 PLAN_STYLE = dict(color="tab:blue", ls="--", lw=1)
@@ -72,6 +74,31 @@ def tight_pixels(fig, dpi: int = FIGURE_DPI, pad_inches: float = PAD_INCHES) -> 
     return out
 
 
+#: The trial figures' axes: their left edge and width (inches), and the room kept right of them for a legend.
+AXES_LEFT_IN = 1.15
+AXES_WIDTH_IN = 4.4
+LEGEND_ROOM_IN = 3.4
+
+
+def fixed_layout(fig, heights_in: list[float], gaps_in: float, top_in: float, bottom_in: float = 0.65) -> None:
+    """Size ``fig`` and place its grid of axes (one column) by fixed margins, in inches; no layout pass.
+
+    What ``tight_layout`` is asked for here, without its cost: it measures
+    every tick label, title and legend once only to place the axes (a
+    third of a trial figure's time), then :func:`tight_pixels` crops to what
+    is drawn anyway. The margins are wider than any label or legend the
+    figures draw (the widest legend, 2.5 in, in :data:`LEGEND_ROOM_IN`), the
+    axes as wide in every figure, ``heights_in`` tall from the top, with
+    ``gaps_in`` between them (room for an x label and a title where a panel has them).
+    """
+    width = AXES_LEFT_IN + AXES_WIDTH_IN + LEGEND_ROOM_IN
+    height = top_in + sum(heights_in) + gaps_in * (len(heights_in) - 1) + bottom_in
+    fig.set_size_inches(width, height)
+    mean = sum(heights_in) / len(heights_in)
+    fig.subplots_adjust(left=AXES_LEFT_IN / width, right=(AXES_LEFT_IN + AXES_WIDTH_IN) / width,
+                        bottom=bottom_in / height, top=1.0 - top_in / height, hspace=gaps_in / mean)
+
+
 def save_figure(fig, path: Path) -> Path:
     """Write ``fig`` as PNG atomically (:func:`tight_pixels`) and close it."""
     try:
@@ -79,24 +106,6 @@ def save_figure(fig, path: Path) -> Path:
     finally:
         plt.close(fig)
     return write_png_atomic(path, pixels)
-
-
-def pixel_footprint_mm(result) -> float:
-    """Size of one image pixel on the seam's plane (mm): the finest detail the camera can resolve.
-
-    From the frame's calibrated camera when the result holds it, else from the
-    experiment's camera (height over the table and vertical field of view).
-    """
-    frame = getattr(result, "frame", None)
-    if frame is not None and getattr(frame, "camera", None) is not None:
-        try:
-            value = frame.camera.footprint_m(result.truth.surface_z_m) / MM
-            if math.isfinite(value) and value > 0:
-                return value
-        except (ValueError, AttributeError):
-            pass
-    camera = result.config.camera
-    return 2.0 * camera.height_mm * math.tan(math.radians(camera.fovy_deg) / 2.0) / camera.height
 
 
 def error_limits(values, min_half_span: float, margin: float = 1.2) -> tuple[float, float]:
@@ -138,9 +147,8 @@ def paths_figure(result, footprint_mm: float):
     pad = 15.0
     span = truth_mm.max(axis=0) - truth_mm.min(axis=0) + 2 * pad
     # The x-y panel at equal scale is as tall as the seam is wide: size it so, no white band below it.
-    top_in = float(np.clip(5.6 * span[1] / span[0], 1.3, 5.0))
-    fig, (ax, ax_off) = plt.subplots(2, 1, figsize=(8.2, top_in + 3.0),
-                                     gridspec_kw={"height_ratios": [top_in + 0.6, 2.4]})
+    heights = [float(np.clip(AXES_WIDTH_IN * span[1] / span[0], 0.5, 5.0)), 1.7]
+    fig, (ax, ax_off) = plt.subplots(2, 1, gridspec_kw={"height_ratios": heights})
     ax.plot(truth_mm[:, 0], truth_mm[:, 1], **TRUTH_STYLE, label="true seam")
     ax.plot(path.points_mm[:, 0], path.points_mm[:, 1], **PLAN_STYLE, label=plan_label)
     draw_weave(ax, result)
@@ -171,7 +179,7 @@ def paths_figure(result, footprint_mm: float):
     ax_off.grid(alpha=0.3)
     ax_off.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
     ax_off.set_title("offset from the true seam, zoomed (sub-millimetre scale)", fontsize=9)
-    fig.tight_layout()
+    fixed_layout(fig, heights, gaps_in=0.8, top_in=0.45)
     return fig
 
 
@@ -191,8 +199,8 @@ def errors_figure(result, footprint_mm: float, executed: np.ndarray | None = Non
     executed = trace.actual_mm[trace.welding] if executed is None else executed
     profile = error_profile(executed, result.truth)
     bound = _bound(result)
-    fig, axes = plt.subplots(3, 1, figsize=(8.2, 6.6), sharex=True,
-                             gridspec_kw={"height_ratios": [1.0, 1.0, 1.1]})
+    heights = [1.6, 1.6, 1.76]
+    fig, axes = plt.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": heights})
     for ax, key, label in ((axes[0], "x_err_mm", "x error (mm)"), (axes[1], "y_err_mm", "y error (mm)")):
         ax.plot(profile["arc_mm"], profile[key], **TORCH_STYLE, label="torch while welding")
         ax.axhline(0.0, color="k", lw=0.5)
@@ -225,8 +233,11 @@ def errors_figure(result, footprint_mm: float, executed: np.ndarray | None = Non
     verdict = ""
     if bound is not None and math.isfinite(peak):
         verdict = f"; max |CTE| {peak:.2f} mm {'within' if peak <= bound else 'ABOVE'} the {bound:g} mm bound"
-    fig.suptitle(f"{_label(result)}: error in two dimensions while welding\n{verdict.lstrip('; ')}", fontsize=10)
-    fig.tight_layout()
+    fixed_layout(fig, heights, gaps_in=0.2, top_in=0.65)
+    width, height = fig.get_size_inches()
+    # Over the axes, 0.1 in from the top (the figure is wider than the axes and their legends).
+    fig.suptitle(f"{_label(result)}: error in two dimensions while welding\n{verdict.lstrip('; ')}", fontsize=10,
+                 x=(AXES_LEFT_IN + 0.5 * AXES_WIDTH_IN) / width, y=1.0 - 0.1 / height)
     return fig
 
 

@@ -18,14 +18,23 @@ from bogie_sim.reports.document import (Bullets, Column, Definitions, Document, 
                                         Table, format_value, write_document)
 from bogie_sim.provenance import provenance_line
 from bogie_sim.reports.stages_page import write_stages_page
-from bogie_sim.reports.trial_figures import pixel_footprint_mm, save_figure, trial_figures
+from bogie_sim.reports.footprint import pixel_footprint_mm
 from bogie_sim.trials.reproduce import PAPER_BOUND_MM
 from bogie_sim.trials.seam_free import is_seam_free, scene_kind
 
 __all__ = ["trial_figures", "write_report", "report_document", "trial_rows", "PAPER_BOUND_MM",
            "COVERAGE_RULE", "MIN_COVERAGE"]
 
-_save = save_figure  # the name older callers import
+
+def __getattr__(name: str):
+    """The figures' functions this module hands on (``_save`` the name older callers import), loaded when asked:
+    writing the report itself needs no matplotlib (``reproduce``'s parent process never loads it)."""
+    if name in ("trial_figures", "save_figure", "_save"):
+        from bogie_sim.reports import trial_figures as figures
+
+        return figures.trial_figures if name == "trial_figures" else figures.save_figure
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: A weld covers the seam when at least this fraction of it is welded within the tolerance.
 MIN_COVERAGE = 0.95

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Callable
 
-__all__ = ["DEFAULT_METHOD", "MethodParams", "MethodInfo", "register_method", "get_method", "available_methods",
-           "make_params"]
+__all__ = ["DEFAULT_METHOD", "MethodParams", "MethodInfo", "register_method", "get_method", "is_method",
+           "available_methods", "make_params"]
 
 # The one default of the library, the command line and the experiment files:
 # the detector that holds on the most scenes (README "Results").
@@ -89,6 +89,12 @@ def get_method(name: str) -> MethodInfo:
     if name not in _REGISTRY:
         raise ValueError(f"unknown detection method {name!r}; available: {', '.join(sorted(_REGISTRY))}")
     return _REGISTRY[name]
+
+
+def is_method(name: str) -> bool:
+    """Whether ``name`` is a registered or built-in method, without loading its module (a name check is cheap:
+    the paper's module loads numba, a second)."""
+    return name in _REGISTRY or name in _BUILTIN
 
 
 @lru_cache(maxsize=None)
