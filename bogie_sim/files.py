@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 __all__ = ["OutputError", "output_file", "output_dir", "write_bytes_atomic", "write_text_atomic",
-           "write_json_atomic", "write_png_atomic", "to_jsonable"]
+           "write_json_atomic", "write_png_atomic", "png_bytes", "EncodedImages", "to_jsonable"]
 
 
 class OutputError(ValueError):
@@ -158,12 +158,41 @@ def write_json_atomic(path: str | Path, data, indent: int | None = 2) -> Path:
     return write_text_atomic(path, json.dumps(to_jsonable(data), indent=indent))
 
 
-def write_png_atomic(path: str | Path, image: np.ndarray) -> Path:
-    """Write an RGB (H, W, 3) or single-channel uint8/uint16 image as PNG, atomically."""
+def png_bytes(image: np.ndarray, path: str | Path = "image") -> bytes:
+    """An RGB (H, W, 3) or single-channel uint8/uint16 image as PNG bytes (``path`` names it in an error)."""
     array = np.asarray(image)
     if array.ndim == 3:
         array = cv2.cvtColor(array, cv2.COLOR_RGB2BGR)
     ok, encoded = cv2.imencode(".png", array)
     if not ok:
         raise RuntimeError(f"{path}: PNG encoding failed for an array of shape {array.shape}, dtype {array.dtype}")
-    return write_bytes_atomic(path, encoded.tobytes())
+    return encoded.tobytes()
+
+
+def write_png_atomic(path: str | Path, image: np.ndarray) -> Path:
+    """Write an RGB (H, W, 3) or single-channel uint8/uint16 image as PNG, atomically."""
+    return write_bytes_atomic(path, png_bytes(image, path))
+
+
+class EncodedImages:
+    """PNG files written from images, each distinct image encoded once (:meth:`write`).
+
+    The methods of one scene write the same input (and often the same grey
+    image) among their stage images: a 1280x960 RGB frame costs about 0.1 s
+    to encode, its digest a few milliseconds. Keyed by the pixels' digest,
+    shape and type, so equal images give the bytes :func:`write_png_atomic`
+    writes; kept as long as the object (one scene's images).
+    """
+
+    def __init__(self) -> None:
+        self._encoded: dict = {}
+
+    def write(self, path: str | Path, image: np.ndarray) -> Path:
+        """Write ``image`` to ``path`` as PNG, atomically; an image met before is not encoded again."""
+        import hashlib
+
+        array = np.ascontiguousarray(image)
+        key = (array.shape, array.dtype.str, hashlib.sha256(array.reshape(-1).view(np.uint8)).digest())
+        if key not in self._encoded:
+            self._encoded[key] = png_bytes(array, path)
+        return write_bytes_atomic(path, self._encoded[key])

@@ -19,7 +19,7 @@ STAGE_ORDER = ("input", "grey", "median", "sobel", "binary", "hough", "mask", "s
                "skeleton", "fit")
 
 
-def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path) -> list[Path]:
+def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path, write=None) -> list[Path]:
     """Write the input and every stage image of ``detection`` to ``out_dir``.
 
     Parameters
@@ -31,6 +31,9 @@ def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path) -> li
         The input image.
     out_dir : str or Path
         Created when missing.
+    write : callable, optional
+        ``write(path, image)`` writes one image (an RGB or grey uint8 array)
+        as the PNG :func:`pipeline.io.write_image` writes; default that function.
 
     Returns
     -------
@@ -57,6 +60,6 @@ def save_debug(detection: Detection, rgb: np.ndarray, out_dir: str | Path) -> li
     written = []
     for k, name in enumerate(names):
         path = out_dir / f"{k:02d}_{name}.png"
-        write_image(path, images[name])
+        (write or write_image)(path, images[name])
         written.append(path)
     return written

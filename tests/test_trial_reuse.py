@@ -143,3 +143,28 @@ def test_another_seed_of_the_same_geometry_takes_the_view_over():
         fresh = render.capture(scene)
         assert scene.truth_key == truth
     _frames_equal(other, fresh)
+
+
+def test_the_images_of_a_scene_are_encoded_once_each_as_their_own_png(tmp_path, monkeypatch):
+    import cv2
+
+    from bogie_sim import files
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    grey = rng.integers(0, 256, (48, 64), dtype=np.uint8)
+    encoded_now = []
+    encode = files.png_bytes
+    monkeypatch.setattr(files, "png_bytes", lambda image, path="image": encoded_now.append(path) or encode(image, path))
+    images = files.EncodedImages()
+    images.write(tmp_path / "a.png", rgb)
+    images.write(tmp_path / "b.png", rgb.copy())  # equal pixels in another array: the bytes written before
+    images.write(tmp_path / "c.png", grey)
+    images.write(tmp_path / "d.png", rgb.reshape(48, 192))  # the same bytes as another shape: its own image
+    assert [p.name for p in encoded_now] == ["a.png", "c.png", "d.png"]
+    # What the detector's own writer and write_png_atomic write for them.
+    cv2.imwrite(str(tmp_path / "ref_rgb.png"), np.ascontiguousarray(rgb[:, :, ::-1]))
+    cv2.imwrite(str(tmp_path / "ref_grey.png"), grey)
+    for name, ref in (("a", "ref_rgb"), ("b", "ref_rgb"), ("c", "ref_grey")):
+        assert (tmp_path / f"{name}.png").read_bytes() == (tmp_path / f"{ref}.png").read_bytes(), name
+    assert np.array_equal(cv2.imread(str(tmp_path / "d.png"), cv2.IMREAD_UNCHANGED), rgb.reshape(48, 192))

@@ -9,6 +9,7 @@ them together and writes what they return.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import re
@@ -20,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from bogie_sim.config import ExperimentConfig, config_hash, resolved_toml, with_detector
-from bogie_sim.files import output_dir, write_bytes_atomic, write_json_atomic, write_png_atomic, write_text_atomic
+from bogie_sim.files import (EncodedImages, output_dir, write_bytes_atomic, write_json_atomic, write_png_atomic,
+                             write_text_atomic)
 from bogie_sim.provenance import provenance
 
 __all__ = ["TrialResult", "View", "Views", "view_key", "run_trial", "run_suite", "summary_record", "write_summary", "safe_name",
@@ -135,6 +137,8 @@ class View:
     timings_s: dict
     warnings: list
     data: object = None  # the hand-eye camera's MjData, or None for the fixed camera
+    contrast: dict | None = None  # measure_contrast of the frame, measured by its first trial (the frame is read only)
+    encoded: EncodedImages = field(default_factory=EncodedImages)  # the PNGs its trials wrote, by their pixels
 
 
 class Views:
@@ -273,7 +277,7 @@ def run_trial(
         timings = dict(view.timings_s) if views.hits == hits else {"build_s": 0.0, "render_s": 0.0}
         with mujoco_warnings() as warned:
             result = _run_built(view.scene, view.frame, view.data, config, trial, method, seed, timings,
-                                keep_stages=out_dir is not None, program=program)
+                                keep_stages=out_dir is not None, program=program, view=view)
         warned = view.warnings + warned
     finally:
         if own:
@@ -281,11 +285,12 @@ def run_trial(
     result.metrics["mujoco_warnings"] = float(len(warned))
     result.mujoco_warnings = list(warned[:20])
     if out_dir is not None:
-        write_trial(result, Path(out_dir) / trial, figures=figures, writer=writer)
+        write_trial(result, Path(out_dir) / trial, figures=figures, writer=writer, encoded=view.encoded)
     return result
 
 
-def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_stages, program=None) -> TrialResult:
+def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_stages, program=None,
+               view: View | None = None) -> TrialResult:
     import pipeline
     from pipeline.plane import SeamPlane
     from bogie_sim.trials import metrics as metrics_mod
@@ -373,8 +378,14 @@ def _run_built(scene, frame, data, config, trial, method, seed, timings, keep_st
     if truth is not None:
         result.metrics["seam_in_view"] = float(np.mean(visible)) if visible is not None and len(visible) else 1.0
 
-    # Measured contrast of this image, so that sweeps can plot accuracy against it.
-    result.contrast = measure_contrast(frame)
+    # Measured contrast of this image, so that sweeps can plot accuracy against it: once per frame, whatever the
+    # number of methods that detect on it (each trial its own copy).
+    if view is None:
+        result.contrast = measure_contrast(frame)
+    else:
+        if view.contrast is None:
+            view.contrast = measure_contrast(frame)
+        result.contrast = copy.deepcopy(view.contrast)
     for key, value in result.contrast.items():
         if isinstance(value, (int, float)) or value is None:
             result.metrics[f"contrast_{key}"] = value
@@ -423,29 +434,34 @@ def summary_record(result: TrialResult) -> dict:
     }
 
 
-def write_trial_images(rgb: np.ndarray, detection, trial_dir: Path) -> list[Path]:
+def write_trial_images(rgb: np.ndarray, detection, trial_dir: Path, encoded: EncodedImages | None = None) -> list[Path]:
     """A trial's ``image.png`` and, when the detection kept them, its stage images (``stages/``).
 
     With stages, ``image.png`` is the bytes of ``stages/00_input.png``, the
     same image through the same PNG encoder: a 1280x960 frame is encoded once,
-    not twice (0.15 s).
+    not twice (0.15 s). ``encoded``: the scene's images encoded so far (the
+    methods of one scene share the input and often the grey image), written
+    as their bytes.
     """
     import pipeline
 
     if detection is None or not detection.stages:
-        return [write_png_atomic(trial_dir / "image.png", rgb)]
-    stages = pipeline.save_debug(detection, rgb, trial_dir / "stages")
+        return [(encoded.write if encoded is not None else write_png_atomic)(trial_dir / "image.png", rgb)]
+    stages = pipeline.save_debug(detection, rgb, trial_dir / "stages",
+                                 write=encoded.write if encoded is not None else None)
     first = stages[0]
     if first.name != "00_input.png":  # not the input's stage: encode the image itself
         return [write_png_atomic(trial_dir / "image.png", rgb)] + stages
     return [write_bytes_atomic(trial_dir / "image.png", first.read_bytes())] + stages
 
 
-def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writer=None) -> None:
+def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writer=None,
+                encoded: EncodedImages | None = None) -> None:
     """Write a trial's image, detection, path, trace, metrics and figures to ``trial_dir``.
 
     ``writer`` (a :class:`bogie_sim.reports.figure_worker.FigureWriter`):
     the image and the stage images are written by it, in the background.
+    ``encoded``: the images of its scene encoded so far (:func:`write_trial_images`).
     """
     from bogie_sim.reports.render_files import truth_record
 
@@ -453,7 +469,7 @@ def write_trial(result: TrialResult, trial_dir: Path, figures: bool = True, writ
     if writer is not None:
         writer.submit_images(result.frame.rgb, result.detection, trial_dir)
     else:
-        write_trial_images(result.frame.rgb, result.detection, trial_dir)
+        write_trial_images(result.frame.rgb, result.detection, trial_dir, encoded)
     result.frame.camera.save(trial_dir / "camera.json")
     write_text_atomic(trial_dir / "config.toml", resolved_toml(result.config))
     # The same truth.json as `bogie-sim render` writes (docs/conventions.md, 'File contracts').
