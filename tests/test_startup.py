@@ -46,9 +46,10 @@ def test_each_builtin_method_is_loaded_from_its_own_module_alone():
     assert out.strip() == "['pipeline.methods.robust']", out
 
 
-def test_checking_a_method_name_loads_that_method_alone():
-    # `detect`, `run` and `reproduce` check --method without loading every detector's libraries.
-    script = ("import sys\nfrom bogie_sim.cli.main import _check_methods\n_check_methods(['robust'])\n"
-              "print(sorted(m for m in sys.modules if m.startswith('pipeline.methods.')))")
+def test_checking_a_method_name_loads_no_method():
+    # `detect`, `run` and `reproduce` check a built-in --method by its name: no detector's libraries load
+    # before the command runs it (`reproduce`'s parent process never runs one: the paper's numba is a second).
+    script = ("import sys\nfrom bogie_sim.cli.main import _check_methods\n_check_methods(['robust', 'paper'])\n"
+              "print(sorted(m for m in sys.modules if m.startswith('pipeline.methods.')), 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "['pipeline.methods.robust']", out
+    assert out.strip() == "[] False", out

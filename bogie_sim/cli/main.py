@@ -707,7 +707,10 @@ def _command_word(argv: list[str]) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from bogie_sim.process_exit import skip_final_collection
+
     use_offscreen_gl()
+    skip_final_collection()  # a command's exit: no collections over what it loaded
     argv = sys.argv[1:] if argv is None else list(argv)
     # Only `export` itself needs its --format choices, which load pipeline.export (NumPy, OpenCV).
     parser = build_parser(detailed_export=_command_word(argv) == "export")

@@ -183,16 +183,20 @@ def worker_setup() -> None:
 
     A worker is an entry point of its own (a Dask worker is started by the
     user): offscreen GL, the renderer's marches on this thread only (one
-    trial per worker keeps every core busy already), and big arrays mapped
-    on their own (:func:`_map_large_arrays`). Cheap to call again.
+    trial per worker keeps every core busy already), big arrays mapped on
+    their own (:func:`_map_large_arrays`) and an exit without the
+    collector's last passes over its heap
+    (:func:`bogie_sim.process_exit.skip_final_collection`). Cheap to call again.
     """
     from bogie_sim.gl import use_offscreen_gl
+    from bogie_sim.process_exit import skip_final_collection
 
     use_offscreen_gl()
     from bogie_sim.world import raster
 
     raster.set_threads(1)
     _map_large_arrays()
+    skip_final_collection()  # its exit is waited for: no collections over the worker's heap on the way out
 
 
 #: Allocations at least this large are mapped afresh and unmapped when freed (glibc's ``M_MMAP_THRESHOLD``).
