@@ -27,6 +27,7 @@ def scene_results(name: str, config, methods: list, folders: dict, figures: bool
     from bogie_sim.trials.sweep import release_freed_memory, worker_setup
 
     worker_setup()
+    _freeze_libraries(methods)
     results = []
     with Views() as views:
         for method in methods:
@@ -37,6 +38,33 @@ def scene_results(name: str, config, methods: list, folders: dict, figures: bool
             results.append(slim_result(result))
     release_freed_memory()
     return results
+
+
+_frozen = False
+
+
+def _freeze_libraries(methods: list) -> None:
+    """Load what the scenes' trials load (the renderer's MuJoCo and SciPy, the methods' modules, the figures'
+    matplotlib), then leave it all out of the garbage collector's passes (``gc.freeze``); once per worker.
+
+    The libraries are about 160 000 objects, there for good: every full
+    collection (about one a scene) walked them, half of its 0.16 s
+    (measured); frozen, it walks what the trials made. The frozen objects
+    stay as they are (they would not be freed anyway).
+    """
+    global _frozen
+    if _frozen:
+        return
+    import gc
+
+    import bogie_sim.reports.trial_figures  # noqa: F401
+    import bogie_sim.world.render  # noqa: F401
+    from pipeline.methods import get_method
+
+    for method in methods:
+        get_method(method)
+    gc.freeze()
+    _frozen = True
 
 
 def run_scenes(configs: list, folders: dict, methods: list, workers: int, figures: bool, on_scene) -> list:
