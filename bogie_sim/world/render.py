@@ -373,19 +373,12 @@ def seam_in_view(camera: CameraModel, truth, depth: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------- capture
 def _depth_and_segmentation(renderer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The depth (float32, ``inf`` where nothing is hit), geom id (0 elsewhere) and is-a-geom of each canvas pixel.
+    """The depth (float32, ``inf`` where nothing is hit), geom id (0 elsewhere) and is-a-geom of each canvas pixel
+    (``renderer``: a :class:`bogie_sim.world.renderers.ReusableRenderer`, as :func:`renderer_for` gives).
 
     Read only, by every scene that takes them over.
     """
-    if isinstance(renderer, renderers.ReusableRenderer):
-        segmentation, depth = renderer.segmentation_and_depth()  # one frame drawn for both
-    else:
-        renderer.enable_depth_rendering()
-        depth = renderer.render()
-        renderer.disable_depth_rendering()
-        renderer.enable_segmentation_rendering()
-        segmentation = renderer.render()
-        renderer.disable_segmentation_rendering()
+    segmentation, depth = renderer.segmentation_and_depth()  # one frame drawn for both (renderer_for's)
     is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
     geom_ids = np.where(is_geom, segmentation[..., 0], 0)
     depth = np.where(segmentation[..., 0] >= 0, depth, np.inf).astype(np.float32)
