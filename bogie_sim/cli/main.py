@@ -49,12 +49,12 @@ def _user_errors():
 def _check_methods(methods, flag: str = "--method") -> None:
     """A method name the registry does not know is the user's typo: one line, exit 2."""
     import pipeline
-    from pipeline.methods import get_method
+    from pipeline.methods import get_method, is_method
 
     for name in methods:
         try:
-            if name is not None:
-                get_method(name)  # loads this method's module only, not every detector's libraries
+            if name is not None and not is_method(name):  # a built-in name: its module is loaded where it runs
+                get_method(name)
         except ValueError:
             raise UserError(f"{flag} {name!r}: expected one of {', '.join(pipeline.available_methods())}") from None
 
@@ -707,7 +707,10 @@ def _command_word(argv: list[str]) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from bogie_sim.process_exit import skip_final_collection
+
     use_offscreen_gl()
+    skip_final_collection()  # a command's exit: no collections over what it loaded
     argv = sys.argv[1:] if argv is None else list(argv)
     # Only `export` itself needs its --format choices, which load pipeline.export (NumPy, OpenCV).
     parser = build_parser(detailed_export=_command_word(argv) == "export")
