@@ -192,12 +192,18 @@ def test_a_gap_closing_below_the_blur_is_followed_while_both_plates_go_on():
     # and the band held to 0.4 of the seam's median depth is lost where the gap closes; kept
     # fainter where both flanks are still the plates (faint_depth_fraction, off by default), the
     # seam reaches on towards its narrow end, and stays on it (sub-pixel: the band is still the
-    # gap's, not a streak beside it).
+    # gap's, not a streak beside it). The default's other way there (the step between the plates
+    # followed on, follow_plate_step) is off for both, so that the band alone is compared.
     scene = make_scene(view_mm=500.0, gap_min_mm=0.3, gap_max_mm=2.0, plate_grey_delta=0.2, seed=1)
-    strict = _errors(scene, pipeline.detect(scene.rgb, method="robust"))
-    faint = _errors(scene, pipeline.detect(scene.rgb, method="robust", params={"faint_depth_fraction": 0.2}))
+    band_only = {"follow_plate_step": False}
+    strict = _errors(scene, pipeline.detect(scene.rgb, method="robust", params=band_only))
+    faint = _errors(scene, pipeline.detect(scene.rgb, method="robust",
+                                           params={**band_only, "faint_depth_fraction": 0.2}))
     assert faint["coverage"] > strict["coverage"] + 0.1, (strict, faint)
     assert faint["cte_max_px"] < 0.5, faint
+    # The default reaches as far along the step, and stays as close (within a pixel).
+    default = _errors(scene, pipeline.detect(scene.rgb, method="robust"))
+    assert default["coverage"] > strict["coverage"] + 0.1 and default["cte_max_px"] < 1.0, (strict, default)
 
 
 def test_a_line_that_ends_on_the_plate_is_refused_when_ends_must_be_explained():
