@@ -228,6 +228,10 @@ class RobustParams(MethodParams):
         the dark band stops short of it, lit through the gap's open end.
     end_reach_widths : float
         ... at most this many gap widths beyond the band's end.
+    end_reach_depths : float
+        ... or, with a camera and the seam plane, this many gap depths (the plates' thickness, the
+        plane's height, in pixels along the seam) if that is farther: a gap is lit through its
+        open end about as far along as it is deep.
     end_step_k : float
         ... to a step of both flanks at least this many (averaged) noise levels.
     trim_past_plate_ends : bool
@@ -359,6 +363,7 @@ class RobustParams(MethodParams):
     truncation_margin_px: float = 4.0
     reach_plate_ends: bool = True
     end_reach_widths: float = 4.0
+    end_reach_depths: float = 2.0
     end_step_k: float = 4.0
     trim_past_plate_ends: bool = True
     trim_fraction: float = 0.3
@@ -1063,7 +1068,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["trimmed_px"] = trimmed
     at_plate_end = [False, False]
     if p.reach_plate_ends:
-        points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p)
+        points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p,
+                                                        [d * p.end_reach_depths for d in _gap_depth_px(ctx, points)])
     # An end not at the plates' end may be where the band fades while the plates go on.
     carried = [0.0, 0.0]
     if p.follow_plate_step and not all(at_plate_end):
@@ -1210,18 +1216,76 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     return points[start:stop], width[start:stop], trimmed
 
 
-def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams):
-    """Carry each end of a seam on along its tangent to where the plates end.
+def _gap_depth_px(ctx: "_Context", points: np.ndarray) -> tuple[float, float]:
+    """The gap's depth (the plates' thickness: the seam plane's height over the table) in pixels along the
+    seam at its start and its end, from the camera; ``(0, 0)`` without one (or where a ray misses)."""
+    if ctx.plane is None or ctx.plane.z_m <= 0 or len(points) < 2:
+        return (0.0, 0.0)
+    a = points[[0, -1]]
+    b = points[[1, -2]]
+    step = np.linalg.norm(b - a, axis=1)
+    per_px = ctx.plane.distance_mm(a, b, ctx.fine) / np.maximum(step, 1e-9)
+    depth_mm = ctx.plane.z_m / MM
+    return tuple(float(depth_mm / f) if np.isfinite(f) and f > 0 else 0.0 for f in per_px)
+
+
+def _end_arc(points: np.ndarray, end: int, back_px: int = 6):
+    """The continuation of a seam's end (``end`` 0: its start, 1: its end) with the end's curvature.
+
+    The curvature is that of the circle through the tip and the points
+    ``back_px`` and twice that before it (points 1 px apart): a curved seam
+    carried on straight over a gap's depth would leave it (a parabolic seam
+    of 190 mm radius by 8 px over 90 px).
+
+    Returns
+    -------
+    callable or None
+        ``along(s)``: the points ``s`` px on from the tip along the arc, and the arc's
+        unit normals there (``(N, 2)`` each); None for a seam too short or degenerate.
+    """
+    if len(points) < 2 * back_px + 1:
+        return None
+    order = points if end == 1 else points[::-1]
+    a, b, c = order[-1 - 2 * back_px], order[-1 - back_px], order[-1]
+    ab, bc, ac = b - a, c - b, c - a
+    lengths = np.linalg.norm(ab) * np.linalg.norm(bc) * np.linalg.norm(ac)
+    if lengths < 1e-9:
+        return None
+    kappa = 2.0 * float(ab[0] * bc[1] - ab[1] * bc[0]) / lengths
+    # The chord b -> c runs in the arc's direction at its middle; at the tip it has turned on by half its length.
+    heading = float(np.arctan2(bc[1], bc[0])) + 0.5 * kappa * float(np.linalg.norm(bc))
+
+    def along(s):
+        s = np.asarray(s, dtype=float)
+        theta = heading + kappa * s
+        if abs(kappa) < 1e-9:
+            offset = s[:, None] * np.array([np.cos(heading), np.sin(heading)])[None, :]
+        else:
+            offset = np.column_stack([np.sin(theta) - np.sin(heading), np.cos(heading) - np.cos(theta)]) / kappa
+        return c[None, :] + offset, np.column_stack([-np.sin(theta), np.cos(theta)])
+
+    return along
+
+
+def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams,
+                      min_reach_px: tuple[float, float] = (0.0, 0.0)):
+    """Carry each end of a seam on, along its end's curvature, to where the plates end.
 
     Near its open end a gap is lit through the opening (and its shape ends
-    with the plates' corners), so the dark band stops a few widths short of
-    the plates' ends, where the seam really ends. Beyond the band's end the
+    with the plates' corners), so the dark band stops short of the plates'
+    ends, where the seam really ends: by a few widths, or by about the gap's
+    depth where the gap is narrow beside its depth. Beyond the band's end the
     two flanks are still plate up to the plates' end face, and there both
     change level at once (to the table, or the end faces' shadow). Along the
-    tangent, the flanks' mean level is followed for up to ``end_reach_widths``
-    gap widths; the seam is carried on, straight, to its steepest step if the
-    step is clearly above the noise (``end_step_k`` noise levels, each flank
-    both at one end face). An end at the image border is left alone.
+    end's arc (:func:`_end_arc`) the flanks' mean levels are followed for
+    ``end_reach_widths`` gap widths: each flank's first step clearly above
+    the noise (``end_step_k`` noise levels) is its plate's end if both are at
+    one end face. Where that finds none and ``min_reach_px`` (start, end;
+    with a camera ``end_reach_depths`` gap depths) is farther, out to it:
+    the first place where both flanks step, each out of its own texture
+    (``end_step_k`` times its step's robust spread along the band's last
+    stretch): one flank's step alone is its texture. An end at the image
+    border is left alone; a reach past the border is cut at it.
 
     Returns
     -------
@@ -1237,53 +1301,90 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     pieces_p, pieces_w = [points], [width]
     for end in (0, 1):
         idx = 0 if end == 0 else len(points) - 1
-        inner = 6 if end == 0 else len(points) - 7
-        tip, back = points[idx], points[inner]
-        tangent = tip - back
-        norm = np.linalg.norm(tangent)
-        if norm < 1e-9:
+        along = _end_arc(points, end)
+        if along is None:
             continue
-        tangent /= norm
         half = 0.5 * float(width[idx])
         reach = p.end_reach_widths * 2.0 * half + p.truncation_margin_px
-        s = np.arange(-2.0, reach + 1e-9, 1.0)
-        centres = tip[None, :] + s[:, None] * tangent[None, :]
         margin = half + p.truncation_margin_px + p.flank_span_px
-        if (centres[:, 0].min() < margin or centres[:, 1].min() < margin or centres[:, 0].max() > w - 1 - margin
-                or centres[:, 1].max() > h - 1 - margin):
+
+        def inside(c):
+            return (c[:, 0] >= margin) & (c[:, 1] >= margin) & (c[:, 0] <= w - 1 - margin) & (c[:, 1] <= h - 1 - margin)
+
+        s = np.arange(-2.0, reach + 1e-9, 1.0)
+        if not inside(along(s)[0]).all():
             continue  # at the border: the seam goes on out of view, or its end is not seen whole
-        normal = np.array([-tangent[1], tangent[0]])
+        if min_reach_px[end] > reach:
+            # Farther, up to the border (the plates' end is looked for in what is seen of them).
+            far = np.arange(-2.0, min_reach_px[end] + 1e-9, 1.0)
+            seen = inside(along(far)[0])
+            s = far[: int(np.argmin(seen)) if not seen.all() else len(far)]
+        # The flanks are followed back over the band's last stretch too (as far as they are
+        # followed on): there both are plate, and how much they vary is their texture's.
+        back = np.arange(-min(float(s[-1]), float(len(points) - 1)), s[0], 1.0)
+        s_all = np.concatenate([back, s])
+        centres, normals = along(s_all)
         near = half + 2.0
-        offsets, profiles = normal_profiles(grey, centres, np.repeat(normal[None], len(s), 0), near + p.flank_span_px, 1.0)
+        offsets, profiles = normal_profiles(grey, centres, normals, near + p.flank_span_px, 1.0)
         left = profiles[:, (offsets <= -near)].mean(axis=1)
         right = profiles[:, (offsets >= near)].mean(axis=1)
         # The step of each flank along the tangent (central difference over 2 px: the end face is
         # as sharp as the gap's edges).
-        d_left = np.zeros_like(left)
-        d_right = np.zeros_like(right)
-        d_left[1:-1] = left[2:] - left[:-2]
-        d_right[1:-1] = right[2:] - right[:-2]
-        # Flank means average about flank_span px across: their noise is that much lower.
-        floor = max(p.end_step_k * noise * np.sqrt(2.0 / max(p.flank_span_px, 1.0)), 1e-6)
-        # Each flank's first clear step out from the band's end is its plate's end (a stronger one
-        # beyond is the table's: a shadow, the next plate).
+        d_all = []
+        for flank in (left, right):
+            d = np.zeros_like(flank)
+            d[1:-1] = flank[2:] - flank[:-2]
+            d_all.append(d)
+        # Flank means average about flank_span px across: their noise is that much lower. A
+        # flank's texture (grain, rust, scratches crossing it) varies more along it than the
+        # noise: a step must stand out of that too (its robust spread over the band's last
+        # stretch, end_step_k times), each flank against its own.
+        noise_floor = max(p.end_step_k * noise * np.sqrt(2.0 / max(p.flank_span_px, 1.0)), 1e-6)
+        behind = s_all < s[0] - 1.0
+        textures = [max(noise_floor, p.end_step_k * 1.4826 * _median(np.abs(d[behind][1:] - _median(d[behind][1:]))))
+                    if behind.sum() > 5 else noise_floor for d in d_all]
+        d_left, d_right = (d[len(back):] for d in d_all)
+        tolerance = 2.0 * half + 2.0
+
         def first_steps(from_s):
+            # Within a few gap widths of the band's end (its light through the opening says the
+            # plates end near), each flank's first clear step out from it is its plate's end (a
+            # stronger one beyond is the table's: a shadow, the next plate) if both are at one end
+            # face, within a face's width of each other (either way: to a brighter or a darker
+            # table, plates differ).
             found = []
             for d in (d_left, d_right):
-                strength = np.abs(d)
-                strength[s < from_s] = 0.0
-                above = np.flatnonzero(strength > floor)
+                strength = np.where((s >= from_s) & (s <= reach), np.abs(d), 0.0)
+                above = np.flatnonzero(strength > noise_floor)
                 if len(above) == 0:
-                    return []
+                    break
                 k = int(above[0])
+                while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
+                    k += 1
+                found.append(float(s[k]))
+            if one_face(found) or s[-1] <= reach:
+                return found
+            # Else, out to a gap's depth (a narrow gap is lit through its end about as far along as it
+            # is deep): the first place where both flanks step, within a face's width of each other,
+            # each out of its own texture; one flank's step alone is its texture. Each flank's step
+            # is taken at its steepest there.
+            strong = [(np.abs(d) > f) & (s >= from_s) for d, f in zip((d_left, d_right), textures)]
+            near = [np.convolve(m.astype(float), np.ones(2 * int(tolerance) + 1), "same") > 0 for m in strong]
+            joint = np.flatnonzero((strong[0] & near[1]) | (strong[1] & near[0]))
+            if len(joint) == 0:
+                return []
+            found = []
+            for d, m in zip((d_left, d_right), strong):
+                window = np.flatnonzero(m & (np.abs(s - s[joint[0]]) <= tolerance))
+                k = int(window[0])
+                strength = np.abs(d)
                 while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
                     k += 1
                 found.append(float(s[k]))
             return found
 
         def one_face(found):
-            # Either way (to a brighter or a darker table: plates differ), but at one end face.
-            return len(found) == 2 and abs(found[0] - found[1]) <= 2.0 * half + 2.0
+            return len(found) == 2 and abs(found[0] - found[1]) <= tolerance
 
         ends = first_steps(1.0)
         if not one_face(ends):
@@ -1294,7 +1395,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         # Never past either plate's end: a torch run off the plates is worse than a short weld.
         reach_to = min(ends)
         steps = np.arange(1.0, reach_to + 1e-9, 1.0)
-        extra = tip[None, :] + steps[:, None] * tangent[None, :]
+        extra = along(steps)[0]
         if end == 0:
             pieces_p.insert(0, extra[::-1])
             pieces_w.insert(0, np.full(len(extra), width[idx]))
