@@ -171,3 +171,28 @@ def test_where_every_band_is_a_plates_face_the_junction_is_looked_for(tees_behin
         assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, (record["id"], found)
         seam = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z)).seams[0]
         assert seam.info["kind"] == "junction"
+
+
+@pytest.fixture(scope="module")
+def tee_past_its_wall(tmp_path_factory):
+    from dev_scenes import render_dev_scenes
+
+    out = tmp_path_factory.mktemp("wall_end")
+    return out, render_dev_scenes(out, {"p0054-s71000"})[0]
+
+
+def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wall):
+    # A development tee whose junction, followed, turns at the plate's end up the wall's end
+    # face, where no top edge is at the wall's height above it: cut there, the seam's worst
+    # point comes back from several millimetres to about two of its pixels' footprints.
+    from bogie_sim.learned.score import item_view, score_item
+
+    out, record = tee_past_its_wall
+    rgb, camera, plane_z = item_view(out, record)
+    footprint_mm = camera.footprint_m(plane_z) / MM
+    run_on = score_item(out, record, "robust", {"junction_wall_trim": False})
+    trimmed = score_item(out, record, "robust")
+    assert run_on["found"] and run_on["cte_max_mm"] > 5 * footprint_mm, run_on
+    assert trimmed["found"] and trimmed["cte_max_mm"] < 2.5 * footprint_mm, (trimmed, footprint_mm)
+    # What is cut is the run-on end only: the seam still covers most of its length.
+    assert trimmed["coverage"] > run_on["coverage"] - 0.05

@@ -33,7 +33,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..stages.gap_edges import smooth_along
-from ..stages.junction import StepProfile, locate_steps, step_edge_chains, vertical_edge_share
+from ..stages.junction import StepProfile, locate_steps, step_edge_chains, vertical_edge_at, vertical_edge_share
 from ..stages.profile import normal_profiles, normals_of
 from ..stages.spline import fit_spline_curve
 from ..types import ends_at_border
@@ -248,6 +248,29 @@ def _measured(grey, curve, args, min_step, bridge) -> "_Line | None":
     return _Line(pts, keep, part, sign, float(np.linalg.norm(np.diff(pts[keep], axis=0), axis=1).sum()))
 
 
+def _where_the_wall_stands(grey, plane, line: "_Line", wall_mm: float, edge_threshold: float, side_px: float,
+                           scale: float, bridge: int) -> "_Line":
+    """``line`` cut to its longest stretch where the wall's top edge is at ``wall_mm`` above it (or out of view).
+
+    Breaks of up to ``bridge`` samples are bridged, as the step's own are
+    (texture hides the edge here and there: a wall is accepted on
+    ``junction_wall_share`` of its line); ``line`` unchanged where the edge
+    is found nowhere.
+    """
+    pts, keep = line.points, line.keep
+    walled = np.zeros(len(pts), bool)
+    edge, seen = vertical_edge_at(grey, plane, pts[keep], wall_mm, edge_threshold, 2.0 * side_px, scale=scale)
+    walled[keep] = edge | ~seen  # where the wall's top is out of view, nothing says the wall ends
+    run = _longest_through(walled, keep, bridge)
+    if run is None:
+        return line
+    sel = slice(*run)
+    part = StepProfile(**{f.name: getattr(line.located, f.name)[sel] for f in fields(StepProfile)})
+    kept = keep[sel]
+    length = float(np.linalg.norm(np.diff(pts[sel][kept], axis=0), axis=1).sum()) if kept.sum() > 1 else 0.0
+    return _Line(pts[sel], kept, part, line.sign, length)
+
+
 def _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx) -> float:
     """How many times wider a step the line is than the wall's top edge found above it (their
     steps' height over steepest slope, medians along each; NaN where the top is not measured)."""
@@ -375,7 +398,16 @@ def junction_candidates(ctx) -> tuple[list, list]:
         longer = _measured(grey, followed, args, min_step, bridge) if followed is not curve else None
         if longer is not None and longer.length >= line.length:
             line = longer
-            info.update(line.summary())
+        # Only as far as the wall stands on it: past the plate's end the step goes on along the wall's
+        # end face, its foot on the table or its shadow there, where no top edge is at the wall's
+        # height above it (a chain or its follow can run on along them).
+        if p.junction_wall_trim:
+            line = _where_the_wall_stands(grey, plane, line, wall_mm, edge_threshold, side_px, ctx.fine, bridge)
+            if line.length < min_len:
+                rejected.append({**info, "reason": f"junction: the wall stands on {line.length:.0f} px of it "
+                                                   f"< {min_len:.0f} px"})
+                continue
+        info.update(line.summary())
         pts, keep, located = line.points, line.keep, line.located
         length, step = line.length, info["step_median"]
         final = fit_spline_curve(pts[keep], smoothing_px=ctx.smoothing_px)

@@ -308,6 +308,10 @@ class RobustParams(MethodParams):
         side face hanging from the line: refused.
     junction_max_wall_mm : float
         Tallest wall looked for.
+    junction_wall_trim : bool
+        Cut a junction to its longest stretch where the wall's top edge is still at the wall's
+        height above it (or out of view), breaks bridged as the step's: a chain or its follow can
+        run on past the plate's end along the wall's end face, its foot on the table or its shadow.
     junction_own_face_tolerance : float
         A side face's edge is looked for within this fraction of the seam plane's height (the
         plate's thickness) below the line (its foot: the line is a plate's top edge) and above
@@ -391,6 +395,7 @@ class RobustParams(MethodParams):
     junction_wall_share: float = 0.6
     junction_face_share: float = 0.5
     junction_max_wall_mm: float = 1000.0
+    junction_wall_trim: bool = True
     junction_own_face_tolerance: float = 0.25
 
     def __post_init__(self):

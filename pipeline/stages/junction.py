@@ -28,7 +28,7 @@ import numpy as np
 from ..units import MM
 from .skeleton import join_chains, skeleton_chains, split_at_corners
 
-__all__ = ["StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share"]
+__all__ = ["vertical_edge_at", "StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share"]
 
 
 @dataclass
@@ -257,6 +257,28 @@ def vertical_edge_share(grey: np.ndarray, plane, points: np.ndarray, heights_mm:
         if share[j] > best_share:
             best_h, best_share = float(mids[j]), float(share[j])
     return best_h, best_share
+
+
+def vertical_edge_at(grey: np.ndarray, plane, points: np.ndarray, height_mm: float, threshold: float,
+                     clear_px: float, tolerance: float = 0.02, scale: float = 1.0) -> np.ndarray:
+    """Per point of a line: whether an edge lies along its vertical at ``height_mm`` (within ``tolerance``).
+
+    The test :func:`vertical_edge_share` counts over a line, point by point
+    at one height: where a wall of that height stands on the line, its top
+    edge is there. Arguments as there.
+
+    Returns
+    -------
+    edge, seen : ndarray of bool, shape (N,)
+        The edge found; the path at that height inside the image (where it is
+        not, nothing is known).
+    """
+    pts = np.asarray(points, np.float64)
+    if len(pts) == 0 or not np.isfinite(height_mm) or height_mm <= 0:
+        return np.zeros(len(pts), bool), np.zeros(len(pts), bool)
+    heights = np.linspace((1.0 - tolerance) * height_mm, (1.0 + tolerance) * height_mm, 6)
+    _, edges, ok = _vertical_edges(grey, plane, pts, heights, threshold, clear_px, scale, False)
+    return (edges[0] | edges[1]).any(axis=1), ok.all(axis=1)
 
 
 def _vertical_edges(grey, plane, pts, heights, threshold, clear_px, scale, peaks):
