@@ -15,7 +15,7 @@ import pytest
 import pipeline
 from pipeline.camera import CameraModel
 from pipeline.plane import SeamPlane
-from pipeline.stages.junction import locate_steps, vertical_edge_share
+from pipeline.stages.junction import locate_steps, vertical_edge_at, vertical_edge_share
 from pipeline.units import MM
 
 WIDTH, HEIGHT = 640, 480
@@ -115,6 +115,12 @@ def test_the_wall_standing_on_the_junction_is_found_at_its_height(tee):
     assert share > 0.9
     # The wall's top is WALL_MM above the table, WALL_MM - THICKNESS_MM above the plane (2 % bins).
     assert height == pytest.approx(WALL_MM - THICKNESS_MM, rel=0.03)
+    # Point by point (what a junction is cut to): the top at that height above nearly every point
+    # of the foot, seen there; at half that height the wall's face, no edge.
+    edge, seen = vertical_edge_at(grey, plane, foot, height, threshold=8.0, clear_px=6.0)
+    assert seen.all() and edge.mean() > 0.9
+    half_way, _ = vertical_edge_at(grey, plane, foot, 0.5 * height, threshold=8.0, clear_px=6.0)
+    assert half_way.mean() < 0.1
 
 
 def test_a_tee_without_a_dark_line_is_found_as_a_junction_with_the_camera_only(tee):

@@ -1374,8 +1374,8 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
             # each out of its own texture; one flank's step alone is its texture. Each flank's step
             # is taken at its steepest there.
             strong = [(np.abs(d) > f) & (s >= from_s) for d, f in zip((d_left, d_right), textures)]
-            near = [np.convolve(m.astype(float), np.ones(2 * int(tolerance) + 1), "same") > 0 for m in strong]
-            joint = np.flatnonzero((strong[0] & near[1]) | (strong[1] & near[0]))
+            beside = [np.convolve(m.astype(float), np.ones(2 * int(tolerance) + 1), "same") > 0 for m in strong]
+            joint = np.flatnonzero((strong[0] & beside[1]) | (strong[1] & beside[0]))
             if len(joint) == 0:
                 return []
             found = []

@@ -28,7 +28,7 @@ import numpy as np
 from ..units import MM
 from .skeleton import join_chains, skeleton_chains, split_at_corners
 
-__all__ = ["vertical_edge_at", "StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share"]
+__all__ = ["StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share", "vertical_edge_at"]
 
 
 @dataclass
@@ -260,7 +260,7 @@ def vertical_edge_share(grey: np.ndarray, plane, points: np.ndarray, heights_mm:
 
 
 def vertical_edge_at(grey: np.ndarray, plane, points: np.ndarray, height_mm: float, threshold: float,
-                     clear_px: float, tolerance: float = 0.02, scale: float = 1.0) -> np.ndarray:
+                     clear_px: float, tolerance: float = 0.02, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Per point of a line: whether an edge lies along its vertical at ``height_mm`` (within ``tolerance``).
 
     The test :func:`vertical_edge_share` counts over a line, point by point
