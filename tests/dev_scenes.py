@@ -26,3 +26,18 @@ def render_dev_scenes(out: Path, ids: set[str], sweep_path: str = SHOP_TRAIN) ->
             records.append(record)
     assert {r["id"] for r in records} == set(ids), "a named scene is not in the sweep"
     return records
+
+
+def dev_scenes_fixture(*ids: str, sweep_path: str = SHOP_TRAIN):
+    """A module-scoped pytest fixture of the named scenes, rendered once per module: ``(folder, records)``.
+
+    ``records`` in the sweep's order; ``sweep_path`` a development sweep.
+    """
+    import pytest
+
+    @pytest.fixture(scope="module")
+    def rendered(tmp_path_factory):
+        out = tmp_path_factory.mktemp("dev_scenes")
+        return out, render_dev_scenes(out, set(ids), sweep_path)
+
+    return rendered

@@ -17,7 +17,7 @@ import pytest
 from scipy.ndimage import gaussian_filter1d
 
 from bogie_sim.learned.score import score_item
-from dev_scenes import render_dev_scenes
+from dev_scenes import dev_scenes_fixture
 
 
 @pytest.mark.parametrize("width, sigma", [(1.5, 1.0), (3.0, 1.2), (6.0, 1.0)])
@@ -32,10 +32,7 @@ def test_blurred_slot_depth_and_edge_width(width, sigma):
     assert 1.0 / np.max(np.gradient(edge, step)) == pytest.approx(sqrt(2 * pi) * sigma, rel=1e-3)
 
 
-@pytest.fixture(scope="module")
-def narrow_tees(tmp_path_factory):
-    out = tmp_path_factory.mktemp("narrow")
-    return out, render_dev_scenes(out, {"p0009-s71000", "p0011-s71000"})
+narrow_tees = dev_scenes_fixture("p0009-s71000", "p0011-s71000")
 
 
 def test_a_gap_narrower_than_the_blur_is_found(narrow_tees):

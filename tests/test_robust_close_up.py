@@ -15,18 +15,14 @@ judged by that roughness (as in an overview, where a shadow-mapped border is
 stepped) it is no seam, and the overview's scales find nothing else.
 """
 
-import pytest
 
 from bogie_sim.learned.score import score_item
-from dev_scenes import render_dev_scenes
+from dev_scenes import dev_scenes_fixture
 
 CLOSEUP_DEV = "experiments/dev_sweeps/closeup_dev.toml"
 
 
-@pytest.fixture(scope="module")
-def items(tmp_path_factory):
-    out = tmp_path_factory.mktemp("close_up")
-    return out, render_dev_scenes(out, {"p0018-s73000", "p0020-s73000", "p0022-s73000"}, CLOSEUP_DEV)
+items = dev_scenes_fixture("p0018-s73000", "p0020-s73000", "p0022-s73000", sweep_path=CLOSEUP_DEV)
 
 
 def test_a_close_up_gap_is_found_at_its_centre_without_a_camera(items):

@@ -13,6 +13,7 @@ import cv2
 import pytest
 
 import pipeline
+from dev_scenes import dev_scenes_fixture
 from pipeline.camera import CameraModel
 from pipeline.plane import SeamPlane
 from pipeline.stages.junction import locate_steps, vertical_edge_at, vertical_edge_share
@@ -153,12 +154,7 @@ def test_a_single_plate_is_no_junction():
     assert reasons, detection.reason
 
 
-@pytest.fixture(scope="module")
-def tees_behind_a_face(tmp_path_factory):
-    from dev_scenes import render_dev_scenes
-
-    out = tmp_path_factory.mktemp("tees")
-    return out, render_dev_scenes(out, {"p0030-s71000", "p0062-s71000"})
+tees_behind_a_face = dev_scenes_fixture("p0030-s71000", "p0062-s71000")
 
 
 def test_where_every_band_is_a_plates_face_the_junction_is_looked_for(tees_behind_a_face):
@@ -179,12 +175,7 @@ def test_where_every_band_is_a_plates_face_the_junction_is_looked_for(tees_behin
         assert seam.info["kind"] == "junction"
 
 
-@pytest.fixture(scope="module")
-def tee_past_its_wall(tmp_path_factory):
-    from dev_scenes import render_dev_scenes
-
-    out = tmp_path_factory.mktemp("wall_end")
-    return out, render_dev_scenes(out, {"p0054-s71000"})[0]
+tee_past_its_wall = dev_scenes_fixture("p0054-s71000")
 
 
 def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wall):
@@ -193,7 +184,7 @@ def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wa
     # point comes back from several millimetres to about two of its pixels' footprints.
     from bogie_sim.learned.score import item_view, score_item
 
-    out, record = tee_past_its_wall
+    out, (record,) = tee_past_its_wall
     rgb, camera, plane_z = item_view(out, record)
     footprint_mm = camera.footprint_m(plane_z) / MM
     run_on = score_item(out, record, "robust", {"junction_wall_trim": False})

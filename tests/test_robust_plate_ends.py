@@ -10,19 +10,15 @@ bound) everywhere means the end stops at the plates' end to a pixel or so.
 """
 
 import cv2
-import pytest
 
 import pipeline
 from bogie_sim.config import load_experiment, with_overrides
 from bogie_sim.learned.score import score_item
 from bogie_sim.world import render, scene
-from dev_scenes import render_dev_scenes
+from dev_scenes import dev_scenes_fixture
 
 
-@pytest.fixture(scope="module")
-def items(tmp_path_factory):
-    out = tmp_path_factory.mktemp("plate_ends")
-    return out, render_dev_scenes(out, {"p0006-s71000", "p0055-s71000"})
+items = dev_scenes_fixture("p0006-s71000", "p0055-s71000")
 
 
 def test_the_seam_stops_where_the_plates_end(items):

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import pipeline
+from dev_scenes import dev_scenes_fixture
 
 PLATES_X = (40, 280)  # columns the plates span: their ends at 39.5 and 279.5
 SEAM_ROW = 120.0  # the gap is rows 119-121, centred on 120
@@ -64,12 +65,7 @@ def test_plates_alike_are_not_carried_on():
     assert np.array_equal(seam.points_px, band.points_px)
 
 
-@pytest.fixture(scope="module")
-def unequal_butts(tmp_path_factory):
-    from dev_scenes import render_dev_scenes
-
-    out = tmp_path_factory.mktemp("unequal")
-    return out, render_dev_scenes(out, {"p0061-s71000", "p0132-s71000"})
+unequal_butts = dev_scenes_fixture("p0061-s71000", "p0132-s71000")
 
 
 def test_a_closed_gap_between_unequal_plates_is_welded_to_its_ends(unequal_butts):

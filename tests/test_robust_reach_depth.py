@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from dev_scenes import dev_scenes_fixture
 from pipeline.methods.robust import RobustParams, _reach_plate_ends
 
 ROW = 120.0  # the seam's row
@@ -69,12 +70,7 @@ def test_a_step_of_one_flank_alone_is_not_the_plates_end():
     assert crossed[:, 0].max() < 216.0 and at_end[1]
 
 
-@pytest.fixture(scope="module")
-def deep_butt(tmp_path_factory):
-    from dev_scenes import render_dev_scenes
-
-    out = tmp_path_factory.mktemp("deep")
-    return out, render_dev_scenes(out, {"p0146-s71000"})
+deep_butt = dev_scenes_fixture("p0146-s71000")
 
 
 def test_a_thick_butt_joint_is_welded_to_its_ends(deep_butt):
