@@ -28,7 +28,7 @@ wall from the plate's own far edge.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from ..stages.profile import normal_profiles, normals_of
 from ..stages.spline import fit_spline_curve
 from ..types import ends_at_border
 from ..units import MM
-from .robust import _close_runs, _longest_inside, _longest_through, _runs
+from .robust import _close_runs, _longest_inside, _longest_through, _runs, _to_peak
 
 __all__ = ["junction_candidates", "step_extensions"]
 
@@ -180,9 +180,7 @@ def step_extensions(grey, curve, ends, side_px, notch_depth, along_window, min_s
         if stop < reach:
             # The step itself is where the change peaks (the windows straddle it), not where it
             # first exceeds the spread (half a window before).
-            strength = np.maximum(changes[0], changes[1])
-            while stop + 1 < len(strength) and strength[stop + 1] >= strength[stop]:
-                stop += 1
+            stop = _to_peak(np.maximum(changes[0], changes[1]), stop)
         stop = min(stop, reach)
         piece = samples[order[first: first + stop]]
         pieces.append(piece[::-1] if end == 0 else piece)
@@ -218,7 +216,14 @@ class _Line:
     keep: np.ndarray  # (N,) bool: the step holds there
     located: StepProfile  # the profiles' measures over the run
     sign: float
-    length: float
+    length: float = field(init=False)  # px, along the points where the step holds
+
+    def __post_init__(self):
+        self.length = float(np.linalg.norm(np.diff(self.points[self.keep], axis=0), axis=1).sum())
+
+    def part(self, sel: slice) -> "_Line":
+        """The line over ``sel`` of its samples."""
+        return _Line(self.points[sel], self.keep[sel], _part(self.located, sel), self.sign)
 
     def summary(self) -> dict:
         keep, located = self.keep, self.located
@@ -226,6 +231,11 @@ class _Line:
                 "step_sign_share": float(np.mean(np.sign(located.step) == self.sign)),
                 "valid_fraction": float(keep.mean()), "notch_share": float(located.notch[keep].mean()),
                 "width_median_px": float(np.median(located.width[keep]))}
+
+
+def _part(located: StepProfile, sel: slice) -> StepProfile:
+    """The profiles' measures over ``sel`` of them."""
+    return StepProfile(**{f.name: getattr(located, f.name)[sel] for f in fields(StepProfile)})
 
 
 def _measured(grey, curve, args, min_step, bridge) -> "_Line | None":
@@ -244,8 +254,7 @@ def _measured(grey, curve, args, min_step, bridge) -> "_Line | None":
     if keep.sum() < 2:
         return None
     pts = points[sel] + np.nan_to_num(located.centre[sel])[:, None] * normals[sel]
-    part = StepProfile(**{f.name: getattr(located, f.name)[sel] for f in fields(StepProfile)})
-    return _Line(pts, keep, part, sign, float(np.linalg.norm(np.diff(pts[keep], axis=0), axis=1).sum()))
+    return _Line(pts, keep, _part(located, sel), sign)
 
 
 def _where_the_wall_stands(grey, plane, line: "_Line", wall_mm: float, edge_threshold: float, side_px: float,
@@ -264,11 +273,7 @@ def _where_the_wall_stands(grey, plane, line: "_Line", wall_mm: float, edge_thre
     run = _longest_through(walled, keep, bridge)
     if run is None:
         return line
-    sel = slice(*run)
-    part = StepProfile(**{f.name: getattr(line.located, f.name)[sel] for f in fields(StepProfile)})
-    kept = keep[sel]
-    length = float(np.linalg.norm(np.diff(pts[sel][kept], axis=0), axis=1).sum()) if kept.sum() > 1 else 0.0
-    return _Line(pts[sel], kept, part, line.sign, length)
+    return line.part(slice(*run))
 
 
 def _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx) -> float:

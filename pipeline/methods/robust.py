@@ -580,6 +580,13 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
+def _to_peak(values: np.ndarray, k: int) -> int:
+    """From index ``k``, on up ``values`` while they do not fall: the peak of the rise ``k`` is on."""
+    while k + 1 < len(values) and values[k + 1] >= values[k]:
+        k += 1
+    return k
+
+
 def _longest_inside(points: np.ndarray, shape: tuple[int, int]) -> slice | None:
     """The longest stretch of ``points`` inside an image of ``shape`` (H, W); None when none is."""
     h, w = shape
@@ -1363,10 +1370,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
                 above = np.flatnonzero(strength > noise_floor)
                 if len(above) == 0:
                     break
-                k = int(above[0])
-                while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
-                    k += 1
-                found.append(float(s[k]))
+                found.append(float(s[_to_peak(strength, int(above[0]))]))
             if one_face(found) or s[-1] <= reach:
                 return found
             # Else, out to a gap's depth (a narrow gap is lit through its end about as far along as it
@@ -1381,11 +1385,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
             found = []
             for d, m in zip((d_left, d_right), strong):
                 window = np.flatnonzero(m & (np.abs(s - s[joint[0]]) <= tolerance))
-                k = int(window[0])
-                strength = np.abs(d)
-                while k + 1 < len(strength) and strength[k + 1] >= strength[k]:
-                    k += 1
-                found.append(float(s[k]))
+                found.append(float(s[_to_peak(np.abs(d), int(window[0]))]))
             return found
 
         def one_face(found):
