@@ -38,18 +38,22 @@ def set_threads(count: int) -> None:
     threads = max(1, int(count))
 
 
+def _in_blocks(count: int, run) -> None:
+    """``run(lo, hi)`` over contiguous blocks of ``count`` points, one block per thread (the caller's thread
+    alone where there are too few points for more)."""
+    parts = min(threads, max(1, count // _MIN_POINTS_PER_THREAD))
+    if parts <= 1:
+        run(0, count)
+        return
+    bounds = np.linspace(0, count, parts + 1).astype(int)
+    with ThreadPoolExecutor(parts) as pool:
+        for job in [pool.submit(run, int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:])]:
+            job.result()
+
+
 def _split(kernel, per_point: list[np.ndarray], shared: tuple, out: np.ndarray) -> np.ndarray:
     """``kernel(*per_point, *shared, out)`` over contiguous blocks of the points, one block per thread."""
-    parts = min(threads, max(1, len(out) // _MIN_POINTS_PER_THREAD))
-    if parts <= 1:
-        kernel(*per_point, *shared, out)
-        return out
-    bounds = np.linspace(0, len(out), parts + 1).astype(int)
-    with ThreadPoolExecutor(parts) as pool:
-        jobs = [pool.submit(kernel, *[a[lo:hi] for a in per_point], *shared, out[lo:hi])
-                for lo, hi in zip(bounds[:-1], bounds[1:])]
-        for job in jobs:
-            job.result()
+    _in_blocks(len(out), lambda lo, hi: kernel(*[a[lo:hi] for a in per_point], *shared, out[lo:hi]))
     return out
 
 
@@ -171,15 +175,6 @@ def shade_frame(albedo: np.ndarray, pixels: np.ndarray, points: np.ndarray, wall
             np.ascontiguousarray(geom_specular, dtype=np.float32), np.ascontiguousarray(geom_shininess, dtype=np.float32),
             np.ascontiguousarray(ambient, dtype=np.float32), np.ascontiguousarray(camera_pos, dtype=np.float64),
             np.ascontiguousarray(lamps, dtype=np.float64), *_field(field), out.reshape(-1, 3))
-    count = len(args[1])
-    parts = min(threads, max(1, count // _MIN_POINTS_PER_THREAD))
-    bounds = np.linspace(0, count, parts + 1).astype(int)
-    if parts <= 1:
-        _raster.shade_frame(*args, 0, count)
-        return out
     # Each thread its own points (and so its own pixels): the frame is written without locks.
-    with ThreadPoolExecutor(parts) as pool:
-        for job in [pool.submit(_raster.shade_frame, *args, int(lo), int(hi))
-                    for lo, hi in zip(bounds[:-1], bounds[1:])]:
-            job.result()
+    _in_blocks(len(args[1]), lambda lo, hi: _raster.shade_frame(*args, lo, hi))
     return out
