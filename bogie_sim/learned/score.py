@@ -53,7 +53,10 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
     detection = pipeline.detect(rgb, method=method, params=params, plane=plane)
     ms = 1000.0 * (time.perf_counter() - start)
     out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
-           "lighting": record["point"].get("lighting.preset"), "reason": detection.reason}
+           "lighting": record["point"].get("lighting.preset"), "reason": detection.reason,
+           # The best seam's confidence and its evidence: what a reliability table bins.
+           "confidence": detection.seams[0].confidence if detection.seams else None,
+           "evidence": detection.seams[0].info.get("evidence") if detection.seams else None}
     if seam is None:
         return out | {"seam_free": True, "false_seams": len(detection.seams), "cte_max_mm": float("nan"),
                       "coverage": 0.0}

@@ -181,6 +181,14 @@ class RobustParams(MethodParams):
         Width of the strips the flank levels are taken over.
     centre_roughness_scale : float
         Seam likeness: scale (px) of the centre line's RMS about the spline.
+    straight_edge_scale_px, straight_edge_width_fraction : float
+        Seam likeness: scale of the straighter edge's own roughness (beyond the noise's share),
+        ``max(straight_edge_scale_px, straight_edge_width_fraction * width)``. A gap has at least
+        one cut edge (a butt's two, a tee's root its plate edge, a shadow's its plate's edge),
+        straight to the pixel grid's quantisation (RMS ``1 / sqrt(12)`` px of a hard edge
+        sampled without antialiasing), or wandering by a few percent of its width in a close-up
+        where a cut edge's striations are resolved. A line of scratches, a marker's stroke or a
+        texture's streak has no such edge: both of its borders are as ragged (0: off).
     min_likeness : float
         Least seam likeness ``exp(-sum((feature / scale)^2) / 2)`` of a seam,
         over the level asymmetry and the centre's roughness.
@@ -355,6 +363,8 @@ class RobustParams(MethodParams):
     sharpness_asymmetry_scale: float = 1.0
     flank_span_px: float = 12.0
     centre_roughness_scale: float = 0.18
+    straight_edge_scale_px: float = 0.2887
+    straight_edge_width_fraction: float = 0.05
     min_likeness: float = 0.3
     max_width_variation: float = 0.35
     ragged_edge_px: float = 0.2
@@ -424,6 +434,8 @@ class RobustParams(MethodParams):
              "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
+            (self.straight_edge_scale_px >= 0 and self.straight_edge_width_fraction >= 0,
+             "straight_edge_scale_px and straight_edge_width_fraction must be >= 0"),
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
              "hough_candidates must be an integer >= 0"),
             (self.max_seams >= 1, "max_seams must be >= 1"),
@@ -1002,6 +1014,11 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     }
     scales = {"shallowness": p.shallowness_scale, "roughness_asymmetry": p.roughness_asymmetry_scale,
               "sharpness_asymmetry": p.sharpness_asymmetry_scale, "centre_roughness_px": p.centre_roughness_scale}
+    # Every seam has a cut edge on at least one side (see straight_edge_scale_px); a wide, deep
+    # hole in a close-up is exempt as it is from the roughness asymmetry (its edges' striations).
+    if p.straight_edge_scale_px > 0 and not (width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast):
+        features["straighter_edge_px"] = min(excess)
+        scales["straighter_edge_px"] = max(p.straight_edge_scale_px, p.straight_edge_width_fraction * width_med)
     penalty = sum((features[k] / scales[k]) ** 2 for k in features)
     likeness = float(np.exp(-0.5 * penalty))
     info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
