@@ -196,11 +196,16 @@ def test_a_gap_closing_below_the_blur_is_followed_while_both_plates_go_on():
     # followed on, follow_plate_step) is off for both, so that the band alone is compared.
     scene = make_scene(view_mm=500.0, gap_min_mm=0.3, gap_max_mm=2.0, plate_grey_delta=0.2, seed=1)
     band_only = {"follow_plate_step": False}
-    strict = _errors(scene, pipeline.detect(scene.rgb, method="robust", params=band_only))
-    faint = _errors(scene, pipeline.detect(scene.rgb, method="robust",
-                                           params={**band_only, "faint_depth_fraction": 0.2}))
+    strict_seam = pipeline.detect(scene.rgb, method="robust", params=band_only)
+    faint_seam = pipeline.detect(scene.rgb, method="robust", params={**band_only, "faint_depth_fraction": 0.2})
+    strict, faint = _errors(scene, strict_seam), _errors(scene, faint_seam)
     assert faint["coverage"] > strict["coverage"] + 0.1, (strict, faint)
     assert faint["cte_max_px"] < 0.5, faint
+    # The band's edges are judged where it is seen at full depth: the faint stretch (a smudge of
+    # the blur's width, its edges noisy) carries the seam on without roughening them (it did by
+    # 60 %, and lost seams whose likeness it dragged below the least).
+    rough = [max(d.seams[0].info["edge_roughness_px"]) for d in (strict_seam, faint_seam)]
+    assert rough[1] <= 1.25 * rough[0], rough
     # The default reaches as far along the step, and stays as close (within a pixel).
     default = _errors(scene, pipeline.detect(scene.rgb, method="robust"))
     assert default["coverage"] > strict["coverage"] + 0.1 and default["cte_max_px"] < 1.0, (strict, default)

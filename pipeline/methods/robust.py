@@ -212,9 +212,11 @@ class RobustParams(MethodParams):
         fraction of the seam's depth, its floor within ``faint_floor_fraction`` of the depth
         above the seam's, is kept where both flanks are still the seam's plates
         (``faint_flank_k``); its stretches do not count towards the length a seam needs.
-        0 (the default): off. Measured at 0.2 (docs/detectors.md): 4 more of the 160 shop
-        development scenes, one fewer of the 100 judging ones, and 1-3 more false seams on
-        seam-free scenes.
+        The band's width, depth and edges (the likeness) are judged on its full-depth stretches
+        only. 0 (the default): off. Measured at 0.2 (docs/detectors.md): as many of the 160
+        shop development scenes (71; more covered, a few run on past a plate's end), three
+        fewer of the 100 judging ones (37 against 40), and 1 more false seam on the 80
+        seam-free judging scenes.
     faint_floor_fraction : float
         ... its floor at most this many seam depths above the seam's floor.
     faint_flank_k : float
@@ -958,25 +960,32 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         seen = np.flatnonzero(_consistent(located, stats)[sel])
         full_length = (float(np.linalg.norm(np.diff(located.points[sel][seen[0]: seen[-1] + 1], axis=0), axis=1).sum())
                        if len(seen) > 1 else 0.0)
+    # The band's character (width, depth, edges) is judged where it is seen at full depth: a
+    # faint stretch, a gap narrowed below the blur, is seen only as a smudge of the blur's width
+    # with noisy edges, and only carries the seam on.
+    judged = valid if faint is None else _consistent(located, stats)[sel]
+    if judged.sum() < 3:
+        judged = valid
     vw = located.width[sel][valid]
-    depth = located.depth[sel][valid]
+    jw = located.width[sel][judged]
+    depth = located.depth[sel][judged]
     width_mm = face_ratio = float("nan")
     if ctx.plane is not None:
-        pts, nrm = located.points[sel][valid], located.normals[sel][valid]
-        centre = located.centre[sel][valid][:, None]
-        half = 0.5 * located.width[sel][valid][:, None]
+        pts, nrm = located.points[sel][judged], located.normals[sel][judged]
+        centre = located.centre[sel][judged][:, None]
+        half = 0.5 * located.width[sel][judged][:, None]
         minus, plus = pts + (centre - half) * nrm, pts + (centre + half) * nrm
         across = ctx.plane.distance_mm(minus, plus, ctx.fine)
         width_mm = float(np.nanmedian(across)) if np.isfinite(across).any() else float("nan")
         face_ratio = _hanging_face_ratio(ctx.plane, ctx.fine, minus, plus, pts + centre * nrm, nrm)
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
-                                               _median(vw), p.flank_span_px)
-    width_med = _median(vw)
-    left = (located.centre - 0.5 * located.width)[sel][valid]
-    right = (located.centre + 0.5 * located.width)[sel][valid]
+                                               _median(jw), p.flank_span_px)
+    width_med = _median(jw)
+    left = (located.centre - 0.5 * located.width)[sel][judged]
+    right = (located.centre + 0.5 * located.width)[sel][judged]
     jitter = [1.4826 * _median(np.abs(e - _running_median(e, 15))) for e in (left, right)]
     roughness = [_edge_roughness(e) for e in (left, right)]
-    spread = [_median(located.spread[sel][valid, k]) for k in range(2)]
+    spread = [_median(located.spread[sel][judged, k]) for k in range(2)]
     # Seam likeness from what a cut edge is and a shadow's border is not. Both walls of a gap
     # (and the wall and plate of a tee's root) are cut steel: straight, equally sharp. A dark
     # band beside a plate's outer edge is its shadow: one border is the cut edge, the other a
@@ -984,15 +993,15 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # either side are not evidence: plates differ in finish and light (3x and more).
     # A gap is a hole (a tee's root a crevice): its floor gets light only through the opening,
     # far darker than even the darker plate; texture and scratches dip by a fraction of it.
-    darker = np.minimum(located.left_level, located.right_level)[sel][valid]
+    darker = np.minimum(located.left_level, located.right_level)[sel][judged]
     contrast = _median(depth / np.maximum(darker, 1.0))
     # Noise roughens each edge by its profile noise (averaged over the profiles and the pixels
     # along the seam) over its slope (its own step height / spread): the darker plate's edge,
     # a lower step, is the rougher. Only the roughness beyond that is the edge's own.
     averaged = ctx.noise / np.sqrt(max(1.0, p.along_window * p.profile_step_px))
-    floor_sel = located.floor[sel][valid]
-    steps = [_median(located.left_level[sel][valid] - floor_sel),
-             _median(located.right_level[sel][valid] - floor_sel)]
+    floor_sel = located.floor[sel][judged]
+    steps = [_median(located.left_level[sel][judged] - floor_sel),
+             _median(located.right_level[sel][judged] - floor_sel)]
     predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
     excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
     own = p.edge_roughness_floor_px
@@ -1023,10 +1032,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     likeness = float(np.exp(-0.5 * penalty))
     info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
                 width_median_px=width_med,
-                width_variation=_median(np.abs(vw - width_med)) / max(width_med, 1e-6),
+                width_variation=_median(np.abs(jw - width_med)) / max(width_med, 1e-6),
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
-                floor=_median(located.floor[sel][valid]), edge_spread_px=spread, relative_depth=contrast,
+                floor=_median(located.floor[sel][judged]), edge_spread_px=spread, relative_depth=contrast,
                 width_median_mm=width_mm, face_ratio=face_ratio)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
