@@ -264,6 +264,13 @@ class RobustParams(MethodParams):
         plates' ends.
     min_relative_score : float
         A further seam must score at least this fraction of the best one.
+    unexplained_end_weight : float
+        A band's score (its rank among the candidates, not its confidence) is multiplied by
+        this for each end that is neither cut by the frame nor at a step of both flanks (the
+        plates' end faces, :func:`_reach_plate_ends`). A gap runs between two plates to where
+        they end; a plate's outer edge beside the table, a shadow's border or a line on a
+        surface ends where the flank across it does not step with the plate's (1: ends not
+        weighed).
     max_seams : int
         Most seams reported; the testbed's workpieces have one joint, and a
         decoy reported beside the seam would be followed as readily.
@@ -387,6 +394,7 @@ class RobustParams(MethodParams):
     end_trim_px: float = 1.0
     require_explained_end: bool = False
     min_relative_score: float = 0.7
+    unexplained_end_weight: float = 0.5
     max_seams: int = 1
     hough_fallback: bool = True
     candidate_transform: str = "both"
@@ -436,6 +444,7 @@ class RobustParams(MethodParams):
              "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
+            (0.0 < self.unexplained_end_weight <= 1.0, "unexplained_end_weight must be in (0, 1]"),
             (self.straight_edge_scale_px >= 0 and self.straight_edge_width_fraction >= 0,
              "straight_edge_scale_px and straight_edge_width_fraction must be >= 0"),
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
@@ -1129,6 +1138,11 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if p.require_explained_end and not any(info["truncated"]) and not any(at_plate_end):
         return None, {**info, "reason": "both ends in view and neither where the plates end: a line on a "
                                         "surface (marker, scratch), not a gap between plates"}
+    # Ranked, not refused (the plate-end test misses some true ends): each end in view where
+    # the flanks go on unchanged weighs the band down by unexplained_end_weight.
+    unexplained = sum(not (cut or ended) for cut, ended in zip(info["truncated"], at_plate_end))
+    info["ends_explained"] = 2 - unexplained
+    info["score"] = score = score * p.unexplained_end_weight ** unexplained
     info["evidence"] = _evidence(info, threshold, min_len)
     info["confidence"] = float(np.prod(list(info["evidence"].values())))
     return (score, points, width, info), info
@@ -1447,6 +1461,9 @@ def _evidence(info: dict, threshold: float, min_len: float) -> dict:
     ``length``: up to twice the shortest seam reported, a shorter one is
     more easily a stray line; ``not_a_face``: ``1 -`` how well, with a
     camera, the band's width matches a plate's side face (1 without one).
+    Unexplained ends (``unexplained_end_weight``) rank a band down but are not part of its
+    confidence: the plate-end test misses some true ends, and with them in, the confidence
+    of the development scenes' seams fell below their measured success.
     """
     return {
         "likeness": float(info["likeness"]),
