@@ -51,6 +51,7 @@ import cv2
 import numpy as np
 
 from ..kernels import native
+from ..stages.blur import edge_step_width
 from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.impulse import remove_impulses
@@ -183,12 +184,21 @@ class RobustParams(MethodParams):
         Seam likeness: scale (px) of the centre line's RMS about the spline.
     straight_edge_scale_px, straight_edge_width_fraction : float
         Seam likeness: scale of the straighter edge's own roughness (beyond the noise's share),
-        ``max(straight_edge_scale_px, straight_edge_width_fraction * width)``. A gap has at least
-        one cut edge (a butt's two, a tee's root its plate edge, a shadow's its plate's edge),
-        straight to the pixel grid's quantisation (RMS ``1 / sqrt(12)`` px of a hard edge
-        sampled without antialiasing), or wandering by a few percent of its width in a close-up
-        where a cut edge's striations are resolved. A line of scratches, a marker's stroke or a
-        texture's streak has no such edge: both of its borders are as ragged (0: off).
+        ``max(straight_edge_scale_px, straight_edge_width_fraction * width)``. A gap has at
+        least one cut edge (a butt's two, a tee's root its plate edge, a shadow's its plate's
+        edge), straight to the pixel grid's quantisation (RMS ``1 / sqrt(12)`` px of a hard
+        edge sampled without antialiasing), or to a few percent of the band's width in a
+        close-up where a cut edge's striations are resolved. A line of scratches, a marker's
+        stroke or a texture's streak has no such edge: both of its borders are as ragged
+        (``straight_edge_scale_px`` 0: off).
+    blur_scaled_tolerances : bool
+        The likeness's tolerances in pixels (``straight_edge_scale_px``,
+        ``centre_roughness_scale``, ``edge_roughness_floor_px``) hold for an image as sharp as
+        a blur of 1 px sigma (a step ``sqrt(2 pi)`` = 2.5 px wide) and grow in proportion to
+        the image's blur beyond it (the median step width of its strongest edges,
+        :func:`pipeline.stages.blur.edge_step_width`): a defocused photograph's edges, or an
+        upsampled one's, wander farther in pixels in proportion. The renders' edges are
+        1.3-2.6 px wide: unchanged.
     min_likeness : float
         Least seam likeness ``exp(-sum((feature / scale)^2) / 2)`` of a seam,
         over the level asymmetry and the centre's roughness.
@@ -373,6 +383,8 @@ class RobustParams(MethodParams):
     flank_span_px: float = 12.0
     centre_roughness_scale: float = 0.18
     straight_edge_scale_px: float = 0.2887
+    blur_scaled_tolerances: bool = True
+    blur_reference_px: float = 2.5066
     straight_edge_width_fraction: float = 0.05
     min_likeness: float = 0.3
     max_width_variation: float = 0.35
@@ -1013,7 +1025,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
              _median(located.right_level[sel][judged] - floor_sel)]
     predicted = [averaged * spread[k] / max(steps[k], 1e-6) for k in range(2)]
     excess = [float(np.sqrt(max(0.0, roughness[k] ** 2 - predicted[k] ** 2))) for k in range(2)]
-    own = p.edge_roughness_floor_px
+    own = p.edge_roughness_floor_px * ctx.px_scale
     # A slot narrower than the blur is seen only partly dark: of a slot w wide under a Gaussian
     # blur sigma, erf(w / (2 sqrt(2) sigma)) of its depth reaches its centre. An edge's step
     # width (its height over its steepest slope) is sqrt(2 pi) sigma, so the two edges measure
@@ -1031,12 +1043,14 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
     }
     scales = {"shallowness": p.shallowness_scale, "roughness_asymmetry": p.roughness_asymmetry_scale,
-              "sharpness_asymmetry": p.sharpness_asymmetry_scale, "centre_roughness_px": p.centre_roughness_scale}
+              "sharpness_asymmetry": p.sharpness_asymmetry_scale,
+              "centre_roughness_px": p.centre_roughness_scale * ctx.px_scale}
     # Every seam has a cut edge on at least one side (see straight_edge_scale_px); a wide, deep
     # hole in a close-up is exempt as it is from the roughness asymmetry (its edges' striations).
     if p.straight_edge_scale_px > 0 and not (width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast):
+        tolerance = max(p.straight_edge_scale_px * ctx.px_scale, p.straight_edge_width_fraction * width_med)
         features["straighter_edge_px"] = min(excess)
-        scales["straighter_edge_px"] = max(p.straight_edge_scale_px, p.straight_edge_width_fraction * width_med)
+        scales["straighter_edge_px"] = tolerance
     penalty = sum((features[k] / scales[k]) ** 2 for k in features)
     likeness = float(np.exp(-0.5 * penalty))
     info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
@@ -1199,6 +1213,9 @@ class _Context:
     # are not judged by the roughness of their edges (the close-up pass: bands wider than an
     # overview's); inf: every band is.
     roughness_exempt_px: float = float("inf")
+    # The likeness's pixel tolerances' scale: the image's blur (the median step width of its
+    # strongest edges, ``grey`` px) over a 1 px sigma's, at least 1 (blur_scaled_tolerances).
+    px_scale: float = 1.0
 
 
 def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float,
@@ -1710,6 +1727,12 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     # The candidates' profiles sample a float image: converted here once, not on every profile.
     ctx = _Context(p, grey.astype(np.float32), small, valley, factor, smoothing_px, threshold, diagonal, min_len,
                    noise, plane, fine, roughness_exempt_fraction * max(h, w))
+    if p.blur_scaled_tolerances:
+        # The same scene defocused, or at twice the pixels, has every edge's wander that much
+        # larger in pixels: the tolerances in pixels are scaled by the image's blur.
+        blur = edge_step_width(small, ctx.grey, factor)
+        ctx.px_scale = max(1.0, blur / p.blur_reference_px) if np.isfinite(blur) else 1.0
+        diag["edge_step_width_px"] = blur
     accepted_strength = 0.0
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
