@@ -40,6 +40,8 @@ def test_a_gap_narrower_than_the_blur_is_found(narrow_tees):
     for record in records:
         found = score_item(out, record, "robust")
         assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.9, (record["id"], found)
+        # The row carries the seam's confidence, the product of its evidence.
+        assert found["confidence"] == pytest.approx(float(np.prod(list(found["evidence"].values()))))
         # (The junction pass, which looks for a step where no band is a seam, is off: this is the band's rule.
         # The likeness's pixel tolerances are held fixed too: scaled by this frame's blur they let
         # one of the two through without the correction, and it is the correction that is checked.)

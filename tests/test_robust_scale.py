@@ -39,6 +39,19 @@ def test_edge_step_width_is_a_blurred_steps_height_over_its_slope(sigma):
     assert edge_step_width(img) == pytest.approx(np.sqrt(2.0 * np.pi) * sigma, rel=0.1)
 
 
+def test_edge_step_width_of_a_frame_with_no_edge_or_one_clean_step():
+    # Nothing to measure: NaN (the detector then keeps its tolerances as they are).
+    assert np.isnan(edge_step_width(np.full((480, 640), 90.0, np.float32)))
+    assert np.isnan(edge_step_width(np.zeros((5, 5), np.float32)))
+    # One noiseless step in a flat frame (fewer edge pixels than the fraction measured): still
+    # measured, on those pixels (a sharp step is about a pixel wide).
+    step = np.zeros((480, 640), np.float32)
+    step[:, 320:] = 100.0
+    assert 0.5 < edge_step_width(step) < 1.5
+    with pytest.raises(ValueError, match="grey images expected"):
+        edge_step_width(np.zeros((48, 64, 3), np.float32))
+
+
 def _upsampled(rgb: np.ndarray, k: int = 2) -> np.ndarray:
     return cv2.resize(rgb, None, fx=k, fy=k, interpolation=cv2.INTER_CUBIC)
 
@@ -66,5 +79,8 @@ def test_a_scene_at_twice_the_pixels_is_found_as_at_its_own(scenes):
 
 def test_a_streak_at_twice_the_pixels_is_still_not_a_seam():
     # Two ragged borders stay ragged when the image is scaled: still refused.
-    det = pipeline.detect(_upsampled(_band(2.0)), method="robust")
+    streak = _upsampled(_band(2.0))
+    det = pipeline.detect(streak, method="robust")
     assert not det.found and "not seam-like" in det.reason
+    # ... by its straighter edge, as at its own size: without that feature it passes.
+    assert pipeline.detect(streak, method="robust", params=RobustParams(straight_edge_scale_px=0.0)).found

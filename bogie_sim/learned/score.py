@@ -54,7 +54,7 @@ def score_item(data: Path, record: dict, method: str, params: dict | None = None
     ms = 1000.0 * (time.perf_counter() - start)
     out = {"id": record["id"], "method": method, "found": bool(detection.found), "ms": ms,
            "lighting": record["point"].get("lighting.preset"), "reason": detection.reason,
-           # The best seam's confidence and its evidence: what a reliability table bins.
+           # The first seam's (the one scored) confidence and its evidence: what a reliability table bins.
            "confidence": detection.seams[0].confidence if detection.seams else None,
            "evidence": detection.seams[0].info.get("evidence") if detection.seams else None}
     if seam is None:

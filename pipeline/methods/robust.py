@@ -190,15 +190,17 @@ class RobustParams(MethodParams):
         edge sampled without antialiasing), or to a few percent of the band's width in a
         close-up where a cut edge's striations are resolved. A line of scratches, a marker's
         stroke or a texture's streak has no such edge: both of its borders are as ragged
-        (``straight_edge_scale_px`` 0: off).
-    blur_scaled_tolerances : bool
+        (``straight_edge_scale_px`` 0: off). A hole as wide as the close-up pass's and as deep
+        as ``full_contrast`` is exempt, as from the roughness asymmetry.
+    blur_scaled_tolerances, blur_reference_px : bool, float
         The likeness's tolerances in pixels (``straight_edge_scale_px``,
         ``centre_roughness_scale``, ``edge_roughness_floor_px``) hold for an image as sharp as
-        a blur of 1 px sigma (a step ``sqrt(2 pi)`` = 2.5 px wide) and grow in proportion to
-        the image's blur beyond it (the median step width of its strongest edges,
-        :func:`pipeline.stages.blur.edge_step_width`): a defocused photograph's edges, or an
-        upsampled one's, wander farther in pixels in proportion. The renders' edges are
-        1.3-2.6 px wide: unchanged.
+        ``blur_reference_px`` (the step width of a blur of 1 px sigma, ``sqrt(2 pi)`` = 2.5 px)
+        and grow in proportion to the image's blur beyond it (the median step width of its
+        strongest edges, :func:`pipeline.stages.blur.edge_step_width`): a defocused
+        photograph's edges, or an upsampled one's, wander farther in pixels in proportion.
+        The renders' edges are 1.2-4.3 px wide (with their sampled defocus): the sharper half
+        unchanged, the softest judged up to 1.7 times as leniently.
     min_likeness : float
         Least seam likeness ``exp(-sum((feature / scale)^2) / 2)`` of a seam,
         over the level asymmetry and the centre's roughness.
@@ -277,10 +279,11 @@ class RobustParams(MethodParams):
     unexplained_end_weight : float
         A band's score (its rank among the candidates, not its confidence) is multiplied by
         this for each end that is neither cut by the frame nor at a step of both flanks (the
-        plates' end faces, :func:`_reach_plate_ends`). A gap runs between two plates to where
-        they end; a plate's outer edge beside the table, a shadow's border or a line on a
-        surface ends where the flank across it does not step with the plate's (1: ends not
-        weighed).
+        plates' end faces, found by :func:`_reach_plate_ends` or where the step followed,
+        ``follow_plate_step``, stops; with both off every end in view counts). A gap runs
+        between two plates to where they end; a plate's outer edge beside the table, a
+        shadow's border or a line on a surface ends where the flank across it does not step
+        with the plate's (1: ends not weighed).
     max_seams : int
         Most seams reported; the testbed's workpieces have one joint, and a
         decoy reported beside the seam would be followed as readily.
@@ -457,6 +460,7 @@ class RobustParams(MethodParams):
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
             (0.0 < self.unexplained_end_weight <= 1.0, "unexplained_end_weight must be in (0, 1]"),
+            (self.blur_reference_px > 0.0, "blur_reference_px must be > 0"),
             (self.straight_edge_scale_px >= 0 and self.straight_edge_width_fraction >= 0,
              "straight_edge_scale_px and straight_edge_width_fraction must be >= 0"),
             (int(self.hough_candidates) == self.hough_candidates and self.hough_candidates >= 0,
@@ -984,7 +988,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # The band's character (width, depth, edges) is judged where it is seen at full depth: a
     # faint stretch, a gap narrowed below the blur, is seen only as a smudge of the blur's width
     # with noisy edges, and only carries the seam on.
-    judged = valid if faint is None else _consistent(located, stats)[sel]
+    judged = valid if faint is None else valid & _consistent(located, stats)[sel]
     if judged.sum() < 3:
         judged = valid
     vw = located.width[sel][valid]
@@ -1599,7 +1603,8 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # across, 300 mm from an edge 10 mm up: 0.7-1.7 mm, several pixels of a close-up).
     # So holes wider than the first pass could see are not judged by it (a plate's face, a lit
     # surface, still is).
-    second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction)
+    second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction,
+                          blur=first.diagnostics.get("edge_step_width_px"))
     if not second.found or (first.found and not _holds_inside(second.seams[0], first.seams[0])):
         first.diagnostics["close_up_pass"] = {"run": True, "taken": False, "band_fraction": wide,
                                               "reason": second.reason or "its seam does not hold the first's"}
@@ -1626,12 +1631,12 @@ def _holds_inside(wide: Seam, narrow: Seam, share: float = 0.8) -> bool:
 
 
 def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float,
-                 roughness_exempt_fraction: float = float("inf")) -> Detection:
+                 roughness_exempt_fraction: float = float("inf"), blur: float | None = None) -> Detection:
     """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
     ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry of
-    their edges.
+    their edges. ``blur``: the image's edge step width if an earlier pass measured it.
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
@@ -1730,7 +1735,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     if p.blur_scaled_tolerances:
         # The same scene defocused, or at twice the pixels, has every edge's wander that much
         # larger in pixels: the tolerances in pixels are scaled by the image's blur.
-        blur = edge_step_width(small, ctx.grey, factor)
+        if blur is None:
+            blur = edge_step_width(small, ctx.grey, factor)
         ctx.px_scale = max(1.0, blur / p.blur_reference_px) if np.isfinite(blur) else 1.0
         diag["edge_step_width_px"] = blur
     accepted_strength = 0.0
@@ -1743,7 +1749,9 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
         if candidate is not None:
             # A band ranked down as a plate's face does not keep weaker chains from being refined.
-            accepted_strength = max(accepted_strength, chain_strength * (1.0 - candidate[3]["face_likeness"]))
+            # Nor does one ranked down for its unexplained ends.
+            weight = p.unexplained_end_weight ** (2 - candidate[3].get("ends_explained", 2))
+            accepted_strength = max(accepted_strength, chain_strength * (1.0 - candidate[3]["face_likeness"]) * weight)
     if not candidates and p.hough_fallback:
         # No chain was a seam: look for a long faint line, its ridges aligned but broken by texture.
         tried = np.vstack(chains) if chains else np.zeros((0, 2))
@@ -1782,6 +1790,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         truncated = info["truncated"]
         if (points[-1, 0], points[-1, 1]) < (points[0, 0], points[0, 1]):
             truncated = truncated[::-1]  # start_first reverses the seam
+            info["at_plate_end"] = info.get("at_plate_end", [False, False])[::-1]
         points, width = (points + 0.5) * fine - 0.5, width * fine
         points, width = start_first(points, width)
         info["truncated"] = tuple(truncated)

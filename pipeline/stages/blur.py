@@ -44,6 +44,8 @@ def edge_step_width(small: np.ndarray, grey: np.ndarray | None = None, factor: i
     """
     small = np.asarray(small, dtype=np.float32)
     grey = small if grey is None else np.asarray(grey, dtype=np.float32)
+    if small.ndim != 2 or grey.ndim != 2:
+        raise ValueError(f"edge_step_width: grey images expected, got shapes {small.shape} and {grey.shape}")
     # Sobel 3x3 sums eight times the per-pixel difference.
     gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
     gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
@@ -55,10 +57,11 @@ def edge_step_width(small: np.ndarray, grey: np.ndarray | None = None, factor: i
     sample = np.ascontiguousarray(inner[::2, ::2]).ravel()
     k = max(1, int(round(top_fraction * sample.size)))
     cut = float(np.partition(sample, sample.size - k)[sample.size - k])
-    if not cut > 0:
+    # Fewer edge pixels than the fraction (one clean step in a flat frame): all of them.
+    top = np.flatnonzero(inner >= cut) if cut > 0 else np.flatnonzero(inner > 0)
+    if len(top) == 0:
         return float("nan")
-    top = np.flatnonzero(inner >= cut)
-    top = top[:: max(1, len(top) // max_edges)]
+    top = top[np.linspace(0, len(top) - 1, min(len(top), max_edges)).astype(np.int64)]
     rows, cols = np.divmod(top, inner.shape[1])
     rows, cols = rows + border, cols + border
     strength = magnitude[rows, cols]
