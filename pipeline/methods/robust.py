@@ -1790,7 +1790,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         truncated = info["truncated"]
         if (points[-1, 0], points[-1, 1]) < (points[0, 0], points[0, 1]):
             truncated = truncated[::-1]  # start_first reverses the seam
-            info["at_plate_end"] = info.get("at_plate_end", [False, False])[::-1]
+            if "at_plate_end" in info:  # a band's (a junction has none)
+                info["at_plate_end"] = list(info["at_plate_end"])[::-1]
         points, width = (points + 0.5) * fine - 0.5, width * fine
         points, width = start_first(points, width)
         info["truncated"] = tuple(truncated)
