@@ -981,14 +981,16 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # A faint band only carries a seam on: the length a seam needs is the full-depth band's
     # (a short line on a surface is not made a seam by the faint stretches beside it).
     full_length = length
-    if faint is not None:
-        seen = np.flatnonzero(_consistent(located, stats)[sel])
-        full_length = (float(np.linalg.norm(np.diff(located.points[sel][seen[0]: seen[-1] + 1], axis=0), axis=1).sum())
-                       if len(seen) > 1 else 0.0)
     # The band's character (width, depth, edges) is judged where it is seen at full depth: a
     # faint stretch, a gap narrowed below the blur, is seen only as a smudge of the blur's width
     # with noisy edges, and only carries the seam on.
-    judged = valid if faint is None else valid & _consistent(located, stats)[sel]
+    judged = valid
+    if faint is not None:
+        full_depth = _consistent(located, stats)[sel]
+        seen = np.flatnonzero(full_depth)
+        full_length = (float(np.linalg.norm(np.diff(located.points[sel][seen[0]: seen[-1] + 1], axis=0), axis=1).sum())
+                       if len(seen) > 1 else 0.0)
+        judged = valid & full_depth
     if judged.sum() < 3:
         judged = valid
     vw = located.width[sel][valid]
