@@ -13,6 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .edges import pixel_gradient
+
 __all__ = ["edge_step_width"]
 
 
@@ -46,9 +48,7 @@ def edge_step_width(small: np.ndarray, grey: np.ndarray | None = None, factor: i
     grey = small if grey is None else np.asarray(grey, dtype=np.float32)
     if small.ndim != 2 or grey.ndim != 2:
         raise ValueError(f"edge_step_width: grey images expected, got shapes {small.shape} and {grey.shape}")
-    # Sobel 3x3 sums eight times the per-pixel difference.
-    gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    gx, gy = pixel_gradient(small)
     magnitude = cv2.magnitude(gx, gy)
     border = int(np.ceil(reach_px / factor)) + 1
     inner = magnitude[border:-border, border:-border]

@@ -1,17 +1,28 @@
-"""Stage 3: Sobel edges, adaptive threshold to binary, dilation then erosion."""
+"""Stage 3: Sobel edges and gradients, adaptive threshold to binary, dilation then erosion."""
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
-__all__ = ["sobel_magnitude", "adaptive_binary", "dilate_erode", "odd_at_least"]
+__all__ = ["sobel_magnitude", "pixel_gradient", "adaptive_binary", "dilate_erode", "odd_at_least"]
 
 
 def odd_at_least(value: float, minimum: int = 3) -> int:
     """The nearest odd integer to ``value`` that is at least ``minimum``."""
     n = max(int(minimum), int(round(value)))
     return n if n % 2 == 1 else n + 1
+
+
+def pixel_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 3x3 Sobel derivatives of a float image in grey levels per pixel: ``(d/dx, d/dy)``, float32.
+
+    The Sobel kernels sum eight times the per-pixel difference; divided by
+    eight, a unit ramp reads 1 and a sharp step of height ``A`` reads ``A / 2``
+    (OpenCV's default border).
+    """
+    image = np.asarray(image, np.float32)
+    return (cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
 
 
 def sobel_magnitude(image: np.ndarray) -> np.ndarray:

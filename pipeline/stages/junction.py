@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from ..units import MM
+from .edges import pixel_gradient
 from .skeleton import join_chains, skeleton_chains, split_at_corners
 
 __all__ = ["StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share", "vertical_edge_at"]
@@ -71,9 +72,7 @@ def step_edge_chains(image: np.ndarray, min_length_px: float, max_gap_px: float,
     StepEdges
     """
     smooth = cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), sigma_px)
-    # Sobel 3x3 sums eight times the per-pixel difference.
-    dx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    dy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    dx, dy = pixel_gradient(smooth)
     level = float(np.median(cv2.magnitude(dx, dy)))
     # Canny takes integer derivatives: a sixteenth of a grey level per pixel keeps the thresholds' precision.
     scale = 16.0
