@@ -225,10 +225,10 @@ class RobustParams(MethodParams):
         above the seam's, is kept where both flanks are still the seam's plates
         (``faint_flank_k``); its stretches do not count towards the length a seam needs.
         The band's width, depth and edges (the likeness) are judged on its full-depth stretches
-        only. 0 (the default): off. Measured at 0.2 (docs/detectors.md): as many of the 160
-        shop development scenes (71; more covered, a few run on past a plate's end), three
-        fewer of the 100 judging ones (37 against 40), and 1 more false seam on the 80
-        seam-free judging scenes.
+        only. 0 (the default): off. Measured at 0.2 (docs/detectors.md): one more of the 160
+        shop development scenes (75 against 74; more covered, a few run on past a plate's
+        end), one fewer of the 100 judging ones (39 against 40), and 3 more false seams on the
+        80 seam-free judging scenes (38 against 35).
     faint_floor_fraction : float
         ... its floor at most this many seam depths above the seam's floor.
     faint_flank_k : float
