@@ -127,3 +127,26 @@ def test_a_narrow_band_as_wide_as_a_thin_plate_face_is_ranked_below_a_gap():
     assert abs(seam_y_mm({"face_width_tolerance": 0.0})) < 1.0
     # ... ranked by the face's width, the gap's centre line is reported (within a pixel, 0.4 mm).
     assert abs(seam_y_mm({}) - (-60.0 - 0.5 * gap_mm)) < 0.4
+
+
+def test_a_wide_gap_measured_narrower_than_the_face_is_found_and_the_face_is_still_refused():
+    # A close-up (160 mm away: 0.2 mm a pixel): a gap 85 % as wide as the face below its near edge
+    # is ~15 px across, its width known to about a pixel, so 15 % is far outside the measurement's
+    # own uncertainty (face_width_px / width, with the plate's thickness tolerance): a gap. The
+    # plate's whole face at the same distance is within it and still refused.
+    camera = _camera(distance_mm=160.0)
+    plane = SeamPlane(camera, THICKNESS_MM * MM)
+    gap_mm = 0.85 * THICKNESS_MM * np.tan(np.radians(TILT_DEG))
+    gap = _cast(camera, gap_mm=gap_mm)
+    found = pipeline.detect(gap, method="robust", plane=plane)
+    assert found.found, found.reason
+    info = found.seams[0].info
+    assert abs(info["face_ratio"] - 0.85) < 0.05 and info["face_tolerance"] < 0.15
+    y_mm = camera.pixel_to_plane(found.seams[0].points_px, THICKNESS_MM * MM)[:, 1] / MM
+    assert np.abs(np.median(y_mm) + 0.5 * gap_mm) < 0.2  # a pixel's footprint
+    # With the fixed 20 % tolerance (the width's own uncertainty ignored) it is refused as the face.
+    fixed = pipeline.detect(gap, method="robust", plane=plane, params={"face_width_px": 100.0})
+    assert not fixed.found
+    assert any("side face" in r["reason"] for r in fixed.diagnostics["rejected"])
+    face = pipeline.detect(_cast(camera, gap_mm=None), method="robust", plane=plane)
+    assert not face.found

@@ -241,7 +241,18 @@ class RobustParams(MethodParams):
         plate's thickness is the plane's height) is that face, not a gap
         (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`). Judged only on a band at least
         twice as wide as its edges' step (the blur), whose width is its own and not the
-        blur's; 0: off.
+        blur's; 0: off. The most the tolerance is: a wide band's is its measurement's own
+        (``face_width_px``, ``face_thickness_tolerance``).
+    face_width_px : float
+        ... the uncertainty of a band's width in pixels (two edges, each located to half a
+        pixel; times the blur's scale): over a band ``w`` px wide the tolerance is
+        ``hypot(face_width_px / w, face_thickness_tolerance)``, at most
+        ``face_width_tolerance``. A close-up's gap 10-30 px wide and 15 % narrower than the face
+        below its near edge would be is measured as not that face.
+    face_thickness_tolerance : float
+        ... the uncertainty of the face's predicted width as a fraction: the plate's thickness
+        against its nominal (rolled plate's thickness tolerance, EN 10029, is of this order)
+        and the camera's calibration.
     truncation_margin_px : float
         A seam's end within half its width plus this of the border is
         reported as cut by the frame (``truncated``).
@@ -398,6 +409,8 @@ class RobustParams(MethodParams):
     faint_floor_fraction: float = 1.0
     faint_flank_k: float = 2.0
     face_width_tolerance: float = 0.2
+    face_width_px: float = 1.0
+    face_thickness_tolerance: float = 0.08
     truncation_margin_px: float = 4.0
     reach_plate_ends: bool = True
     end_reach_widths: float = 4.0
@@ -470,6 +483,8 @@ class RobustParams(MethodParams):
             (self.faint_floor_fraction >= 0.0 and self.faint_flank_k > 0.0,
              "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
             (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
+            (self.face_width_px >= 0.0, "face_width_px must be >= 0"),
+            (self.face_thickness_tolerance >= 0.0, "face_thickness_tolerance must be >= 0"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
             (0.0 < self.junction_low_k <= self.junction_high_k, "need 0 < junction_low_k <= junction_high_k"),
             (int(self.junction_candidates) == self.junction_candidates and self.junction_candidates >= 0,
@@ -729,6 +744,20 @@ def _hanging_face_ratio(plane, fine: int, minus: np.ndarray, plus: np.ndarray, m
     if len(drop) < 3:
         return float("nan")
     return float(np.median(drop)) / (plane.z_m / MM)
+
+
+def _face_tolerance(p: "RobustParams", width_px: float, px_scale: float) -> float:
+    """How far a band's ``face_ratio`` may be from 1 and the band still be taken for a side face.
+
+    The ratio's own uncertainty: the width's in pixels (``face_width_px``, scaled with the blur)
+    over the band's width, with the predicted face's (``face_thickness_tolerance``) in
+    quadrature; at most ``face_width_tolerance`` (a narrow band's width is mostly the blur's).
+    0 with the face test off.
+    """
+    if p.face_width_tolerance <= 0.0:
+        return 0.0
+    own = p.face_width_px * px_scale / max(width_px, 1e-6)
+    return float(min(p.face_width_tolerance, np.hypot(own, p.face_thickness_tolerance)))
 
 
 def _face_likeness(face_ratio: float, tolerance: float) -> float:
@@ -1008,6 +1037,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     level_asymmetry, levels = _flank_asymmetry(grey, curve, (located.t[a], located.t[b - 1]),
                                                _median(jw), p.flank_span_px)
     width_med = _median(jw)
+    face_tolerance = _face_tolerance(p, width_med, ctx.px_scale)
     left = (located.centre - 0.5 * located.width)[sel][judged]
     right = (located.centre + 0.5 * located.width)[sel][judged]
     jitter = [1.4826 * _median(np.abs(e - _running_median(e, 15))) for e in (left, right)]
@@ -1065,7 +1095,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
                 floor=_median(located.floor[sel][judged]), edge_spread_px=spread, relative_depth=contrast,
-                width_median_mm=width_mm, face_ratio=face_ratio)
+                width_median_mm=width_mm, face_ratio=face_ratio, face_tolerance=face_tolerance)
     sharpness_ratio = max(spread) / max(min(spread), 0.5)
     checks = [
         (full_length >= min_len, f"length {full_length:.0f} px < {min_len:.0f} px"),
@@ -1093,7 +1123,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         # the band is at least twice as wide as an edge's step (the blur): a narrower band's
         # measured width is mostly the blur's (a 1 px slot measures 2.5-3 px), and 3 px gaps
         # matched a face's prediction by chance (docs/detectors.md).
-        (not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= p.face_width_tolerance
+        (not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= face_tolerance
               and width_med >= 2.0 * float(np.mean(spread))),
          f"as wide as the plate's side face below its edge ({face_ratio:.2f} of a {ctx.plane.z_m / MM if ctx.plane else 0:.1f} mm "
          "face's width): a plate's outer edge, not a gap"),
@@ -1145,7 +1175,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["carried_on_step_px"] = carried
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
-    info["face_likeness"] = _face_likeness(info["face_ratio"], p.face_width_tolerance)
+    info["face_likeness"] = _face_likeness(info["face_ratio"], info["face_tolerance"])
     score = length * _median(depth) * info["valid_fraction"] * likeness * (1.0 - info["face_likeness"])
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
