@@ -59,3 +59,22 @@ def test_a_seam_between_level_plates_is_not_searched_again():
                                          plate_grey_delta=0.4, gap_grey=0.004).rgb, method="robust")
     assert unequal.found and unequal.diagnostics["close_up_pass"]["run"] is True
     assert unequal.timings_ms["total"] >= unequal.timings_ms["close_up_pass"]
+
+
+def test_with_the_camera_a_close_up_hole_is_not_judged_by_its_rough_far_wall(items):
+    # With the camera one pass reaches the widest gap the frame's pixels hold; a hole wider than an
+    # overview's band is a close-up's, not judged by its edges' roughness, as without a camera.
+    import pipeline
+    from bogie_sim.learned.score import item_view
+    from pipeline.plane import SeamPlane
+
+    out, records = items
+    record = next(r for r in records if r["id"] == "p0020-s73000")
+    seen = score_item(out, record, "robust", camera_given=True)
+    assert seen["found"] and seen["cte_max_mm"] <= 1.0 and seen["coverage"] >= 0.95, seen
+    # The same scales (the overview's band set to the one the camera gave), the exemption gone with
+    # it: the rough wall is judged and the gap refused.
+    rgb, camera, z = item_view(out, record)
+    band = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, z)).diagnostics["band_fraction"]
+    judged = score_item(out, record, "robust", {"max_band_fraction": band}, camera_given=True)
+    assert not judged["found"] and "not seam-like" in judged["reason"], judged

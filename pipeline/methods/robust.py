@@ -1601,7 +1601,8 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         Keep the stage images (``01_grey`` ... ``06_fit``).
     plane : pipeline.plane.SeamPlane, optional
         Camera and seam plane: candidates' widths judged in mm (``max_gap_width_mm``), and the
-        valley scales reach the widest gap in the frame's pixels. Without it (a photograph), a
+        valley scales reach the widest gap in the frame's pixels (a hole wider than an
+        overview's band exempt from its edges' roughness, as in the second pass). Without it (a photograph), a
         second pass looks for a close-up's wide gap (``close_up_view_mm``); its seam replaces
         the first pass's only as that parameter says.
 
@@ -1612,8 +1613,14 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         ``diagnostics["close_up_pass"]`` says whether the second pass ran and was taken.
     """
     p = params or RobustParams()
+    if plane is not None:
+        # With the camera one pass: its scales reach the widest gap the frame's pixels hold, and a
+        # hole wider than an overview's band is a close-up's, its far wall resolved: not judged by
+        # its edges' roughness asymmetry, as in the second pass below.
+        return _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction,
+                            roughness_exempt_fraction=p.max_band_fraction)
     first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction)
-    if plane is not None or p.close_up_view_mm <= 0.0:
+    if p.close_up_view_mm <= 0.0:
         return first
     # No camera: perhaps a close-up, its gap wider than an overview's band. A second pass with the
     # wider scales. Where the first found nothing, its seam is taken; where the first found a band
