@@ -193,3 +193,25 @@ def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wa
     assert trimmed["found"] and trimmed["cte_max_mm"] < 2.5 * footprint_mm, (trimmed, footprint_mm)
     # What is cut is the run-on end only: the seam still covers most of its length.
     assert trimmed["coverage"] > run_on["coverage"] - 0.05
+
+
+def test_the_screen_drops_only_chains_that_could_not_become_a_junction(tee, monkeypatch):
+    # A chain whose step holds along less than half the least length is dropped before it is
+    # refined; the junctions and the reasons of the rest are the same as without the screen.
+    import pipeline.methods.junction as junction
+
+    camera, plane, rgb = tee
+    screened = pipeline.detect(rgb, method="robust", plane=plane)
+    seen = []
+    refined = junction._refined
+
+    def unscreened(grey, chain, args, min_step, smoothing_px, min_len=0.0, **kw):
+        seen.append(refined(grey, chain, args, min_step, smoothing_px, min_len, **kw) is None)
+        return refined(grey, chain, args, min_step, smoothing_px, 0.0, **kw)
+
+    monkeypatch.setattr(junction, "_refined", unscreened)
+    full = pipeline.detect(rgb, method="robust", plane=plane)
+    assert any(seen) and not all(seen)  # the screen drops some chains here, not the junction's
+    assert [s.points_px.tolist() for s in screened.seams] == [s.points_px.tolist() for s in full.seams]
+    kept = [r["reason"] for r in screened.diagnostics["rejected"] if "no step along" not in r["reason"]]
+    assert kept == [r["reason"] for r in full.diagnostics["rejected"] if r["reason"] in kept]

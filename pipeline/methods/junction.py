@@ -190,11 +190,22 @@ def step_extensions(grey, curve, ends, side_px, notch_depth, along_window, min_s
     return pieces[0], pieces[1], ended
 
 
-def _refined(grey, chain, args, min_step, smoothing_px, passes: int = 2):
+def _refined(grey, chain, args, min_step, smoothing_px, min_len: float = 0.0, passes: int = 2,
+             screen_px: float = 4.0):
     """A spline through the chain, then twice through the step's own positions (a better line to
-    measure across than the chain's pixels); None when the step is not there."""
+    measure across than the chain's pixels); None when the step is not there.
+
+    First a screen: the step read every ``screen_px`` along the chain's spline; where it holds
+    (within ``side_px`` of the line, of the line's sign and height) along less than half of
+    ``min_len``, the chain cannot become a junction that long (the later measures hold it to
+    within 2 px, and it is not carried on before its length is judged) and None is returned
+    at a quarter of the cost of refining it."""
     curve = fit_spline_curve(chain, smoothing_px=smoothing_px)
     side_px = args[2]
+    if min_len > 0.0:
+        t = np.arange(curve.t_range[0], curve.t_range[1], screen_px)
+        if len(t) < 8 or _holds(*_screen(grey, curve, t, args), min_step, side_px).sum() * screen_px < 0.5 * min_len:
+            return None
     for _ in range(passes):
         t = np.arange(curve.t_range[0], curve.t_range[1], 1.0)
         if len(t) < 8:
@@ -206,6 +217,12 @@ def _refined(grey, chain, args, min_step, smoothing_px, passes: int = 2):
             return curve
         curve = fit_spline_curve(points[valid] + located.centre[valid, None] * normals[valid], smoothing_px=smoothing_px)
     return curve
+
+
+def _screen(grey, curve, t, args):
+    """The step along ``curve`` at ``t`` and its sign, for :func:`_holds`."""
+    _, _, located = _locate(grey, curve, t, *args)
+    return located, np.sign(np.nanmedian(located.step))
 
 
 @dataclass
@@ -332,7 +349,7 @@ def junction_candidates(ctx) -> tuple[list, list]:
     for chain in ordered:
         chain_full = (chain + 0.5) * factor - 0.5
         sample = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
-        curve = _refined(grey, chain_full, args, min_step, ctx.smoothing_px) if len(chain_full) >= 8 else None
+        curve = _refined(grey, chain_full, args, min_step, ctx.smoothing_px, min_len) if len(chain_full) >= 8 else None
         line = _measured(grey, curve, args, min_step, bridge) if curve is not None else None
         if line is None:
             rejected.append({"reason": "junction: no step along the fitted curve", "sample_px": sample, "kind": "junction"})
