@@ -249,6 +249,13 @@ class RobustParams(MethodParams):
         ``hypot(face_width_px / w, face_thickness_tolerance)``, at most
         ``face_width_tolerance``. A close-up's gap 10-30 px wide and 15 % narrower than the face
         below its near edge would be is measured as not that face.
+    lit_strip_share : float
+        Where, along this share of a stretch of 15 profiles, the band's edge is followed by a
+        strip at a level of its own and then a cut edge's rise to the plate, the strip is lit
+        floor or wall of the gap, and the edge is the rise (:func:`_lit_strip`); 0: off.
+    lit_strip_fraction : float
+        ... the strip's level at least this fraction of the depth above the floor, and at least
+        this fraction (or three noise levels) below the plate's.
     face_thickness_tolerance : float
         ... the uncertainty of the face's predicted width as a fraction: the plate's thickness
         against its nominal (rolled plate's thickness tolerance, EN 10029, is of this order)
@@ -410,6 +417,8 @@ class RobustParams(MethodParams):
     faint_flank_k: float = 2.0
     face_width_tolerance: float = 0.2
     face_width_px: float = 1.0
+    lit_strip_share: float = 0.6
+    lit_strip_fraction: float = 0.15
     face_thickness_tolerance: float = 0.08
     truncation_margin_px: float = 4.0
     reach_plate_ends: bool = True
@@ -484,6 +493,8 @@ class RobustParams(MethodParams):
              "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
             (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
             (self.face_width_px >= 0.0, "face_width_px must be >= 0"),
+            (0.0 <= self.lit_strip_share <= 1.0, "lit_strip_share must be in [0, 1]"),
+            (0.0 < self.lit_strip_fraction < 0.5, "lit_strip_fraction must be in (0, 0.5)"),
             (self.face_thickness_tolerance >= 0.0, "face_thickness_tolerance must be >= 0"),
             (self.output_step_px > 0, "output_step_px must be > 0"),
             (0.0 < self.junction_low_k <= self.junction_high_k, "need 0 < junction_low_k <= junction_high_k"),
@@ -775,6 +786,136 @@ def _faint(p: "RobustParams") -> tuple[float, float, float] | None:
     return (p.faint_depth_fraction, p.faint_floor_fraction, p.faint_flank_k) if p.faint_depth_fraction > 0 else None
 
 
+def _row_medians(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The median of each row's ``values`` where ``mask`` (NaN where none): ``np.nanmedian`` of the
+    masked rows, by one sort of the rows (it sorts a masked array per call, several times the cost)."""
+    filled = np.where(mask, values, np.inf)
+    filled.sort(axis=1)
+    count = mask.sum(axis=1)
+    rows = np.arange(len(values))
+    lo, hi = np.maximum((count - 1) // 2, 0), np.maximum(count // 2, 0)
+    with np.errstate(invalid="ignore"):
+        middle = 0.5 * (filled[rows, lo] + filled[rows, hi])
+    return np.where(count > 0, middle, np.nan)
+
+
+def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: float, p: "RobustParams"):
+    """Widen the band over a lit strip of the gap beside it, out to the plate's edge.
+
+    Light that enters a gap at a slant lights a strip of its floor along one wall (and a
+    camera off the vertical sees a strip of the far wall): across the seam the profile
+    steps from the dark floor to a level of its own and only then, at the plate's cut
+    edge, to the plate. The band's edge is then found where the dark floor ends, and the
+    centre is off by half the strip. Beyond each edge, out to the widest strip the gap can
+    hold (with a camera ``max_gap_width_mm`` less the band's width, without one the band's
+    own width), the steepest rise is taken for the plate's edge. A strip is there where:
+
+    - the profile between holds a level of its own, at least ``lit_strip_fraction`` of the
+      band's depth above the floor and that far (or three noise levels) below the plate's
+      level just beyond the rise, and flat within a quarter of its step to the plate;
+    - the rise is a cut edge's: its height over its steepest slope at most
+      ``max_sharpness_ratio`` times the band's own edges';
+    - the level beyond the rise is that flank's where no strip is (within a quarter of the
+      band's depth; at least 30 % of the seam without one): the strip is in the gap, beyond
+      it the plate the rest of the seam has.
+
+    Where that holds along ``lit_strip_share`` of every 15 profiles over a stretch at least
+    that long on one side (and not on the other: a gap's lit strip is along one wall), the
+    edge is put at the rise there,
+    where the profile crosses half-way between the strip's and the plate's levels.
+
+    Returns ``(located, moved)``: a new :class:`_Located` (or the same) and the points moved.
+    """
+    n = len(located.t)
+    moved_any = np.zeros(n, bool)
+    ok = np.isfinite(located.centre) & np.isfinite(located.width) & located.valid
+    if p.lit_strip_share <= 0.0 or ok.sum() < 8:
+        return located, moved_any
+    pts, nrm, width = located.points, located.normals, np.nan_to_num(located.width)
+    if plane is not None:
+        per_mm = 1.0 / np.maximum(plane.distance_mm(pts, pts + nrm, fine), 1e-6)
+        room = np.where(np.isfinite(per_mm), p.max_gap_width_mm * per_mm - width, width)
+    else:
+        room = width.copy()
+    room = np.clip(np.nan_to_num(room), 0.0, 3.0 * width if plane is not None else width)
+    use = ok & (room >= 2.0)
+    if use.sum() < 8:
+        return located, moved_any
+    spread = float(np.nanmedian(located.spread[ok]))
+    reach = float(np.max(room[use])) + p.flank_span_px + 3.0
+    floor = located.floor
+    band_depth = np.nan_to_num(located.depth)
+    found, new_edge, plate = [], [], []
+    for k, sign in ((0, -1.0), (1, 1.0)):
+        edge = np.nan_to_num(located.centre) + sign * 0.5 * width
+        start = pts + edge[:, None] * nrm
+        offsets, profiles = normal_profiles(grey, start, sign * nrm, reach, 0.5)
+        out = offsets >= 0.0
+        x, prof = offsets[out], smooth_along(profiles[:, out], p.along_window)
+        inside = (x[None, :-1] >= 1.0) & (x[None, 1:] <= room[:, None] + 1.0)
+        rise = np.where(inside, np.diff(prof, axis=1), -np.inf)
+        j = np.argmax(rise, axis=1)
+        step_at = 0.5 * (x[j] + x[j + 1])
+        rows = np.arange(n)
+        with np.errstate(all="ignore"):
+            strip_mask = (x[None, :] >= 0.75) & (x[None, :] <= step_at[:, None] - 0.75)
+            beyond = (x[None, :] >= step_at[:, None] + 1.5) & (x[None, :] <= step_at[:, None] + 1.5 + p.flank_span_px)
+            level_strip = _row_medians(prof, strip_mask)
+            level_plate = _row_medians(prof, beyond)
+            flatness = 1.4826 * _row_medians(np.abs(prof - level_strip[:, None]), strip_mask)
+            to_plate = level_plate - level_strip
+            steepest = rise[rows, j] / 0.5
+            good = (use & (step_at >= 2.0) & (strip_mask.sum(axis=1) >= 2) & (beyond.sum(axis=1) >= 2)
+                    & (level_strip - floor >= p.lit_strip_fraction * band_depth)
+                    & (to_plate >= np.maximum(3.0 * noise, p.lit_strip_fraction * band_depth))
+                    & (flatness <= 0.25 * to_plate)
+                    & (to_plate / np.maximum(steepest, 1e-6) <= p.max_sharpness_ratio * max(spread, 1.0)))
+            # The rise to sub-pixel: the upward crossing of half-way nearest the steepest step,
+            # within a pixel and a half of it.
+            half = (0.5 * (level_strip + level_plate))[:, None]
+            a, b = prof[:, :-1], prof[:, 1:]
+            cross = x[None, :-1] + (half - a) / (b - a) * (x[1] - x[0])
+            near = (a < half) & (b >= half) & (np.abs(cross - step_at[:, None]) <= 1.5)
+            pick = np.argmin(np.where(near, np.abs(cross - step_at[:, None]), np.inf), axis=1)
+            at = np.where(near[rows, pick], cross[rows, pick], np.nan)
+        good &= np.isfinite(at)
+        # The plate beyond a strip is the flank the band has where no strip is beside it: a lit
+        # part of the gap runs along some of the seam, and beyond the plate's edge is that plate.
+        # (A tee's wall seen from above has its bright top beyond the root: not a plate's level.)
+        flank = located.left_level if k == 0 else located.right_level
+        bare = use & ~good
+        if bare.sum() < 0.3 * use.sum():
+            good[:] = False
+        else:
+            good &= np.abs(level_plate - _median(flank[bare])) <= 0.25 * band_depth
+        found.append(good)
+        new_edge.append(edge + sign * at)
+        plate.append(level_plate)
+    window = min(15, n)
+    shares = [np.convolve(f.astype(float), np.ones(window) / window, "same") for f in found]
+    centre, new_width = located.centre.copy(), located.width.copy()
+    levels = [located.left_level.copy(), located.right_level.copy()]
+    for k, sign in ((0, -1.0), (1, 1.0)):
+        # Along a stretch at least the window long: a few profiles are texture's.
+        stretch = (shares[k] >= p.lit_strip_share) & (shares[1 - k] < p.lit_strip_share)
+        moved = np.zeros(n, bool)
+        for a, b in _runs(stretch):
+            if b - a >= window:
+                moved[a:b] = found[k][a:b]
+        if not moved.any():
+            continue
+        other = located.centre - sign * 0.5 * located.width
+        centre[moved] = 0.5 * (other[moved] + new_edge[k][moved])
+        new_width[moved] = np.abs(new_edge[k][moved] - other[moved])
+        levels[k][moved] = plate[k][moved]
+        moved_any |= moved
+    if not moved_any.any():
+        return located, moved_any
+    depth = np.minimum(levels[0], levels[1]) - located.floor
+    return _Located(located.t, pts, nrm, centre, new_width, np.where(moved_any, depth, located.depth), levels[0],
+                    levels[1], located.floor, located.valid, located.spread), moved_any
+
+
 def _moved(located: _Located, keep: np.ndarray) -> np.ndarray:
     return located.points[keep] + located.centre[keep, None] * located.normals[keep]
 
@@ -997,6 +1138,10 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
         return None, info
+    located, lit = _lit_strip(grey, ctx.plane, ctx.fine, located, ctx.noise, p)
+    info["lit_strip_fraction"] = float(lit.mean())
+    if lit.any():
+        stats = _stats(located, located.valid & np.isfinite(located.width))
     faint = _faint(p)
     consistent = _consistent(located, stats, None, faint=faint)
     run = _longest_through(consistent, np.ones(len(consistent), bool),
