@@ -808,7 +808,9 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     edge, to the plate. The band's edge is then found where the dark floor ends, and the
     centre is off by half the strip. Beyond each edge, out to the widest strip the gap can
     hold (with a camera ``max_gap_width_mm`` less the band's width, without one the band's
-    own width), the steepest rise is taken for the plate's edge. A strip is there where:
+    own width), the steepest rise is taken for the plate's edge; only where the band is no wider
+    than 1.15 times its median along the seam (a strip hides part of the gap; at a gap's open
+    end, lit through it, the band widens and hides nothing). A strip is there where:
 
     - the profile between holds a level of its own, at least ``lit_strip_fraction`` of the
       band's depth above the floor and that far (or three noise levels) below the plate's
@@ -838,7 +840,9 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     else:
         room = width.copy()
     room = np.clip(np.nan_to_num(room), 0.0, 3.0 * width if plane is not None else width)
-    use = ok & (room >= 2.0)
+    # A lit strip hides part of the gap: the dark band is narrower there than along the seam. Where
+    # it is wider (a gap's open end, lit through it), nothing is hidden.
+    use = ok & (room >= 2.0) & (width <= 1.15 * _median(width[ok]))
     if use.sum() < 8:
         return located, moved_any
     spread = float(np.nanmedian(located.spread[ok]))
