@@ -887,8 +887,8 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
         # part of the gap runs along some of the seam, and beyond the plate's edge is that plate.
         # (A tee's wall seen from above has its bright top beyond the root: not a plate's level.)
         flank = located.left_level if k == 0 else located.right_level
-        bare = use & ~good
-        if bare.sum() < 0.3 * use.sum():
+        bare = ok & ~good
+        if bare.sum() < 0.3 * ok.sum():
             good[:] = False
         else:
             good &= np.abs(level_plate - _median(flank[bare])) <= 0.25 * band_depth
