@@ -204,6 +204,11 @@ class RobustParams(MethodParams):
     min_likeness : float
         Least seam likeness ``exp(-sum((feature / scale)^2) / 2)`` of a seam,
         over the level asymmetry and the centre's roughness.
+    min_support : float
+        Least product of a seam's evidence (its confidence's factors but ``not_a_face``,
+        :func:`_support`) for it to be reported: a band as seam-like as the least likeness
+        allows must also be deep, continuous and long to be a seam (a junction: its wall, step,
+        continuity and length). 0: every seam that passes its checks is reported.
     max_width_variation : float
         Largest robust spread of the width along the seam (MAD / median).
     ragged_edge_px : float
@@ -431,6 +436,7 @@ class RobustParams(MethodParams):
     end_trim_px: float = 1.0
     require_explained_end: bool = False
     min_relative_score: float = 0.7
+    min_support: float = 0.3
     unexplained_end_weight: float = 0.5
     max_seams: int = 1
     hough_fallback: bool = True
@@ -492,6 +498,7 @@ class RobustParams(MethodParams):
             (self.faint_floor_fraction >= 0.0 and self.faint_flank_k > 0.0,
              "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
             (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
+            (0.0 <= self.min_support < 1.0, "min_support must be in [0, 1)"),
             (self.face_width_px >= 0.0, "face_width_px must be >= 0"),
             (0.0 <= self.lit_strip_share <= 1.0, "lit_strip_share must be in [0, 1]"),
             (0.0 < self.lit_strip_fraction < 0.5, "lit_strip_fraction must be in (0, 0.5)"),
@@ -1652,6 +1659,16 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end
 
 
+def _support(info: dict) -> float:
+    """A seam's evidence but the side face's: the product of its ``evidence`` factors less ``not_a_face``.
+
+    The face's width ranks a band and refuses a resolved one already; on a narrow band it
+    matches by chance (a 3 px gap is as wide as many faces), so it is no evidence against a
+    seam being there, only against which of two lines it is.
+    """
+    return float(np.prod([v for k, v in info["evidence"].items() if k != "not_a_face"]))
+
+
 def _evidence(info: dict, threshold: float, min_len: float) -> dict:
     """The factors (each 0..1) whose product is a seam's confidence.
 
@@ -1964,6 +1981,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         diag["junction_candidates"] = len(found_j) + len(rejected_j)
     timer.lap("refine")
     candidates.sort(key=lambda c: -c[0])
+    weakest_best = ""
     for score, points, width, info in candidates:
         if len(seams) >= p.max_seams:
             rejected.append({**info, "reason": f"score {score:.0f}: weaker than the {len(seams)} seam(s) reported"})
@@ -1973,6 +1991,17 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             continue
         if any(_overlap(points, s.points_px, max(3.0, 0.5 * info["width_median_px"] + 2.0)) > 0.3 for s in seams):
             rejected.append({**info, "reason": "duplicate of a stronger seam"})
+            continue
+        support = _support(info)
+        if support < p.min_support:
+            rejected.append({**info, "reason": f"too little evidence for a seam ({support:.2f} < {p.min_support}: "
+                                               + ", ".join(f"{k} {v:.2f}" for k, v in info["evidence"].items()
+                                                           if k != "not_a_face") + ")"})
+            if not seams:
+                # The strongest line is too weak to be a seam: a weaker one is not reported in its
+                # place (it was outscored by a line that is no seam; no seam is said instead).
+                weakest_best = rejected[-1]["reason"]
+                break
             continue
         # Back to the input image's pixels.
         truncated = info["truncated"]
@@ -1997,6 +2026,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     if not seams:
         if not rejected:
             return finish(False, [], "no dark line long enough in the image (valley filter found only texture)")
+        if weakest_best:
+            return finish(False, [], f"the strongest line has {weakest_best}")
         reason = "no candidate passed the checks: " + "; ".join(r["reason"] for r in rejected[:3])
         return finish(False, [], reason)
     return finish(True, seams, "")
