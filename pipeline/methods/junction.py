@@ -42,6 +42,8 @@ from .robust import _close_runs, _longest_inside, _longest_through, _runs, _to_p
 
 __all__ = ["junction_candidates", "step_extensions"]
 
+LEVEL_SPAN_PX = 16.0
+
 
 def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
     """Points on the step along ``curve`` at ``t``: positions, normals (turned towards +Z with a
@@ -52,7 +54,10 @@ def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
         up = plane.up_px(points, fine)
         if np.nanmedian(np.sum(normals * up, axis=1)) < 0:
             normals = -normals
-    offsets, profiles = normal_profiles(grey, points, normals, 3.0 * side_px, 0.5)
+    # The levels are medians beyond +-side_px: over twice that again, but no more than
+    # LEVEL_SPAN_PX (a level is a median of that many samples already; where the widest root
+    # gap makes side_px 30 px, three times it cost a profile of 380 samples).
+    offsets, profiles = normal_profiles(grey, points, normals, side_px + min(2.0 * side_px, LEVEL_SPAN_PX), 0.5)
     return points, normals, locate_steps(offsets, smooth_along(profiles, along_window), side_px, notch_depth)
 
 
