@@ -830,8 +830,9 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
 
     Where that holds along ``lit_strip_share`` of every 15 profiles over a stretch at least
     that long on one side (and not on the other: a gap's lit strip is along one wall), the
-    edge is put at the rise there,
-    where the profile crosses half-way between the strip's and the plate's levels.
+    edge is put at the rise there, where the profile crosses half-way between the strip's
+    and the plate's levels. ``info["lit_strip_moved"]``: the share of the band's profiles
+    whose edge was moved.
 
     Returns ``(located, moved)``: a new :class:`_Located` (or the same) and the points moved.
     """
@@ -1150,7 +1151,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if curve is None:
         return None, info
     located, lit = _lit_strip(grey, ctx.plane, ctx.fine, located, ctx.noise, p)
-    info["lit_strip_fraction"] = float(lit.mean())
+    info["lit_strip_moved"] = float(lit.mean())
     if lit.any():
         stats = _stats(located, located.valid & np.isfinite(located.width))
     faint = _faint(p)
