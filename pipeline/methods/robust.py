@@ -842,12 +842,11 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     if p.lit_strip_share <= 0.0 or ok.sum() < 8:
         return located, moved_any
     pts, nrm, width = located.points, located.normals, np.nan_to_num(located.width)
+    room = width  # without a camera: the band's own width
     if plane is not None:
         per_mm = 1.0 / np.maximum(plane.distance_mm(pts, pts + nrm, fine), 1e-6)
-        room = np.where(np.isfinite(per_mm), p.max_gap_width_mm * per_mm - width, width)
-    else:
-        room = width.copy()
-    room = np.clip(np.nan_to_num(room), 0.0, 3.0 * width if plane is not None else width)
+        room = np.clip(np.nan_to_num(np.where(np.isfinite(per_mm), p.max_gap_width_mm * per_mm - width, width)),
+                       0.0, 3.0 * width)
     # A lit strip hides part of the gap: the dark band is narrower there than along the seam. Where
     # it is wider (a gap's open end, lit through it), nothing is hidden.
     use = ok & (room >= 2.0) & (width <= 1.15 * _median(width[ok]))
