@@ -195,23 +195,33 @@ def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wa
     assert trimmed["coverage"] > run_on["coverage"] - 0.05
 
 
-def test_the_screen_drops_only_chains_that_could_not_become_a_junction(tee, monkeypatch):
-    # A chain whose step holds along less than half the least length is dropped before it is
-    # refined; the junctions and the reasons of the rest are the same as without the screen.
+def test_the_screens_drop_only_chains_that_could_not_become_a_junction(tees_behind_a_face, monkeypatch):
+    # Two screens before a chain is refined: its step must hold along half the least length, and
+    # its wall must be found, on the screen's coarse positions of the step, along half the share
+    # a junction needs. On two development tees the junctions found, and the reasons of the
+    # chains refused later, are the same without them.
     import pipeline.methods.junction as junction
+    from bogie_sim.learned.score import item_view
 
-    camera, plane, rgb = tee
-    screened = pipeline.detect(rgb, method="robust", plane=plane)
-    seen = []
-    refined = junction._refined
+    out, records = tees_behind_a_face
+    screen = junction._screened
 
-    def unscreened(grey, chain, args, min_step, smoothing_px, min_len=0.0, **kw):
-        seen.append(refined(grey, chain, args, min_step, smoothing_px, min_len, **kw) is None)
-        return refined(grey, chain, args, min_step, smoothing_px, 0.0, **kw)
+    def unscreened(grey, chain, args, min_step, smoothing_px, min_len, **kw):
+        return screen(grey, chain, args, min_step, smoothing_px, 0.0, **kw)
 
-    monkeypatch.setattr(junction, "_refined", unscreened)
-    full = pipeline.detect(rgb, method="robust", plane=plane)
-    assert any(seen) and not all(seen)  # the screen drops some chains here, not the junction's
-    assert [s.points_px.tolist() for s in screened.seams] == [s.points_px.tolist() for s in full.seams]
-    kept = [r["reason"] for r in screened.diagnostics["rejected"] if "no step along" not in r["reason"]]
-    assert kept == [r["reason"] for r in full.diagnostics["rejected"] if r["reason"] in kept]
+    dropped = 0
+    for record in records:
+        rgb, camera, plane_z = item_view(out, record)
+        plane = SeamPlane(camera, plane_z)
+        screened = pipeline.detect(rgb, method="robust", plane=plane)
+        with monkeypatch.context() as m:
+            m.setattr(junction, "_screened", unscreened)
+            full = pipeline.detect(rgb, method="robust", plane=plane, params={"junction_wall_screen": 0.0})
+        dropped += sum("on the screen" in r["reason"] for r in screened.diagnostics["rejected"])
+        assert len(full.diagnostics["rejected"]) == len(screened.diagnostics["rejected"])
+        assert screened.seams and screened.seams[0].info["kind"] == "junction"
+        assert [s.points_px.tolist() for s in screened.seams] == [s.points_px.tolist() for s in full.seams]
+        kept = [r["reason"] for r in screened.diagnostics["rejected"]
+                if "no step along" not in r["reason"] and "on the screen" not in r["reason"]]
+        assert kept == [r["reason"] for r in full.diagnostics["rejected"] if r["reason"] in kept]
+    assert dropped  # the wall's screen drops chains here, none of them a junction

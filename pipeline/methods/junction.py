@@ -195,22 +195,28 @@ def step_extensions(grey, curve, ends, side_px, notch_depth, along_window, min_s
     return pieces[0], pieces[1], ended
 
 
-def _refined(grey, chain, args, min_step, smoothing_px, min_len: float = 0.0, passes: int = 2,
-             screen_px: float = 4.0):
-    """A spline through the chain, then twice through the step's own positions (a better line to
-    measure across than the chain's pixels); None when the step is not there.
+def _screened(grey, chain, args, min_step, smoothing_px, min_len: float, screen_px: float = 4.0):
+    """A spline through the chain, and the step's positions read every ``screen_px`` along it where
+    the step holds (within ``side_px`` of the line, of the line's sign and height): ``(curve, on_step)``.
 
-    First a screen: the step read every ``screen_px`` along the chain's spline; where it holds
-    (within ``side_px`` of the line, of the line's sign and height) along less than half of
-    ``min_len``, the chain cannot become a junction that long (the later measures hold it to
-    within 2 px, and it is not carried on before its length is judged) and None is returned
-    at a quarter of the cost of refining it."""
+    None where it holds along less than half of ``min_len``: the chain cannot become a junction
+    that long (the later measures hold it to within 2 px, and it is not carried on before its
+    length is judged), found at a quarter of the cost of refining it."""
     curve = fit_spline_curve(chain, smoothing_px=smoothing_px)
+    t = np.arange(curve.t_range[0], curve.t_range[1], screen_px)
+    if len(t) < 8:
+        return None
+    points, normals, located = _locate(grey, curve, t, *args)
+    holds = _holds(located, np.sign(np.nanmedian(located.step)), min_step, args[2])
+    if holds.sum() * screen_px < 0.5 * min_len:
+        return None
+    return curve, points[holds] + located.centre[holds, None] * normals[holds]
+
+
+def _refined(grey, curve, args, min_step, smoothing_px, passes: int = 2):
+    """``curve`` fitted twice again through the step's own positions (a better line to measure
+    across than the chain's pixels); None when the step is not there."""
     side_px = args[2]
-    if min_len > 0.0:
-        t = np.arange(curve.t_range[0], curve.t_range[1], screen_px)
-        if len(t) < 8 or _holds(*_screen(grey, curve, t, args), min_step, side_px).sum() * screen_px < 0.5 * min_len:
-            return None
     for _ in range(passes):
         t = np.arange(curve.t_range[0], curve.t_range[1], 1.0)
         if len(t) < 8:
@@ -222,12 +228,6 @@ def _refined(grey, chain, args, min_step, smoothing_px, min_len: float = 0.0, pa
             return curve
         curve = fit_spline_curve(points[valid] + located.centre[valid, None] * normals[valid], smoothing_px=smoothing_px)
     return curve
-
-
-def _screen(grey, curve, t, args):
-    """The step along ``curve`` at ``t`` and its sign, for :func:`_holds`."""
-    _, _, located = _locate(grey, curve, t, *args)
-    return located, np.sign(np.nanmedian(located.step))
 
 
 @dataclass
@@ -354,7 +354,26 @@ def junction_candidates(ctx) -> tuple[list, list]:
     for chain in ordered:
         chain_full = (chain + 0.5) * factor - 0.5
         sample = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
-        curve = _refined(grey, chain_full, args, min_step, ctx.smoothing_px, min_len) if len(chain_full) >= 8 else None
+        screened = _screened(grey, chain_full, args, min_step, ctx.smoothing_px, min_len) if len(chain_full) >= 8 else None
+        if screened is None:
+            rejected.append({"reason": "junction: no step along the fitted curve", "sample_px": sample, "kind": "junction"})
+            continue
+        # Most chains that hold a step have no wall standing on them (a plate's edge, a scratch, a
+        # shadow's border): the wall is looked for on the screen's positions of the step first,
+        # which are the same measures on a coarser line, before the line is refined (three passes
+        # along it at one pixel). A chain whose wall falls short there by a wide margin (less
+        # than junction_wall_screen of junction_wall_share) is dropped without them.
+        curve, on_step = screened
+        if p.junction_wall_screen > 0:
+            wall_mm, wall_share = vertical_edge_share(grey, plane, on_step[:: max(1, len(on_step) // 40)], heights,
+                                                      edge_threshold, 2.0 * side_px, scale=ctx.fine)
+            if wall_share < p.junction_wall_screen * p.junction_wall_share:
+                rejected.append({"reason": f"junction: no wall's top edge at one height above it on the screen "
+                                           f"(best {wall_share:.0%} at {wall_mm:.0f} mm < "
+                                           f"{p.junction_wall_screen * p.junction_wall_share:.0%})",
+                                 "sample_px": sample, "kind": "junction"})
+                continue
+        curve = _refined(grey, curve, args, min_step, ctx.smoothing_px)
         line = _measured(grey, curve, args, min_step, bridge) if curve is not None else None
         if line is None:
             rejected.append({"reason": "junction: no step along the fitted curve", "sample_px": sample, "kind": "junction"})

@@ -356,6 +356,12 @@ class RobustParams(MethodParams):
         times the image's median gradient.
     junction_wall_share : float
         The wall's top edge must be found at one height along this share of the line.
+    junction_wall_screen : float
+        Before a chain is refined, its wall is looked for on the screen's coarser positions of
+        the step; a chain whose wall is found there along less than this fraction of
+        ``junction_wall_share`` is dropped (the refined line's share was at least 0.49 where
+        it held 0.6; 0 turns the screen off). It saves the refinement of chains without a
+        wall, most of the junction pass's time.
     junction_face_share : float
         An edge at the table below the line along this share of it is the foot of a plate's
         side face hanging from the line: refused.
@@ -456,6 +462,7 @@ class RobustParams(MethodParams):
     junction_sign_share: float = 0.9
     junction_edge_k: float = 4.0
     junction_wall_share: float = 0.6
+    junction_wall_screen: float = 0.5
     junction_face_share: float = 0.5
     junction_max_wall_mm: float = 1000.0
     junction_wall_trim: bool = True
@@ -510,8 +517,9 @@ class RobustParams(MethodParams):
             (self.junction_side_fraction > 0 and self.junction_step_k > 0 and self.junction_edge_k > 0,
              "junction_side_fraction, junction_step_k and junction_edge_k must be > 0"),
             (self.plate_step_k > 0, "plate_step_k must be > 0"),
-            (all(0.0 <= x <= 1.0 for x in (self.junction_sign_share, self.junction_wall_share, self.junction_face_share)),
-             "junction_sign_share, junction_wall_share and junction_face_share must be in [0, 1]"),
+            (all(0.0 <= x <= 1.0 for x in (self.junction_sign_share, self.junction_wall_share, self.junction_face_share,
+                                           self.junction_wall_screen)),
+             "junction_sign_share, junction_wall_share, junction_face_share and junction_wall_screen must be in [0, 1]"),
             (self.junction_max_wall_mm > 1.0, "junction_max_wall_mm must be > 1"),
             (0.0 <= self.junction_own_face_tolerance < 1.0, "junction_own_face_tolerance must be in [0, 1)"),
         ]
