@@ -148,7 +148,9 @@ class RobustParams(MethodParams):
         Most ratio of the two edges' step widths. Both walls of a gap (a tee's wall and plate)
         are cut steel, as sharp as the optics; a shadow cast by a plate's edge has that cut
         edge on one side and on the other the penumbra of a lamp of finite size, as wide as
-        the lamp seen from the edge times the distance to it (several times the blur).
+        the lamp seen from the edge times the distance to it (several times the blur). A
+        close-up's wide, deep hole is not held to it (a wall's striations, seen obliquely,
+        soften the edge on its side; see ``max_band_fraction``'s close-up pass).
     max_gap_width_mm : float
         With a camera and the seam plane (``plane`` of :func:`pipeline.detect`): widest band
         taken for a gap, measured on the plane. A root pass bridges an opening of up to
@@ -1235,10 +1237,14 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         sigma = max(float(np.mean(spread)), 1e-6) / np.sqrt(2.0 * np.pi)
         full_contrast *= float(erf(width_med / (2.0 * np.sqrt(2.0) * sigma)))
     info["edge_roughness_predicted_px"] = predicted
+    # A wide, deep hole (a close-up's gap, many pixels across, its floor far below both plates) is
+    # judged neither by its edges' roughness nor by their sharpness: a wall's striations, seen
+    # obliquely, roughen and soften the edge on its side; a shadow's penumbra beside a cut edge
+    # is neither that wide in a close-up's pixels (roughness_exempt_px) nor that dark.
+    hole = width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast
     features = {
         "shallowness": max(0.0, full_contrast - contrast),
-        "roughness_asymmetry": (0.0 if width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast
-                                else float(np.log((max(excess) + own) / (min(excess) + own)))),
+        "roughness_asymmetry": 0.0 if hole else float(np.log((max(excess) + own) / (min(excess) + own))),
         "sharpness_asymmetry": abs(float(np.log(max(spread[0], 0.5) / max(spread[1], 0.5)))),
         "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
     }
@@ -1247,7 +1253,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
               "centre_roughness_px": p.centre_roughness_scale * ctx.px_scale}
     # Every seam has a cut edge on at least one side (see straight_edge_scale_px); a wide, deep
     # hole in a close-up is exempt as it is from the roughness asymmetry (its edges' striations).
-    if p.straight_edge_scale_px > 0 and not (width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast):
+    if p.straight_edge_scale_px > 0 and not hole:
         tolerance = max(p.straight_edge_scale_px * ctx.px_scale, p.straight_edge_width_fraction * width_med)
         features["straighter_edge_px"] = min(excess)
         scales["straighter_edge_px"] = tolerance
@@ -1275,7 +1281,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
          f"plate levels either side differ by {level_asymmetry:.0%} and the band's floor is only "
          f"{contrast:.0%} below the darker side (< {p.unequal_min_contrast:.0%}): a plate's shadow on the table, "
          "not a gap between plates of different finish"),
-        (sharpness_ratio <= p.max_sharpness_ratio,
+        (hole or sharpness_ratio <= p.max_sharpness_ratio,
          f"one edge {sharpness_ratio:.1f}x as soft as the other (> {p.max_sharpness_ratio}): a shadow's penumbra "
          "beside a cut edge, not a gap between two"),
         (not np.isfinite(width_mm) or width_mm <= p.max_gap_width_mm,
@@ -1848,8 +1854,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
-    ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry of
-    their edges. ``blur``: the image's edge step width if an earlier pass measured it.
+    ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry nor
+    the sharpness ratio of their edges. ``blur``: the image's edge step width if an earlier pass measured it.
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
