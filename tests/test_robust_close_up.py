@@ -78,3 +78,25 @@ def test_with_the_camera_a_close_up_hole_is_not_judged_by_its_rough_far_wall(ite
     band = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, z)).diagnostics["band_fraction"]
     judged = score_item(out, record, "robust", {"max_band_fraction": band}, camera_given=True)
     assert not judged["found"] and "not seam-like" in judged["reason"], judged
+
+
+hole_like_a_face = dev_scenes_fixture("p0034-s73000", sweep_path=CLOSEUP_DEV)
+
+
+def test_a_close_up_gap_as_wide_as_a_plates_face_is_found_with_the_camera(hole_like_a_face):
+    # A development close-up (camera 9 degrees off the vertical, the view's edge farther off): the
+    # 2-3.4 mm gap is, within a percent, as wide as the 15 mm plate's side face would be seen
+    # there. A band that wide (32 px, over 2.5 % of the long side) and
+    # that deep (its floor under a tenth of the darker plate's level) is a hole, not a lit face:
+    # the face's test does not refuse it nor rank it down.
+    import pipeline
+    from bogie_sim.learned.score import item_view
+    from pipeline.plane import SeamPlane
+
+    out, (record,) = hole_like_a_face
+    found = score_item(out, record, "robust")
+    assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, found
+    rgb, camera, plane_z = item_view(out, record)
+    seam = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z)).seams[0]
+    assert abs(seam.info["face_ratio"] - 1.0) <= seam.info["face_tolerance"]  # the face's test would refuse it
+    assert seam.info["face_likeness"] == 0.0 and seam.confidence >= 0.3

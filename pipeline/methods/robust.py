@@ -249,7 +249,9 @@ class RobustParams(MethodParams):
         (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`). Judged only on a band at least
         twice as wide as its edges' step (the blur), whose width is its own and not the
         blur's; 0: off. The most the tolerance is: a wide band's is its measurement's own
-        (``face_width_px``, ``face_thickness_tolerance``).
+        (``face_width_px``, ``face_thickness_tolerance``). Not judged on a close-up's hole (a band
+        at least ``max_band_fraction`` of the long side wide, its floor ``full_contrast`` below
+        both plates): a gap seen obliquely there is as wide as a face would be by chance.
     face_width_px : float
         ... the uncertainty of a band's width in pixels (two edges, each located to half a
         pixel; times the blur's scale): over a band ``w`` px wide the tolerance is
@@ -1240,7 +1242,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # A wide, deep hole (a close-up's gap, many pixels across, its floor far below both plates) is
     # judged neither by its edges' roughness nor by their sharpness: a wall's striations, seen
     # obliquely, roughen and soften the edge on its side; a shadow's penumbra beside a cut edge
-    # is neither that wide in a close-up's pixels (roughness_exempt_px) nor that dark.
+    # is neither that wide in a close-up's pixels (roughness_exempt_px) nor that dark. Nor by a
+    # side face's width: a close-up's gap, seen obliquely, is as wide as a plate's face would be
+    # there by chance (a few millimetres either), and a lit steel face is no hole.
     hole = width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast
     features = {
         "shallowness": max(0.0, full_contrast - contrast),
@@ -1292,8 +1296,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         # camera its width is predicted, and a gap's is that wide only by chance. Judged only where
         # the band is at least twice as wide as an edge's step (the blur): a narrower band's
         # measured width is mostly the blur's (a 1 px slot measures 2.5-3 px), and 3 px gaps
-        # matched a face's prediction by chance (docs/detectors.md).
-        (not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= face_tolerance
+        # matched a face's prediction by chance (docs/detectors.md). A close-up's hole is exempt.
+        (hole or not (np.isfinite(face_ratio) and abs(face_ratio - 1.0) <= face_tolerance
               and width_med >= 2.0 * float(np.mean(spread))),
          f"as wide as the plate's side face below its edge ({face_ratio:.2f} of a {ctx.plane.z_m / MM if ctx.plane else 0:.1f} mm "
          "face's width): a plate's outer edge, not a gap"),
@@ -1345,7 +1349,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["carried_on_step_px"] = carried
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
-    info["face_likeness"] = _face_likeness(info["face_ratio"], info["face_tolerance"])
+    info["face_likeness"] = 0.0 if hole else _face_likeness(info["face_ratio"], info["face_tolerance"])
     score = length * _median(depth) * info["valid_fraction"] * likeness * (1.0 - info["face_likeness"])
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
@@ -1855,7 +1859,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
     ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry nor
-    the sharpness ratio of their edges. ``blur``: the image's edge step width if an earlier pass measured it.
+    the sharpness ratio of their edges, nor as a plate's side face. ``blur``: the image's edge step width if an earlier pass measured it.
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
