@@ -149,8 +149,8 @@ class RobustParams(MethodParams):
         are cut steel, as sharp as the optics; a shadow cast by a plate's edge has that cut
         edge on one side and on the other the penumbra of a lamp of finite size, as wide as
         the lamp seen from the edge times the distance to it (several times the blur). A
-        close-up's wide, deep hole is not held to it (a wall's striations, seen obliquely,
-        soften the edge on its side; see ``max_band_fraction``'s close-up pass).
+        close-up's hole (``hole_contrast``) is not held to it: a wall's striations, seen
+        obliquely, soften the edge on its side.
     max_gap_width_mm : float
         With a camera and the seam plane (``plane`` of :func:`pipeline.detect`): widest band
         taken for a gap, measured on the plane. A root pass bridges an opening of up to
@@ -160,6 +160,13 @@ class RobustParams(MethodParams):
     full_contrast, shallowness_scale : float
         Seam likeness: a band whose floor is less than ``full_contrast`` below its darker
         flank is penalised by ``((full_contrast - contrast) / shallowness_scale)^2``.
+    hole_contrast : float
+        A close-up's band at least ``max_band_fraction`` of the long side wide whose floor is
+        at least this far below its darker flank (a quarter of its level or less) is a hole
+        and not held to the edges' sharpness ratio nor judged as a plate's side face. A
+        vertical face facing half the sky gets about half the light of the plate's top
+        (0.5 here); a gap's floor gets only what its opening, narrower than the plates are
+        thick, lets through.
     blur_corrected_contrast : bool
         ... with ``full_contrast`` scaled by the share of a slot's depth the blur lets reach
         its centre, ``erf(w / (2 sqrt(2) sigma))`` for a band ``w`` wide, the blur ``sigma``
@@ -249,9 +256,8 @@ class RobustParams(MethodParams):
         (:meth:`pipeline.plane.SeamPlane.vertical_reach_mm`). Judged only on a band at least
         twice as wide as its edges' step (the blur), whose width is its own and not the
         blur's; 0: off. The most the tolerance is: a wide band's is its measurement's own
-        (``face_width_px``, ``face_thickness_tolerance``). Not judged on a close-up's hole (a band
-        at least ``max_band_fraction`` of the long side wide, its floor ``full_contrast`` below
-        both plates): a gap seen obliquely there is as wide as a face would be by chance.
+        (``face_width_px``, ``face_thickness_tolerance``). Not judged on a close-up's hole
+        (``hole_contrast``): a gap seen obliquely there is as wide as a face would be by chance.
     face_width_px : float
         ... the uncertainty of a band's width in pixels (two edges, each located to half a
         pixel; times the blur's scale): over a band ``w`` px wide the tolerance is
@@ -408,6 +414,7 @@ class RobustParams(MethodParams):
     level_asymmetry_scale: float = 0.06
     edge_roughness_floor_px: float = 0.05
     full_contrast: float = 0.5
+    hole_contrast: float = 0.75
     blur_corrected_contrast: bool = True
     equal_level_asymmetry: float = 0.1
     unequal_min_contrast: float = 0.0
@@ -492,6 +499,7 @@ class RobustParams(MethodParams):
             (0.0 <= self.min_valid_fraction <= 1.0, "min_valid_fraction must be in [0, 1]"),
             (0.0 <= self.hough_min_valid_fraction <= 1.0, "hough_min_valid_fraction must be in [0, 1]"),
             (0.0 <= self.min_likeness <= 1.0, "min_likeness must be in [0, 1]"),
+            (0.0 <= self.hole_contrast <= 1.0, "hole_contrast must be in [0, 1]"),
             (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
             (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
@@ -1239,16 +1247,19 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         sigma = max(float(np.mean(spread)), 1e-6) / np.sqrt(2.0 * np.pi)
         full_contrast *= float(erf(width_med / (2.0 * np.sqrt(2.0) * sigma)))
     info["edge_roughness_predicted_px"] = predicted
-    # A wide, deep hole (a close-up's gap, many pixels across, its floor far below both plates) is
-    # judged neither by its edges' roughness nor by their sharpness: a wall's striations, seen
-    # obliquely, roughen and soften the edge on its side; a shadow's penumbra beside a cut edge
-    # is neither that wide in a close-up's pixels (roughness_exempt_px) nor that dark. Nor by a
-    # side face's width: a close-up's gap, seen obliquely, is as wide as a plate's face would be
-    # there by chance (a few millimetres either), and a lit steel face is no hole.
-    hole = width_med >= ctx.roughness_exempt_px and contrast >= p.full_contrast
+    # A close-up's wide, dark band (many pixels across, its floor far below both plates) is not
+    # judged by its edges' roughness asymmetry: a wall's striations, seen obliquely, roughen the
+    # edge on its side. Where it is as dark as a hole (hole_contrast), not by their sharpness
+    # either (the striations soften that edge; a shadow's penumbra beside a cut edge is neither
+    # that wide in a close-up's pixels nor that dark), nor by a side face's width (a close-up's
+    # gap seen obliquely is as wide as a plate's face would be there by chance; a face gets
+    # about half the plate's light, a hole a small part of it).
+    wide = width_med >= ctx.roughness_exempt_px
+    rough_exempt = wide and contrast >= p.full_contrast
+    hole = wide and contrast >= p.hole_contrast
     features = {
         "shallowness": max(0.0, full_contrast - contrast),
-        "roughness_asymmetry": 0.0 if hole else float(np.log((max(excess) + own) / (min(excess) + own))),
+        "roughness_asymmetry": 0.0 if rough_exempt else float(np.log((max(excess) + own) / (min(excess) + own))),
         "sharpness_asymmetry": abs(float(np.log(max(spread[0], 0.5) / max(spread[1], 0.5)))),
         "centre_roughness_px": float(np.sqrt(max(0.0, curve.residual_rms_px ** 2 - 0.25 * (predicted[0] ** 2 + predicted[1] ** 2)))),
     }
@@ -1257,7 +1268,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
               "centre_roughness_px": p.centre_roughness_scale * ctx.px_scale}
     # Every seam has a cut edge on at least one side (see straight_edge_scale_px); a wide, deep
     # hole in a close-up is exempt as it is from the roughness asymmetry (its edges' striations).
-    if p.straight_edge_scale_px > 0 and not hole:
+    if p.straight_edge_scale_px > 0 and not rough_exempt:
         tolerance = max(p.straight_edge_scale_px * ctx.px_scale, p.straight_edge_width_fraction * width_med)
         features["straighter_edge_px"] = min(excess)
         scales["straighter_edge_px"] = tolerance
@@ -1858,8 +1869,9 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
-    ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry nor
-    the sharpness ratio of their edges, nor as a plate's side face. ``blur``: the image's edge step width if an earlier pass measured it.
+    ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry of
+    their edges; those ``hole_contrast`` deep nor by their sharpness ratio nor as a plate's side
+    face. ``blur``: the image's edge step width if an earlier pass measured it.
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
