@@ -100,3 +100,15 @@ def test_a_close_up_gap_as_wide_as_a_plates_face_is_found_with_the_camera(hole_l
     seam = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z)).seams[0]
     assert abs(seam.info["face_ratio"] - 1.0) <= seam.info["face_tolerance"]  # the face's test would refuse it
     assert seam.info["face_likeness"] == 0.0 and seam.confidence >= 0.3
+
+
+folded_extension = dev_scenes_fixture("p0002-s73000", sweep_path=CLOSEUP_DEV)
+
+
+def test_a_band_followed_past_its_end_and_folded_back_is_ranked_by_what_it_gives(folded_extension):
+    # A development close-up whose gap crosses the frame: one candidate covers it from border to
+    # border; another, followed on past its end, folds back over itself and is cut at the cusp to
+    # a third of the seam. Ranked by the length before the cut it outscored the whole seam.
+    out, (record,) = folded_extension
+    found = score_item(out, record, "robust")
+    assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, found

@@ -1361,7 +1361,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
     info["face_likeness"] = 0.0 if hole else _face_likeness(info["face_ratio"], info["face_tolerance"])
-    score = length * _median(depth) * info["valid_fraction"] * likeness * (1.0 - info["face_likeness"])
+    # Ranked by the length it gives, as output: a band followed on past the seam's end can fold
+    # back over itself, and the fold (cut at the cusp) is no part of the seam.
+    score = min(length, out_length) * _median(depth) * info["valid_fraction"] * likeness * (1.0 - info["face_likeness"])
     info["score"] = score
     # The profiles reach this far across the seam: an end closer to the border has lost a flank there.
     margin = 0.5 * width_med + p.truncation_margin_px
