@@ -112,3 +112,16 @@ def test_a_band_followed_past_its_end_and_folded_back_is_ranked_by_what_it_gives
     out, (record,) = folded_extension
     found = score_item(out, record, "robust")
     assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, found
+
+
+floor_beside_its_strip = dev_scenes_fixture("p0025-s73000", sweep_path=CLOSEUP_DEV)
+
+
+def test_a_close_up_gap_whose_floor_lies_beside_a_strip_is_followed_to_the_border(floor_beside_its_strip):
+    # A development close-up whose 2-4 mm gap, over a third of its length, shows a dark floor
+    # along one wall and a dim strip (the far wall in shade) out to the other plate's edge: the
+    # dark floor's band is off the gap's middle by half the strip, and the seam used to stop
+    # where it began (coverage 0.64). Moved out to the plate's edge there, the band is the gap's.
+    out, (record,) = floor_beside_its_strip
+    found = score_item(out, record, "robust")
+    assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, found

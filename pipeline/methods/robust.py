@@ -826,7 +826,8 @@ def _row_medians(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.where(count > 0, middle, np.nan)
 
 
-def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: float, p: "RobustParams"):
+def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: float, p: "RobustParams",
+               search: float = float("inf"), threshold: float = 0.0):
     """Widen the band over a lit strip of the gap beside it, out to the plate's edge.
 
     Light that enters a gap at a slant lights a strip of its floor along one wall (and a
@@ -845,8 +846,12 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     - the rise is a cut edge's: its height over its steepest slope at most
       ``max_sharpness_ratio`` times the band's own edges';
     - the level beyond the rise is that flank's where no strip is (within a quarter of the
-      band's depth; at least 30 % of the seam without one): the strip is in the gap, beyond
-      it the plate the rest of the seam has.
+      band's depth or of the strip's rise to the plate, the larger; at least 30 % of the seam
+      without one): the strip is in the gap, beyond it the plate the rest of the seam has.
+
+    A profile whose dark band lies farther than ``search`` from the line (depth above
+    ``threshold``) may be a wide gap's dark floor beside its strip, half the strip off the
+    gap's middle: it is judged too, and is valid once its moved centre is within ``search``.
 
     Where that holds along ``lit_strip_share`` of every 15 profiles over a stretch at least
     that long on one side (and not on the other: a gap's lit strip is along one wall), the
@@ -858,7 +863,10 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     """
     n = len(located.t)
     moved_any = np.zeros(n, bool)
-    ok = np.isfinite(located.centre) & np.isfinite(located.width) & located.valid
+    # The dark floor beside a lit strip is off the gap's middle by half the strip: a profile whose
+    # band is dark enough but farther than ``search`` from the line is the floor's, and may be one.
+    off_centre = (np.abs(np.nan_to_num(located.centre)) > search) & (np.nan_to_num(located.depth) > threshold)
+    ok = np.isfinite(located.centre) & np.isfinite(located.width) & (located.valid | off_centre)
     if p.lit_strip_share <= 0.0 or ok.sum() < 8:
         return located, moved_any
     pts, nrm, width = located.points, located.normals, np.nan_to_num(located.width)
@@ -918,7 +926,7 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
         if bare.sum() < 0.3 * ok.sum():
             good[:] = False
         else:
-            good &= np.abs(level_plate - _median(flank[bare])) <= 0.25 * band_depth
+            good &= np.abs(level_plate - _median(flank[bare])) <= 0.25 * np.maximum(band_depth, to_plate)
         found.append(good)
         new_edge.append(edge + sign * at)
         plate.append(level_plate)
@@ -943,8 +951,10 @@ def _lit_strip(grey: np.ndarray, plane, fine: int, located: _Located, noise: flo
     if not moved_any.any():
         return located, moved_any
     depth = np.minimum(levels[0], levels[1]) - located.floor
+    # A floor's profile moved out to the plate's edge is the gap's if its centre is now on the line.
+    valid = located.valid | (moved_any & off_centre & (np.abs(centre) <= search))
     return _Located(located.t, pts, nrm, centre, new_width, np.where(moved_any, depth, located.depth), levels[0],
-                    levels[1], located.floor, located.valid, located.spread), moved_any
+                    levels[1], located.floor, valid, located.spread), moved_any
 
 
 def _moved(located: _Located, keep: np.ndarray) -> np.ndarray:
@@ -1169,7 +1179,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
         return None, info
-    located, lit = _lit_strip(grey, ctx.plane, ctx.fine, located, ctx.noise, p)
+    located, lit = _lit_strip(grey, ctx.plane, ctx.fine, located, ctx.noise, p, info.get("search_px", float("inf")),
+                              threshold)
     info["lit_strip_moved"] = float(lit.mean())
     if lit.any():
         stats = _stats(located, located.valid & np.isfinite(located.width))
