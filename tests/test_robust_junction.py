@@ -196,7 +196,7 @@ def test_a_junction_goes_no_farther_than_the_wall_standing_on_it(tee_past_its_wa
 
 
 def test_the_screens_drop_only_chains_that_could_not_become_a_junction(tees_behind_a_face, monkeypatch):
-    # Two screens before a chain is refined: its step must hold along half the least length, and
+    # Two screens before a chain is refined: its step must hold along most of the least length, and
     # its wall must be found, on the screen's coarse positions of the step, along half the share
     # a junction needs. On two development tees the junctions found, and the reasons of the
     # chains refused later, are the same without them.

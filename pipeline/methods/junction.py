@@ -43,6 +43,12 @@ from .robust import _close_runs, _longest_inside, _longest_through, _runs, _to_p
 __all__ = ["junction_candidates", "step_extensions"]
 
 LEVEL_SPAN_PX = 16.0
+# A chain's step must hold on the screen (every 4 px, within side_px) along this share of the least
+# length. The later measure counts the line from its first to its last point where the step holds,
+# across breaks, so it can be longer than the screen's count; no junction accepted on the
+# development and judging sets had under 1.1 of the least length on the screen, and every chain
+# under 0.8 that went on was refused later for its length or another reason.
+SCREEN_LENGTH_SHARE = 0.8
 
 
 def _locate(grey, curve, t, plane, fine, side_px, notch_depth, along_window):
@@ -199,16 +205,16 @@ def _screened(grey, chain, args, min_step, smoothing_px, min_len: float, screen_
     """A spline through the chain, and the step's positions read every ``screen_px`` along it where
     the step holds (within ``side_px`` of the line, of the line's sign and height): ``(curve, on_step)``.
 
-    None where it holds along less than half of ``min_len``: the chain cannot become a junction
-    that long (the later measures hold it to within 2 px, and it is not carried on before its
-    length is judged), found at a quarter of the cost of refining it."""
+    None where it holds along less than ``SCREEN_LENGTH_SHARE`` of ``min_len``: the chain cannot
+    become a junction that long (the later measures hold it to within 2 px, and it is not carried
+    on before its length is judged), found at a quarter of the cost of refining it."""
     curve = fit_spline_curve(chain, smoothing_px=smoothing_px)
     t = np.arange(curve.t_range[0], curve.t_range[1], screen_px)
     if len(t) < 8:
         return None
     points, normals, located = _locate(grey, curve, t, *args)
     holds = _holds(located, np.sign(np.nanmedian(located.step)), min_step, args[2])
-    if holds.sum() * screen_px < 0.5 * min_len:
+    if holds.sum() * screen_px < SCREEN_LENGTH_SHARE * min_len:
         return None
     return curve, points[holds] + located.centre[holds, None] * normals[holds]
 
