@@ -56,6 +56,7 @@ from ..stages.gap_edges import locate_gap_edges, smooth_along
 from ..stages.grey import to_grey
 from ..stages.impulse import remove_impulses
 from ..stages.lines import hough_peaks, line_run, oriented_hough
+from ..stages.pieces import continuation
 from ..stages.profile import noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
@@ -317,6 +318,18 @@ class RobustParams(MethodParams):
         between two plates to where they end; a plate's outer edge beside the table, a
         shadow's border or a line on a surface ends where the flank across it does not step
         with the plate's (1: ends not weighed).
+    join_pieces : bool
+        Join accepted bands that continue one another across a break into one seam
+        (:func:`pipeline.stages.pieces.continuation`): a gap's band breaks where rust
+        crosses it, a lit strip takes over one wall or the gap narrows below the blur for a
+        stretch, and each stretch is found as a band of its own. Two bands are one seam's
+        pieces where one starts where the other, carried on along its end tangent, arrives:
+        the chord across the break within ``join_max_turn_deg`` of both ends' tangents, the
+        break no longer than the shorter piece, their widths within ``join_width_ratio``.
+        The joined seam's score is the sum of its pieces'; ``info["pieces"]`` and
+        ``info["bridged_px"]`` say what was joined.
+    join_max_turn_deg, join_width_ratio : float
+        See ``join_pieces``.
     max_seams : int
         Most seams reported; the testbed's workpieces have one joint, and a
         decoy reported beside the seam would be followed as readily.
@@ -455,6 +468,9 @@ class RobustParams(MethodParams):
     min_relative_score: float = 0.7
     min_support: float = 0.3
     unexplained_end_weight: float = 0.5
+    join_pieces: bool = True
+    join_max_turn_deg: float = 15.0
+    join_width_ratio: float = 2.0
     max_seams: int = 1
     hough_fallback: bool = True
     candidate_transform: str = "both"
@@ -500,6 +516,8 @@ class RobustParams(MethodParams):
             (0.0 <= self.hough_min_valid_fraction <= 1.0, "hough_min_valid_fraction must be in [0, 1]"),
             (0.0 <= self.min_likeness <= 1.0, "min_likeness must be in [0, 1]"),
             (0.0 <= self.hole_contrast <= 1.0, "hole_contrast must be in [0, 1]"),
+            (0.0 < self.join_max_turn_deg < 90.0, "join_max_turn_deg must be in (0, 90)"),
+            (self.join_width_ratio >= 1.0, "join_width_ratio must be >= 1"),
             (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
             (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
@@ -1701,6 +1719,75 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end
 
 
+def _polyline_length(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+
+
+def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> list:
+    """Candidates with the bands that continue one another joined into one (``join_pieces``).
+
+    Strongest first, each band takes in every weaker band that continues it at either end
+    (and then those that continue the grown one); junctions are left as they are. A joined
+    seam is refitted through its pieces' points (the break bridged by the spline), its
+    ends are its outer pieces' ends, its score the sum of theirs, and its evidence of
+    length that of its whole length.
+    """
+    p = ctx.p
+    bands = [c for c in candidates if c[3].get("kind") != "junction"]
+    junctions = [c for c in candidates if c[3].get("kind") == "junction"]
+    used = [False] * len(bands)
+    out = []
+    h, w = shape
+    for i, (score, points, width, info) in enumerate(bands):
+        if used[i]:
+            continue
+        used[i] = True
+        ends = list(info.get("at_plate_end", [False, False]))
+        pieces, bridged, grown = 1, 0.0, True
+        while grown:
+            grown = False
+            for j, (other_score, other, other_width, other_info) in enumerate(bands):
+                if used[j]:
+                    continue
+                wa, wb = _median(width), _median(other_width)
+                if max(wa, wb) > p.join_width_ratio * max(min(wa, wb), 1.0):
+                    continue
+                shorter = min(_polyline_length(points), _polyline_length(other))
+                how = continuation(points, other, shorter, p.join_max_turn_deg, max(10.0, 3.0 * max(wa, wb)))
+                if how is None:
+                    continue
+                gap, a_reversed, b_reversed = how
+                other_ends = list(other_info.get("at_plate_end", [False, False]))
+                if a_reversed:
+                    points, width, ends = points[::-1], width[::-1], ends[::-1]
+                if b_reversed:
+                    other, other_width, other_ends = other[::-1], other_width[::-1], other_ends[::-1]
+                points, width = np.vstack([points, other]), np.concatenate([width, other_width])
+                ends = [ends[0], other_ends[1]]
+                score += other_score
+                pieces, bridged, grown, used[j] = pieces + 1, bridged + gap, True, True
+        if pieces > 1:
+            curve = fit_spline_curve(points, smoothing_px=ctx.smoothing_px)
+            joined, _ = curve.sample(p.output_step_px)
+            kept = _longest_inside(joined, (h, w))
+            if kept is not None:
+                joined = joined[kept]
+                nearest = np.argmin(np.linalg.norm(joined[:, None, :] - points[None, :, :], axis=2), axis=1)
+                points, width = joined, width[nearest]
+                info = {**info, "pieces": pieces, "bridged_px": bridged, "at_plate_end": ends,
+                        "length_px": _polyline_length(points), "score": score}
+                margin = 0.5 * _median(width) + p.truncation_margin_px
+                info["truncated"] = ends_at_border(points, (w, h), margin)
+                info["ends_explained"] = sum(bool(c or e) for c, e in zip(info["truncated"], ends))
+                evidence = dict(info.get("evidence", {}))
+                if "length" in evidence:
+                    evidence["length"] = float(min(1.0, info["length_px"] / max(2.0 * ctx.min_len, 1e-6)))
+                info["evidence"] = evidence
+                info["confidence"] = float(np.prod(list(evidence.values()))) if evidence else info.get("confidence")
+        out.append((score, points, width, info))
+    return sorted(out + junctions, key=lambda c: -c[0])
+
+
 def _support(info: dict) -> float:
     """A seam's evidence but the side face's: the product of its ``evidence`` factors less ``not_a_face``.
 
@@ -2024,6 +2111,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         diag["junction_candidates"] = len(found_j) + len(rejected_j)
     timer.lap("refine")
     candidates.sort(key=lambda c: -c[0])
+    if p.join_pieces and len(candidates) > 1:
+        candidates = _join_pieces(candidates, ctx, grey.shape)
     weakest_best = ""
     for score, points, width, info in candidates:
         if len(seams) >= p.max_seams:
