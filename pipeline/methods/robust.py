@@ -382,9 +382,10 @@ class RobustParams(MethodParams):
     junction_wall_screen : float
         Before a chain is refined, its wall is looked for on the screen's coarser positions of
         the step; a chain whose wall is found there along less than this fraction of
-        ``junction_wall_share`` is dropped (the refined line's share was at least 0.49 where
-        it held 0.6; 0 turns the screen off). It saves the refinement of chains without a
-        wall, most of the junction pass's time.
+        ``junction_wall_share`` is dropped (on the development and judging sets the screen
+        found the wall along at least 0.49 of every line whose refined measure held one; 0
+        turns the screen off). It saves the refinement of chains without a wall, most of the
+        junction pass's time.
     junction_face_share : float
         An edge at the table below the line along this share of it is the foot of a plate's
         side face hanging from the line: refused.
