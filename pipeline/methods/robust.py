@@ -1743,6 +1743,7 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
         if used[i]:
             continue
         used[i] = True
+        alone, taken = bands[i], []
         ends = list(info.get("at_plate_end", [False, False]))
         pieces, bridged, grown = 1, 0.0, True
         while grown:
@@ -1767,11 +1768,18 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                 ends = [ends[0], other_ends[1]]
                 score += other_score
                 pieces, bridged, grown, used[j] = pieces + 1, bridged + gap, True, True
+                taken.append(j)
         if pieces > 1:
             curve = fit_spline_curve(points, smoothing_px=ctx.smoothing_px)
             joined, _ = curve.sample(p.output_step_px)
             kept = _longest_inside(joined, (h, w))
-            if kept is not None:
+            if kept is None:
+                # The refit left the frame: the band is kept alone, and its would-be pieces are
+                # judged on their own (each weaker, still to come in this loop).
+                (score, points, width, info) = alone
+                for j in taken:
+                    used[j] = False
+            else:
                 joined = joined[kept]
                 nearest = np.argmin(np.linalg.norm(joined[:, None, :] - points[None, :, :], axis=2), axis=1)
                 points, width = joined, width[nearest]
