@@ -1212,7 +1212,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     a, b = run
     sel = slice(a, b)
     valid = consistent[sel]
-    length = float(np.linalg.norm(np.diff(located.points[sel], axis=0), axis=1).sum())
+    length = _polyline_length(located.points[sel])
     # A faint band only carries a seam on: the length a seam needs is the full-depth band's
     # (a short line on a surface is not made a seam by the faint stretches beside it).
     full_length = length
@@ -1370,7 +1370,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if kept is None:
         return None, {**info, "reason": "the fitted seam lies outside the image"}
     points, t_out = points[kept], t_out[kept]
-    out_length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+    out_length = _polyline_length(points)
     if out_length < min_len:
         return None, {**info, "reason": f"length {out_length:.0f} px < {min_len:.0f} px"}
     width = np.interp(t_out, final.params, _running_median(vw, 9))
@@ -1788,11 +1788,8 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                 margin = 0.5 * _median(width) + p.truncation_margin_px
                 info["truncated"] = ends_at_border(points, (w, h), margin)
                 info["ends_explained"] = sum(bool(c or e) for c, e in zip(info["truncated"], ends))
-                evidence = dict(info.get("evidence", {}))
-                if "length" in evidence:
-                    evidence["length"] = float(min(1.0, info["length_px"] / max(2.0 * ctx.min_len, 1e-6)))
-                info["evidence"] = evidence
-                info["confidence"] = float(np.prod(list(evidence.values()))) if evidence else info.get("confidence")
+                info["evidence"] = _evidence(info, ctx.threshold, ctx.min_len)
+                info["confidence"] = float(np.prod(list(info["evidence"].values())))
         out.append((score, points, width, info))
     return sorted(out + junctions, key=lambda c: -c[0])
 
