@@ -168,7 +168,11 @@ def test_where_every_band_is_a_plates_face_the_junction_is_looked_for(tees_behin
         rgb, camera, plane_z = item_view(out, record)
         bands = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z),
                                 params={"junction_search": False})
-        assert bands.found and bands.seams[0].info["face_likeness"] >= 0.5, record["id"]
+        # The strongest band: reported, or refused for too little evidence (a face's ends are not
+        # a gap's plates' ends either), and ranked as a face either way.
+        refused = [r for r in bands.diagnostics["rejected"] if "too little evidence" in r.get("reason", "")]
+        strongest = bands.seams[0].info if bands.seams else (refused[0] if refused else None)
+        assert strongest is not None and strongest["face_likeness"] >= 0.5, record["id"]
         found = score_item(out, record, "robust")
         assert found["found"] and found["cte_max_mm"] <= 1.0 and found["coverage"] >= 0.95, (record["id"], found)
         seam = pipeline.detect(rgb, method="robust", plane=SeamPlane(camera, plane_z)).seams[0]

@@ -44,11 +44,11 @@ def test_a_band_faded_a_gap_depth_short_reaches_the_plates_end():
     points, width = _band(grey)
     p = RobustParams()
     # The band's own end: a few gap widths on (4 x 3 px + 4 px) finds nothing; the end stays.
-    near, _, at_end = _reach_plate_ends(grey, points, width, 2.0, p)
+    near, _, at_end, _ = _reach_plate_ends(grey, points, width, 2.0, p)
     assert near[:, 0].max() == pytest.approx(points[:, 0].max()) and at_end == [False, False]
     # Out to 60 px (a gap 30 px deep, twice): carried on to the plates' end, past the one-sided
     # streak at column 215 (within the step's 2 px difference of the face).
-    far, _, at_end = _reach_plate_ends(grey, points, width, 2.0, p, min_reach_px=(0.0, 60.0))
+    far, _, at_end, _ = _reach_plate_ends(grey, points, width, 2.0, p, min_reach_px=(0.0, 60.0))
     assert far[:, 0].max() == pytest.approx(PLATES_END - 0.5, abs=2.0)
     assert at_end == [False, True]
     # Straight on along the band's line (it is straight).
@@ -61,12 +61,12 @@ def test_a_step_of_one_flank_alone_is_not_the_plates_end():
     grey = _scene()
     grey[60:118, 214:217] += 60.0
     points, width = _band(grey)
-    far, _, at_end = _reach_plate_ends(grey, points, width, 2.0, RobustParams(), min_reach_px=(0.0, 60.0))
+    far, _, at_end, _ = _reach_plate_ends(grey, points, width, 2.0, RobustParams(), min_reach_px=(0.0, 60.0))
     assert far[:, 0].max() == pytest.approx(PLATES_END - 0.5, abs=2.0) and at_end[1]
     # The same streak across both plates is a step of both: taken for the plates' end (a scratch
     # across the whole joint is not told from it; the seam stops there, never past the plates).
     grey[118:180, 214:217] += 85.0
-    crossed, _, at_end = _reach_plate_ends(grey, points, width, 2.0, RobustParams(), min_reach_px=(0.0, 60.0))
+    crossed, _, at_end, _ = _reach_plate_ends(grey, points, width, 2.0, RobustParams(), min_reach_px=(0.0, 60.0))
     assert crossed[:, 0].max() < 216.0 and at_end[1]
 
 

@@ -318,6 +318,19 @@ class RobustParams(MethodParams):
         between two plates to where they end; a plate's outer edge beside the table, a
         shadow's border or a line on a surface ends where the flank across it does not step
         with the plate's (1: ends not weighed).
+    unseen_end_evidence : float
+        A seam's evidence (its confidence, and the support it needs to be
+        reported, ``min_support``) is multiplied by this for each end in view
+        where the plates' end is not seen: both flanks stepping at one end
+        face, each out of its own texture along the band's last stretch
+        (``end_step_k`` times its robust spread), not only out of the noise.
+        A line drawn on a surface (a marker, a scratch) ends with both flanks
+        going on. Only where the flanks could be one surface, their levels
+        within ``equal_level_asymmetry``: flanks that differ are two surfaces
+        (a tee's wall and its plate, unequal plates) whatever the ends show,
+        and a tee's wall can end over a plate that goes on, in its own shadow,
+        with no step to see. The test misses some true ends (a blurred end),
+        so it weighs and does not refuse (1: ends not weighed).
     join_pieces : bool
         Join accepted bands that continue one another across a break into one seam
         (:func:`pipeline.stages.pieces.continuation`): a gap's band breaks where rust
@@ -469,6 +482,7 @@ class RobustParams(MethodParams):
     min_relative_score: float = 0.7
     min_support: float = 0.3
     unexplained_end_weight: float = 0.5
+    unseen_end_evidence: float = 0.75
     join_pieces: bool = True
     join_max_turn_deg: float = 15.0
     join_width_ratio: float = 2.0
@@ -526,6 +540,7 @@ class RobustParams(MethodParams):
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
              "level_asymmetry_scale and centre_roughness_scale must be > 0"),
             (0.0 < self.unexplained_end_weight <= 1.0, "unexplained_end_weight must be in (0, 1]"),
+            (0.0 < self.unseen_end_evidence <= 1.0, "unseen_end_evidence must be in (0, 1]"),
             (self.blur_reference_px > 0.0, "blur_reference_px must be > 0"),
             (self.straight_edge_scale_px >= 0 and self.straight_edge_width_fraction >= 0,
              "straight_edge_scale_px and straight_edge_width_fraction must be >= 0"),
@@ -1379,8 +1394,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         points, width, trimmed = _trim_past_plate_ends(grey, points, width, ctx.noise, p)
     info["trimmed_px"] = trimmed
     at_plate_end = [False, False]
+    end_seen = [False, False]
     if p.reach_plate_ends:
-        points, width, at_plate_end = _reach_plate_ends(grey, points, width, ctx.noise, p,
+        points, width, at_plate_end, end_seen = _reach_plate_ends(grey, points, width, ctx.noise, p,
                                                         [d * p.end_reach_depths for d in _gap_depth_px(ctx, points)])
     # An end not at the plates' end may be where the band fades while the plates go on.
     carried = [0.0, 0.0]
@@ -1409,8 +1425,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     # the flanks go on unchanged weighs the band down by unexplained_end_weight.
     unexplained = sum(not (cut or ended) for cut, ended in zip(info["truncated"], at_plate_end))
     info["ends_explained"] = 2 - unexplained
+    info["plate_end_seen"] = list(end_seen)
     info["score"] = score = score * p.unexplained_end_weight ** unexplained
-    info["evidence"] = _evidence(info, threshold, min_len)
+    info["evidence"] = _evidence(info, threshold, min_len, _unseen_end_weight(info, p))
     info["confidence"] = float(np.prod(list(info["evidence"].values())))
     return (score, points, width, info), info
 
@@ -1589,6 +1606,29 @@ def _end_arc(points: np.ndarray, end: int, back_px: int = 6):
     return along
 
 
+def _plate_end_seen(s: np.ndarray, steps, textures, reach: float, tolerance: float) -> bool:
+    """Whether a band's end is seen to be where its plates end (:func:`_reach_plate_ends`'s profiles).
+
+    ``s``: the positions past the band's end (px, from its tip); ``steps``: the left and
+    right flanks' steps along it (central differences of their means); ``textures``: each
+    flank's threshold (``end_step_k`` times its step's robust spread over the band's last
+    stretch, at least the noise's). Seen where, from the band's tip (or from just past it)
+    out to ``reach``, both flanks' first steps out of their own texture lie within
+    ``tolerance`` of each other: both plates' end faces. A line drawn on a surface ends with
+    both flanks going on as they were.
+    """
+    for from_s in (-1.0, 1.0):
+        firsts = []
+        for step, texture in zip(steps, textures):
+            hits = np.flatnonzero((s >= from_s) & (s <= reach) & (np.abs(step) > texture))
+            if not len(hits):
+                break
+            firsts.append(float(s[hits[0]]))
+        if len(firsts) == 2 and abs(firsts[0] - firsts[1]) <= tolerance:
+            return True
+    return False
+
+
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams,
                       min_reach_px: tuple[float, float] = (0.0, 0.0)):
     """Carry each end of a seam on, along its end's curvature, to where the plates end.
@@ -1618,8 +1658,9 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     """
     h, w = grey.shape
     at_plate_end = [False, False]
+    end_seen = [False, False]
     if len(points) < 8:
-        return points, width, at_plate_end
+        return points, width, at_plate_end, end_seen
     pieces_p, pieces_w = [points], [width]
     for end in (0, 1):
         idx = 0 if end == 0 else len(points) - 1
@@ -1635,7 +1676,10 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
 
         s = np.arange(-2.0, reach + 1e-9, 1.0)
         if not inside(along(s)[0]).all():
-            continue  # at the border: the seam goes on out of view, or its end is not seen whole
+            # At the border: the seam goes on out of view, or its end is not seen whole (no
+            # evidence either way: counted as seen).
+            end_seen[end] = True
+            continue
         if min_reach_px[end] > reach:
             # Farther, up to the border (the plates' end is looked for in what is seen of them).
             far = np.arange(-2.0, min_reach_px[end] + 1e-9, 1.0)
@@ -1701,6 +1745,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         def one_face(found):
             return len(found) == 2 and abs(found[0] - found[1]) <= tolerance
 
+        end_seen[end] = _plate_end_seen(s, (d_left, d_right), textures, reach, tolerance)
         ends = first_steps(1.0)
         if not one_face(ends):
             # The band may reach the plates' end itself: both flanks step at its tip.
@@ -1717,7 +1762,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         else:
             pieces_p.append(extra)
             pieces_w.append(np.full(len(extra), width[idx]))
-    return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end
+    return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end, end_seen
 
 
 def _polyline_length(points: np.ndarray) -> float:
@@ -1745,6 +1790,7 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
         used[i] = True
         alone, taken = bands[i], []
         ends = list(info.get("at_plate_end", [False, False]))
+        seen = list(info.get("plate_end_seen", [True, True]))
         pieces, bridged, grown = 1, 0.0, True
         while grown:
             grown = False
@@ -1760,12 +1806,14 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                     continue
                 gap, a_reversed, b_reversed = how
                 other_ends = list(other_info.get("at_plate_end", [False, False]))
+                other_seen = list(other_info.get("plate_end_seen", [True, True]))
                 if a_reversed:
-                    points, width, ends = points[::-1], width[::-1], ends[::-1]
+                    points, width, ends, seen = points[::-1], width[::-1], ends[::-1], seen[::-1]
                 if b_reversed:
-                    other, other_width, other_ends = other[::-1], other_width[::-1], other_ends[::-1]
+                    other, other_width = other[::-1], other_width[::-1]
+                    other_ends, other_seen = other_ends[::-1], other_seen[::-1]
                 points, width = np.vstack([points, other]), np.concatenate([width, other_width])
-                ends = [ends[0], other_ends[1]]
+                ends, seen = [ends[0], other_ends[1]], [seen[0], other_seen[1]]
                 score += other_score
                 pieces, bridged, grown, used[j] = pieces + 1, bridged + gap, True, True
                 taken.append(j)
@@ -1783,12 +1831,12 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                 joined = joined[kept]
                 nearest = np.argmin(np.linalg.norm(joined[:, None, :] - points[None, :, :], axis=2), axis=1)
                 points, width = joined, width[nearest]
-                info = {**info, "pieces": pieces, "bridged_px": bridged, "at_plate_end": ends,
+                info = {**info, "pieces": pieces, "bridged_px": bridged, "at_plate_end": ends, "plate_end_seen": seen,
                         "length_px": _polyline_length(points), "score": score}
                 margin = 0.5 * _median(width) + p.truncation_margin_px
                 info["truncated"] = ends_at_border(points, (w, h), margin)
                 info["ends_explained"] = sum(bool(c or e) for c, e in zip(info["truncated"], ends))
-                info["evidence"] = _evidence(info, ctx.threshold, ctx.min_len)
+                info["evidence"] = _evidence(info, ctx.threshold, ctx.min_len, _unseen_end_weight(info, p))
                 info["confidence"] = float(np.prod(list(info["evidence"].values())))
         out.append((score, points, width, info))
     return sorted(out + junctions, key=lambda c: -c[0])
@@ -1804,7 +1852,19 @@ def _support(info: dict) -> float:
     return float(np.prod([v for k, v in info["evidence"].items() if k != "not_a_face"]))
 
 
-def _evidence(info: dict, threshold: float, min_len: float) -> dict:
+def _unseen_end_weight(info: dict, p: RobustParams) -> float:
+    """``unseen_end_evidence`` where the flanks could be one surface (their levels within
+    ``equal_level_asymmetry``), else 1.
+
+    A line drawn on a plate has that plate on both flanks, and only its ends tell it from a
+    gap between two plates of one finish. Flanks that differ are two surfaces (a tee's wall
+    and its plate, unequal plates) whatever the ends show: a tee's wall can end over a plate
+    that goes on, in its own shadow, with no step the end test sees.
+    """
+    return p.unseen_end_evidence if info["level_asymmetry"] <= p.equal_level_asymmetry else 1.0
+
+
+def _evidence(info: dict, threshold: float, min_len: float, unseen_end: float = 1.0) -> dict:
     """The factors (each 0..1) whose product is a seam's confidence.
 
     ``likeness``: cut edges on both sides and a floor far darker than the
@@ -1815,16 +1875,22 @@ def _evidence(info: dict, threshold: float, min_len: float) -> dict:
     ``length``: up to twice the shortest seam reported, a shorter one is
     more easily a stray line; ``not_a_face``: ``1 -`` how well, with a
     camera, the band's width matches a plate's side face (1 without one).
-    Unexplained ends (``unexplained_end_weight``) rank a band down but are not part of its
-    confidence: the plate-end test misses some true ends, and with them in, the confidence
-    of the development scenes' seams fell below their measured success.
+    ``ends``: ``unseen_end`` for each end in view where the plates' end is not
+    seen (both flanks stepping out of their own texture at one end face,
+    :func:`_reach_plate_ends`; an end cut by the frame, or too near it to tell,
+    counts as seen). The looser end test that carries a seam on to its plates'
+    end and ranks it (``unexplained_end_weight``) takes a step out of the noise
+    alone; on a textured plate such a step is there by chance at most ends, a
+    marker's too, so it is no evidence.
     """
+    seen = [bool(c or e) for c, e in zip(info.get("truncated", (True, True)), info.get("plate_end_seen", (True, True)))]
     return {
         "likeness": float(info["likeness"]),
         "not_a_face": float(1.0 - info.get("face_likeness", 0.0)),
         "contrast": float(1.0 - np.exp(-0.5 * (info["depth_median"] / max(threshold, 1e-6)) ** 2)),
         "continuity": float(np.sqrt(info["valid_fraction"])),
         "length": float(min(1.0, info["length_px"] / max(2.0 * min_len, 1e-6))),
+        "ends": float(unseen_end ** (2 - sum(seen))),
     }
 
 
@@ -2147,6 +2213,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             truncated = truncated[::-1]  # start_first reverses the seam
             if "at_plate_end" in info:  # a band's (a junction has none)
                 info["at_plate_end"] = list(info["at_plate_end"])[::-1]
+                info["plate_end_seen"] = list(info["plate_end_seen"])[::-1]
         points, width = (points + 0.5) * fine - 0.5, width * fine
         points, width = start_first(points, width)
         info["truncated"] = tuple(truncated)
