@@ -321,9 +321,10 @@ class RobustParams(MethodParams):
     unseen_end_evidence : float
         A seam's evidence (its confidence, and the support it needs to be
         reported, ``min_support``) is multiplied by this for each end in view
-        where the plates' end is not seen: both flanks stepping at one end
-        face, each out of its own texture along the band's last stretch
-        (``end_step_k`` times its robust spread), not only out of the noise.
+        where the plates' end is not seen: both flanks stepping within
+        ``end_reach_widths`` gap widths of the band's tip, each out of its own
+        texture along the band's last stretch (``end_step_k`` times its
+        robust spread), not only out of the noise.
         A line drawn on a surface (a marker, a scratch) ends with both flanks
         going on. Only where the flanks could be one surface, their levels
         within ``equal_level_asymmetry``: flanks that differ are two surfaces
@@ -1606,27 +1607,20 @@ def _end_arc(points: np.ndarray, end: int, back_px: int = 6):
     return along
 
 
-def _plate_end_seen(s: np.ndarray, steps, textures, reach: float, tolerance: float) -> bool:
+def _plate_end_seen(s: np.ndarray, steps, textures, reach: float) -> bool:
     """Whether a band's end is seen to be where its plates end (:func:`_reach_plate_ends`'s profiles).
 
     ``s``: the positions past the band's end (px, from its tip); ``steps``: the left and
     right flanks' steps along it (central differences of their means); ``textures``: each
     flank's threshold (``end_step_k`` times its step's robust spread over the band's last
-    stretch, at least the noise's). Seen where, from the band's tip (or from just past it)
-    out to ``reach``, both flanks' first steps out of their own texture lie within
-    ``tolerance`` of each other: both plates' end faces. A line drawn on a surface ends with
-    both flanks going on as they were.
+    stretch, at least the noise's). Seen where both flanks step out of their own texture
+    between the band's tip and ``reach``: both plates end there. Not necessarily at one
+    place: an end face seen obliquely crosses the two flanks' strips apart, and two plates
+    need not end together. A line drawn on a surface ends with both flanks going on as
+    they were.
     """
-    for from_s in (-1.0, 1.0):
-        firsts = []
-        for step, texture in zip(steps, textures):
-            hits = np.flatnonzero((s >= from_s) & (s <= reach) & (np.abs(step) > texture))
-            if not len(hits):
-                break
-            firsts.append(float(s[hits[0]]))
-        if len(firsts) == 2 and abs(firsts[0] - firsts[1]) <= tolerance:
-            return True
-    return False
+    near = (s >= -1.0) & (s <= reach)
+    return all(bool((near & (np.abs(step) > texture)).any()) for step, texture in zip(steps, textures))
 
 
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams,
@@ -1745,7 +1739,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         def one_face(found):
             return len(found) == 2 and abs(found[0] - found[1]) <= tolerance
 
-        end_seen[end] = _plate_end_seen(s, (d_left, d_right), textures, reach, tolerance)
+        end_seen[end] = _plate_end_seen(s, (d_left, d_right), textures, reach)
         ends = first_steps(1.0)
         if not one_face(ends):
             # The band may reach the plates' end itself: both flanks step at its tip.
