@@ -47,6 +47,8 @@ def test_the_band_between_plate_ends_outranks_a_deeper_line_ending_on_the_plate(
     assert det.seams[0].info["ends_explained"] == 2
     # With the ends not weighed, the deeper stroke scores higher (depth x length) and wins:
     # the ends are what ranks the gap first.
-    unweighed = pipeline.detect(rgb, method="robust", params=RobustParams(unexplained_end_weight=1.0))
+    # (The stroke's evidence is not weighed by its unseen ends either: the rank is checked here.)
+    unweighed = pipeline.detect(rgb, method="robust", params=RobustParams(unexplained_end_weight=1.0,
+                                                                          unseen_end_evidence=1.0))
     assert abs(_column(unweighed) - STROKE_X) < 1.0
     assert unweighed.seams[0].info["ends_explained"] == 0

@@ -14,10 +14,12 @@ import cv2
 import pytest
 
 import pipeline
+from pipeline.methods.robust import RobustParams
 
 WIDTH, HEIGHT = 640, 480
 ROW = 240  # the gap's (or line's) row
 GAP_HALF = 2.0  # a 4 px gap: several times the blur, well above the noise
+UNSEEN = RobustParams().unseen_end_evidence  # what each unseen end leaves of the evidence
 
 
 def _textured(levels: np.ndarray, seed: int) -> np.ndarray:
@@ -72,6 +74,7 @@ def test_a_gap_between_two_plates_is_seen_to_end_where_they_end():
 
 
 def test_a_line_drawn_on_a_plate_is_weighed_down_at_both_ends():
+    assert UNSEEN < 1.0  # ends are weighed by default
     rgb = _scene("marker")
     det = pipeline.detect(rgb, method="robust")
     weighed = pipeline.detect(rgb, method="robust", params={"unseen_end_evidence": 1.0})
@@ -81,23 +84,28 @@ def test_a_line_drawn_on_a_plate_is_weighed_down_at_both_ends():
     assert line.info["plate_end_seen"] == [False, False]
     assert line.info["evidence"]["ends"] == 1.0
     if det.found:
-        assert det.seams[0].info["evidence"]["ends"] == pytest.approx(0.75 ** 2)
-        assert det.seams[0].confidence == pytest.approx(0.75 ** 2 * line.confidence, rel=1e-6)
+        assert det.seams[0].info["evidence"]["ends"] == pytest.approx(UNSEEN ** 2)
+        assert det.seams[0].confidence == pytest.approx(UNSEEN ** 2 * line.confidence, rel=1e-6)
     else:
         # The same line's evidence, weighed down, fell below what a seam needs.
-        assert "too little evidence" in det.reason and "ends 0.56" in det.reason
+        assert "too little evidence" in det.reason and f"ends {UNSEEN ** 2:.2f}" in det.reason
 
 
 def test_flanks_of_two_surfaces_are_not_weighed_by_their_ends():
     rgb = _scene("unequal")
-    seam = _seam(rgb)
-    # Neither end is seen (both plates go on), but the flanks differ by a quarter: two surfaces.
-    assert seam.info["level_asymmetry"] > 0.1
-    assert seam.info["plate_end_seen"] == [False, False]
-    assert seam.info["evidence"]["ends"] == 1.0
+    # The band alone (the step between the plates not followed on past it): neither of its ends
+    # is seen (both plates go on), but the flanks differ by a quarter: two surfaces.
+    band = _seam(rgb, follow_plate_step=False)
+    assert band.info["level_asymmetry"] > 0.1
+    assert band.info["plate_end_seen"] == [False, False]
+    assert band.info["evidence"]["ends"] == 1.0
     # Held to be one surface up to that difference, the same ends weigh it down: the test can fail.
-    alike = pipeline.detect(rgb, method="robust", params={"equal_level_asymmetry": 0.5})
+    alike = pipeline.detect(rgb, method="robust", params={"follow_plate_step": False, "equal_level_asymmetry": 0.5})
     if alike.found:
-        assert alike.seams[0].info["evidence"]["ends"] == pytest.approx(0.75 ** 2)
+        assert alike.seams[0].info["evidence"]["ends"] == pytest.approx(UNSEEN ** 2)
     else:
-        assert "ends 0.56" in alike.reason
+        assert f"ends {UNSEEN ** 2:.2f}" in alike.reason
+    # Followed on along the step between the plates, the seam reaches where both plates end: seen.
+    seam = _seam(rgb)
+    assert min(seam.info["carried_on_step_px"]) > 50
+    assert seam.info["plate_end_seen"] == [True, True]

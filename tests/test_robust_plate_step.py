@@ -33,8 +33,8 @@ def _scene(upper, lower, table, gap=(110, 210), seed=0):
     return np.dstack([grey, grey, grey])
 
 
-def _seam(rgb, follow):
-    detection = pipeline.detect(rgb, method="robust", params={"follow_plate_step": follow})
+def _seam(rgb, follow, **params):
+    detection = pipeline.detect(rgb, method="robust", params={"follow_plate_step": follow, **params})
     assert detection.found, detection.reason
     return detection.seams[0]
 
@@ -60,7 +60,11 @@ def test_a_faded_band_is_carried_on_to_the_plates_end(table):
 
 def test_plates_alike_are_not_carried_on():
     rgb = _scene(110.0, 110.0, 150.0)
-    band, seam = _seam(rgb, follow=False), _seam(rgb, follow=True)
+    # A band that ends in view at both ends with one level on both flanks, as a line drawn on a
+    # plate does, is weighed down by those ends (tests/test_robust_plate_end_seen.py); here it is
+    # the carrying that is checked, the ends not weighed.
+    ends_off = {"unseen_end_evidence": 1.0}
+    band, seam = _seam(rgb, follow=False, **ends_off), _seam(rgb, follow=True, **ends_off)
     assert seam.info["carried_on_step_px"] == [0.0, 0.0]
     assert np.array_equal(seam.points_px, band.points_px)
 
@@ -76,7 +80,9 @@ def test_a_closed_gap_between_unequal_plates_is_welded_to_its_ends(unequal_butts
 
     out, records = unequal_butts
     for record in records:
-        band = score_item(out, record, "robust", {"follow_plate_step": False})
+        # The band alone, its ends not weighed: it ends in view where the plates go on, and these
+        # plates' levels are within equal_level_asymmetry (tests/test_robust_plate_end_seen.py).
+        band = score_item(out, record, "robust", {"follow_plate_step": False, "unseen_end_evidence": 1.0})
         carried = score_item(out, record, "robust")
         assert band["found"] and band["coverage"] < 0.9, (record["id"], band)
         assert carried["found"] and carried["coverage"] >= 0.95 and carried["cte_max_mm"] <= 1.0, (record["id"], carried)

@@ -324,7 +324,9 @@ class RobustParams(MethodParams):
         where the plates' end is not seen: both flanks stepping within
         ``end_reach_widths`` gap widths of the band's tip, each out of its own
         texture along the band's last stretch (``end_step_k`` times its
-        robust spread), not only out of the noise.
+        robust spread), not only out of the noise, or, carried on along the
+        step between the plates (``follow_plate_step``), both plates' levels
+        stepping where it stops.
         A line drawn on a surface (a marker, a scratch) ends with both flanks
         going on. Only where the flanks could be one surface, their levels
         within ``equal_level_asymmetry``: flanks that differ are two surfaces
@@ -483,7 +485,7 @@ class RobustParams(MethodParams):
     min_relative_score: float = 0.7
     min_support: float = 0.3
     unexplained_end_weight: float = 0.5
-    unseen_end_evidence: float = 0.75
+    unseen_end_evidence: float = 0.6
     join_pieces: bool = True
     join_max_turn_deg: float = 15.0
     join_width_ratio: float = 2.0
@@ -1404,6 +1406,9 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     if p.follow_plate_step and not all(at_plate_end):
         points, width, carried, at_plate_end = _carry_on_plate_step(ctx, final, points, width, width_med,
                                                                     at_plate_end)
+        # Carried on to where both plates' levels step (each out of its own spread along the band):
+        # the plates' end, seen.
+        end_seen = [seen or (length > 0 and ended) for seen, length, ended in zip(end_seen, carried, at_plate_end)]
     info["carried_on_step_px"] = carried
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
