@@ -15,6 +15,7 @@ import pytest
 
 import pipeline
 from pipeline.methods.robust import RobustParams
+from dev_scenes import dev_scenes_fixture
 
 WIDTH, HEIGHT = 640, 480
 ROW = 240  # the gap's (or line's) row
@@ -109,3 +110,25 @@ def test_flanks_of_two_surfaces_are_not_weighed_by_their_ends():
     seam = _seam(rgb)
     assert min(seam.info["carried_on_step_px"]) > 50
     assert seam.info["plate_end_seen"] == [True, True]
+
+
+upsampled_butt = dev_scenes_fixture("p0000-s71000")
+
+
+def test_a_plate_end_is_seen_in_a_frame_of_twice_the_pixels(upsampled_butt):
+    # A development butt of one finish (its flanks within equal_level_asymmetry), both ends in
+    # view where the plates end, upsampled 2x with noise added as a photograph's: its end faces
+    # are blurred over twice the pixels, so their steps are read over a baseline and strips as
+    # much wider (the image's measured blur). With a 2 px baseline and 12 px strips one end's
+    # step sank into its texture there, and the seam was refused.
+    from bogie_sim.learned.score import item_view
+
+    out, records = upsampled_butt
+    rgb, _, _ = item_view(out, records[0])
+    big = cv2.resize(rgb, None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)
+    big = np.clip(big + np.random.default_rng(0).normal(0.0, 3.0, big.shape), 0, 255).astype(np.uint8)
+    for image in (rgb, big):
+        det = pipeline.detect(image, method="robust")
+        assert det.found, det.reason
+        assert det.seams[0].info["plate_end_seen"] == [True, True]
+        assert det.seams[0].info["evidence"]["ends"] == 1.0

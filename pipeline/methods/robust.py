@@ -324,7 +324,10 @@ class RobustParams(MethodParams):
         where the plates' end is not seen: both flanks stepping within
         ``end_reach_widths`` gap widths of the band's tip, each out of its own
         texture along the band's last stretch (``end_step_k`` times its
-        robust spread), not only out of the noise, or, carried on along the
+        robust spread), not only out of the noise (each step over a
+        baseline, and each flank over a strip, as many times wider as the
+        image's blur is than a sharp render's, ``blur_scaled_tolerances``'s
+        scale), or, carried on along the
         step between the plates (``follow_plate_step``), both plates' levels
         stepping where it stops.
         A line drawn on a surface (a marker, a scratch) ends with both flanks
@@ -1400,7 +1403,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     end_seen = [False, False]
     if p.reach_plate_ends:
         points, width, at_plate_end, end_seen = _reach_plate_ends(grey, points, width, ctx.noise, p,
-                                                        [d * p.end_reach_depths for d in _gap_depth_px(ctx, points)])
+                                                                  [d * p.end_reach_depths for d in _gap_depth_px(ctx, points)],
+                                                                  ctx.px_scale)
     # An end not at the plates' end may be where the band fades while the plates go on.
     carried = [0.0, 0.0]
     if p.follow_plate_step and not all(at_plate_end):
@@ -1629,7 +1633,7 @@ def _plate_end_seen(s: np.ndarray, steps, textures, reach: float) -> bool:
 
 
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams,
-                      min_reach_px: tuple[float, float] = (0.0, 0.0)):
+                      min_reach_px: tuple[float, float] = (0.0, 0.0), blur_scale: float = 1.0):
     """Carry each end of a seam on, along its end's curvature, to where the plates end.
 
     Near its open end a gap is lit through the opening (and its shape ends
@@ -1710,6 +1714,23 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
                     if behind.sum() > 5 else noise_floor for d in d_all]
         d_left, d_right = (d[len(back):] for d in d_all)
         tolerance = 2.0 * half + 2.0
+        # Whether the plates' end is seen: the same steps and texture, over a baseline as wide as
+        # the image's blur (blur_scale times 2 px): an end face blurred over more pixels (a frame
+        # upsampled, defocused) steps by less per 2 px than its texture does.
+        # The flanks' strips are as much wider, to average as much of each plate's surface.
+        k = max(1, int(round(blur_scale)))
+        seen_flanks = (left, right)
+        if k > 1:
+            offsets_k, profiles_k = normal_profiles(grey, centres, normals, near + k * p.flank_span_px, 1.0)
+            seen_flanks = (profiles_k[:, (offsets_k <= -near)].mean(axis=1), profiles_k[:, (offsets_k >= near)].mean(axis=1))
+        wide = []
+        for flank in seen_flanks:
+            d = np.zeros_like(flank)
+            d[k:-k] = flank[2 * k:] - flank[:-2 * k]
+            wide.append(d)
+        wide_floor = noise_floor / np.sqrt(k)
+        wide_textures = [max(wide_floor, p.end_step_k * 1.4826 * _median(np.abs(d[behind][k:] - _median(d[behind][k:]))))
+                         if behind.sum() > 5 + k else wide_floor for d in wide]
 
         def first_steps(from_s):
             # Within a few gap widths of the band's end (its light through the opening says the
@@ -1744,7 +1765,7 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         def one_face(found):
             return len(found) == 2 and abs(found[0] - found[1]) <= tolerance
 
-        end_seen[end] = _plate_end_seen(s, (d_left, d_right), textures, reach)
+        end_seen[end] = _plate_end_seen(s, [d[len(back):] for d in wide], wide_textures, reach)
         ends = first_steps(1.0)
         if not one_face(ends):
             # The band may reach the plates' end itself: both flanks step at its tip.
