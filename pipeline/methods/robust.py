@@ -324,13 +324,12 @@ class RobustParams(MethodParams):
         where the plates' end is not seen: both flanks stepping within
         ``end_reach_widths`` gap widths of the band's tip, each out of its own
         texture along the band's last stretch (``end_step_k`` times its
-        robust spread), not only out of the noise (each step over a
-        baseline, and each flank over a strip, as many times wider as the
-        image's blur is than a sharp render's, ``blur_scaled_tolerances``'s
-        scale), or, carried on along the
-        step between the plates (``follow_plate_step``), both plates' levels
-        stepping where it stops.
-        A line drawn on a surface (a marker, a scratch) ends with both flanks
+        robust spread), not only out of the noise (each step over a baseline,
+        and each flank over a strip, as many times wider as the image's blur
+        is than a sharp render's: ``blur_scaled_tolerances``'s scale); or,
+        carried on along the step between the plates (``follow_plate_step``),
+        both plates' levels stepping where it stops. A line drawn on a
+        surface (a marker, a scratch) ends with both flanks
         going on. Only where the flanks could be one surface, their levels
         within ``equal_level_asymmetry``: flanks that differ are two surfaces
         (a tee's wall and its plate, unequal plates) whatever the ends show,
@@ -1896,8 +1895,8 @@ def _evidence(info: dict, threshold: float, min_len: float, unseen_end: float = 
     more easily a stray line; ``not_a_face``: ``1 -`` how well, with a
     camera, the band's width matches a plate's side face (1 without one).
     ``ends``: ``unseen_end`` for each end in view where the plates' end is not
-    seen (both flanks stepping out of their own texture at one end face,
-    :func:`_reach_plate_ends`; an end cut by the frame, or too near it to tell,
+    seen (both flanks stepping out of their own texture near the band's tip,
+    :func:`_plate_end_seen`; an end cut by the frame, or too near it to tell,
     counts as seen). The looser end test that carries a seam on to its plates'
     end and ranks it (``unexplained_end_weight``) takes a step out of the noise
     alone; on a textured plate such a step is there by chance at most ends, a
@@ -2231,9 +2230,9 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         truncated = info["truncated"]
         if (points[-1, 0], points[-1, 1]) < (points[0, 0], points[0, 1]):
             truncated = truncated[::-1]  # start_first reverses the seam
-            if "at_plate_end" in info:  # a band's (a junction has none)
-                info["at_plate_end"] = list(info["at_plate_end"])[::-1]
-                info["plate_end_seen"] = list(info["plate_end_seen"])[::-1]
+            for key in ("at_plate_end", "plate_end_seen"):  # a band's (a junction has neither)
+                if key in info:
+                    info[key] = list(info[key])[::-1]
         points, width = (points + 0.5) * fine - 0.5, width * fine
         points, width = start_first(points, width)
         info["truncated"] = tuple(truncated)
