@@ -1411,7 +1411,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                                                                     at_plate_end)
         # Carried on to where both plates' levels step (each out of its own spread along the band):
         # the plates' end, seen.
-        end_seen = [seen or (length > 0 and ended) for seen, length, ended in zip(end_seen, carried, at_plate_end)]
+        end_seen = [seen or (carried_px > 0 and ended) for seen, carried_px, ended in zip(end_seen, carried, at_plate_end)]
     info["carried_on_step_px"] = carried
     # A band as wide as a plate's side face would be is ranked below one that is not (its width
     # matches by chance on a narrow gap: ranked, not refused, where the width is the blur's).
@@ -1530,7 +1530,7 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     reach = near + p.flank_span_px
     inside = ((points[:, 0] >= reach) & (points[:, 0] <= w - 1 - reach) & (points[:, 1] >= reach)
               & (points[:, 1] <= h - 1 - reach))
-    levels = [profiles[:, offsets <= -near].mean(axis=1), profiles[:, offsets >= near].mean(axis=1)]
+    levels = list(_flank_means(offsets, profiles, near))
     middle = slice(n // 4, n - n // 4)
     scales = []
     for level in levels:
@@ -1631,6 +1631,30 @@ def _plate_end_seen(s: np.ndarray, steps, textures, reach: float) -> bool:
     return all(bool((near & (np.abs(step) > texture)).any()) for step, texture in zip(steps, textures))
 
 
+def _flank_means(offsets: np.ndarray, profiles: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each profile's mean over its left (offsets <= -near) and right (>= near) samples."""
+    return profiles[:, offsets <= -near].mean(axis=1), profiles[:, offsets >= near].mean(axis=1)
+
+
+def _flank_steps(flanks, k: int, behind: np.ndarray, floor: float, min_behind: int, step_k: float):
+    """Each flank's step along the tangent over ``2 k`` samples, and its threshold.
+
+    The threshold is ``step_k`` times the step's robust spread over the samples ``behind``
+    (the band's last stretch, where both flanks are plate; the first ``k`` left out, where the
+    difference is not defined), at least ``floor``; ``floor`` alone where no more than
+    ``min_behind`` samples are behind. Returns ``(steps, thresholds)``, one of each per flank.
+    """
+    steps, thresholds = [], []
+    for flank in flanks:
+        d = np.zeros_like(flank)
+        d[k:-k] = flank[2 * k:] - flank[:-2 * k]
+        steps.append(d)
+        tail = d[behind][k:]
+        thresholds.append(max(floor, step_k * 1.4826 * _median(np.abs(tail - _median(tail))))
+                          if behind.sum() > min_behind else floor)
+    return steps, thresholds
+
+
 def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float, p: RobustParams,
                       min_reach_px: tuple[float, float] = (0.0, 0.0), blur_scale: float = 1.0):
     """Carry each end of a seam on, along its end's curvature, to where the plates end.
@@ -1693,24 +1717,15 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         s_all = np.concatenate([back, s])
         centres, normals = along(s_all)
         near = half + 2.0
-        offsets, profiles = normal_profiles(grey, centres, normals, near + p.flank_span_px, 1.0)
-        left = profiles[:, (offsets <= -near)].mean(axis=1)
-        right = profiles[:, (offsets >= near)].mean(axis=1)
+        left, right = _flank_means(*normal_profiles(grey, centres, normals, near + p.flank_span_px, 1.0), near)
         # The step of each flank along the tangent (central difference over 2 px: the end face is
-        # as sharp as the gap's edges).
-        d_all = []
-        for flank in (left, right):
-            d = np.zeros_like(flank)
-            d[1:-1] = flank[2:] - flank[:-2]
-            d_all.append(d)
-        # Flank means average about flank_span px across: their noise is that much lower. A
-        # flank's texture (grain, rust, scratches crossing it) varies more along it than the
-        # noise: a step must stand out of that too (its robust spread over the band's last
-        # stretch, end_step_k times), each flank against its own.
+        # as sharp as the gap's edges). Flank means average about flank_span px across: their
+        # noise is that much lower. A flank's texture (grain, rust, scratches crossing it) varies
+        # more along it than the noise: a step must stand out of that too (its robust spread over
+        # the band's last stretch, end_step_k times), each flank against its own.
         noise_floor = max(p.end_step_k * noise * np.sqrt(2.0 / max(p.flank_span_px, 1.0)), 1e-6)
         behind = s_all < s[0] - 1.0
-        textures = [max(noise_floor, p.end_step_k * 1.4826 * _median(np.abs(d[behind][1:] - _median(d[behind][1:]))))
-                    if behind.sum() > 5 else noise_floor for d in d_all]
+        d_all, textures = _flank_steps((left, right), 1, behind, noise_floor, 5, p.end_step_k)
         d_left, d_right = (d[len(back):] for d in d_all)
         tolerance = 2.0 * half + 2.0
         # Whether the plates' end is seen: the same steps and texture, over a baseline as wide as
@@ -1718,18 +1733,9 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         # upsampled, defocused) steps by less per 2 px than its texture does.
         # The flanks' strips are as much wider, to average as much of each plate's surface.
         k = max(1, int(round(blur_scale)))
-        seen_flanks = (left, right)
-        if k > 1:
-            offsets_k, profiles_k = normal_profiles(grey, centres, normals, near + k * p.flank_span_px, 1.0)
-            seen_flanks = (profiles_k[:, (offsets_k <= -near)].mean(axis=1), profiles_k[:, (offsets_k >= near)].mean(axis=1))
-        wide = []
-        for flank in seen_flanks:
-            d = np.zeros_like(flank)
-            d[k:-k] = flank[2 * k:] - flank[:-2 * k]
-            wide.append(d)
-        wide_floor = noise_floor / np.sqrt(k)
-        wide_textures = [max(wide_floor, p.end_step_k * 1.4826 * _median(np.abs(d[behind][k:] - _median(d[behind][k:]))))
-                         if behind.sum() > 5 + k else wide_floor for d in wide]
+        seen_flanks = (left, right) if k == 1 else _flank_means(
+            *normal_profiles(grey, centres, normals, near + k * p.flank_span_px, 1.0), near)
+        wide, wide_textures = _flank_steps(seen_flanks, k, behind, noise_floor / np.sqrt(k), 5 + k, p.end_step_k)
 
         def first_steps(from_s):
             # Within a few gap widths of the band's end (its light through the opening says the
