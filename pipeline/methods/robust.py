@@ -1631,6 +1631,53 @@ def _plate_end_seen(s: np.ndarray, steps, textures, reach: float) -> bool:
     return all(bool((near & (np.abs(step) > texture)).any()) for step, texture in zip(steps, textures))
 
 
+def _end_edge_crossing(offsets: np.ndarray, profiles: np.ndarray, s: np.ndarray, found, near: float, span: float,
+                       floor: float, blur_scale: float = 1.0) -> float | None:
+    """Where one straight end edge across both plates crosses the seam's centre line (px along ``s``), or None.
+
+    A plates' end face seen obliquely crosses the flanks' strips at different places along
+    the seam: where the strip lies farther from the centre line, the farther along (or the
+    nearer) in proportion. Each flank's strip is split into its inner and outer halves and
+    each half's step (its steepest central difference, above ``floor`` times sqrt 2: half the
+    samples) is looked for within half a strip's width of that flank's step (``found``); the
+    four positions against their halves' mean offsets from the centre line are fitted by a
+    line. One straight edge fits it to within the steps' own location (1.5 px at 1 px
+    sampling, times ``blur_scale``: a blurred step's steepest point wanders as much more), and
+    each flank's own two halves step apart the way the line runs: its crossing at offset 0 is
+    the end, between the two flanks' steps. Two plates that end apart, each square to the
+    seam, do not fit one line, and a flank's texture step does not either: None then.
+    """
+    if len(found) != 2:
+        return None
+    mid = near + 0.5 * span
+    halves = [(-mid, -near), (-near - span, -mid), (near, mid), (mid, near + span)]
+    xs, ys = [], []
+    for k, (a, b) in enumerate(halves):
+        take = (offsets >= a - 1e-9) & (offsets <= b + 1e-9)
+        if not take.any():
+            return None
+        level = profiles[:, take].mean(axis=1)
+        d = np.zeros_like(level)
+        d[1:-1] = level[2:] - level[:-2]
+        strength = np.where(np.abs(s - found[0 if k < 2 else 1]) <= 0.5 * span, np.abs(d), 0.0)
+        j = int(np.argmax(strength))
+        if strength[j] <= floor * np.sqrt(2.0):
+            return None
+        xs.append(float(offsets[take].mean()))
+        ys.append(float(s[j]))
+    x, y = np.array(xs), np.array(ys)
+    slope, intercept = np.polyfit(x, y, 1)
+    # Each flank's own halves step apart the way the line runs too (two ends apart, each square to the
+    # seam, step at one place across each strip).
+    own = ((y[1] - y[0]) / (x[1] - x[0]), (y[3] - y[2]) / (x[3] - x[2]))
+    if float(np.max(np.abs(y - (slope * x + intercept)))) > 1.5 * blur_scale or min(o * slope for o in own) <= 0.0:
+        return None
+    # A line through both flanks' strips (at like distances either side) crosses the centre between them.
+    if not min(found) - 1.0 <= intercept <= max(found) + 1.0:
+        return None
+    return float(intercept)
+
+
 def _flank_means(offsets: np.ndarray, profiles: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray]:
     """Each profile's mean over its left (offsets <= -near) and right (>= near) samples."""
     return profiles[:, offsets <= -near].mean(axis=1), profiles[:, offsets >= near].mean(axis=1)
@@ -1672,8 +1719,12 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     with a camera ``end_reach_depths`` gap depths) is farther, out to it:
     the first place where both flanks step, each out of its own texture
     (``end_step_k`` times its step's robust spread along the band's last
-    stretch): one flank's step alone is its texture. An end at the image
-    border is left alone; a reach past the border is cut at it.
+    stretch): one flank's step alone is its texture. An end face seen
+    obliquely crosses the two flanks' strips apart, farther than a face's
+    width: where the steps of the strips' inner and outer halves lie on one
+    line (:func:`_end_edge_crossing`), the seam is carried on to where that
+    line crosses its centre. An end at the image border is left alone; a
+    reach past the border is cut at it.
 
     Returns
     -------
@@ -1717,7 +1768,8 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
         s_all = np.concatenate([back, s])
         centres, normals = along(s_all)
         near = half + 2.0
-        left, right = _flank_means(*normal_profiles(grey, centres, normals, near + p.flank_span_px, 1.0), near)
+        offsets, profiles = normal_profiles(grey, centres, normals, near + p.flank_span_px, 1.0)
+        left, right = _flank_means(offsets, profiles, near)
         # The step of each flank along the tangent (central difference over 2 px: the end face is
         # as sharp as the gap's edges). Flank means average about flank_span px across: their
         # noise is that much lower. A flank's texture (grain, rust, scratches crossing it) varies
@@ -1771,14 +1823,24 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
             return len(found) == 2 and abs(found[0] - found[1]) <= tolerance
 
         end_seen[end] = _plate_end_seen(s, [d[len(back):] for d in wide], wide_textures, reach)
+        ahead = profiles[len(back):]
+
+        def crossing_of(found):
+            return _end_edge_crossing(offsets, ahead, s, found, near, p.flank_span_px, noise_floor, blur_scale)
+
         ends = first_steps(1.0)
-        if not one_face(ends):
+        # The end face seen obliquely: the two flanks' strips cross it apart (each strip's inner and
+        # outer halves farther apart still, all on one line).
+        crossing = None if one_face(ends) else crossing_of(ends)
+        if not one_face(ends) and crossing is None:
             # The band may reach the plates' end itself: both flanks step at its tip.
             at_plate_end[end] = one_face(first_steps(-1.0))
             continue
         at_plate_end[end] = True
-        # Never past either plate's end: a torch run off the plates is worse than a short weld.
-        reach_to = min(ends)
+        # Never past either plate's end: a torch run off the plates is worse than a short weld. Where
+        # the end face is one straight edge across both plates, the seam's centre line meets it
+        # where that edge crosses the centre line.
+        reach_to = min(crossing, float(s[-1])) if crossing is not None else min(ends)
         steps = np.arange(1.0, reach_to + 1e-9, 1.0)
         extra = along(steps)[0]
         if end == 0:
