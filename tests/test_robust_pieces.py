@@ -60,3 +60,32 @@ def test_a_band_that_turns_away_or_lies_beside_is_not_a_piece():
     assert continuation(a, ahead, 50.0, 15.0, 20.0) is None  # a break longer than allowed
     out_start, out_end = end_tangents(a, 20.0)
     assert out_start == pytest.approx([-1.0, 0.0]) and out_end == pytest.approx([1.0, 0.0])
+
+
+def test_a_band_along_another_is_joined_to_it_with_its_own_band_kept():
+    from pipeline.methods.robust import _lies_along
+
+    t = np.arange(0.0, 201.0)
+    a = np.column_stack([t, np.zeros_like(t)])
+    wa = np.full(len(a), 3.0)
+    # b carried on along the step through a's stretch, 0.8 px off a's line, from -50 to 250.
+    tb = np.arange(-50.0, 251.0)
+    b = np.column_stack([tb, np.full_like(tb, 0.8)])
+    points, width, first, last, added = _lies_along(a, wa, b, np.full(len(b), 3.0))
+    # a's own points where both were located, b's beyond them, in order along the line.
+    assert np.all(np.diff(points[:, 0]) > 0)
+    inside = (points[:, 0] >= 0) & (points[:, 0] <= 200)
+    assert np.all(points[inside, 1] == 0.0) and np.all(points[~inside, 1] == 0.8)
+    # The union's ends are b's; about a third of b's points add to a: its 100 of 301 beyond a's
+    # ends, less the 2 at each end within the tolerance of a's last point (2.5 px, 0.8 off).
+    assert first == (1, 0) and last == (1, 1)
+    assert added == pytest.approx(96 / 301)
+    # Where a's start is the plates' end, found and seen, nothing of b is kept before it.
+    points, _, first, last, added = _lies_along(a, wa, b, np.full(len(b), 3.0), closed=(True, False))
+    assert points[:, 0].min() == 0.0 and points[:, 0].max() == 250.0
+    assert first == (0, 0) and last == (1, 1) and added == pytest.approx(48 / 301)
+    # The same band found twice adds nothing, and keeps a's ends.
+    _, _, first, last, added = _lies_along(a, wa, a + [0.0, 0.5], wa)
+    assert (first, last, added) == ((0, 0), (0, 1), 0.0)
+    # A band beside it (10 px off: farther than half the band and a pixel) does not lie along it.
+    assert _lies_along(a, wa, b + [0.0, 10.0], np.full(len(b), 3.0)) is None

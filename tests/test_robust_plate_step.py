@@ -58,6 +58,48 @@ def test_a_faded_band_is_carried_on_to_the_plates_end(table):
     assert min(seam.info["carried_on_step_px"]) > 50
 
 
+def _brushed(gaps, seed=0):
+    """Plates of 150 and 80 levels, both brushed across the seam (each column its own level, 5
+    grey levels' spread), the gap dark only along ``gaps`` (column ranges, floor level)."""
+    rng = np.random.default_rng(seed)
+    img = np.full((240, 320), 110.0)
+    img[40:120, PLATES_X[0]:PLATES_X[1]] = 150.0
+    img[120:200, PLATES_X[0]:PLATES_X[1]] = 80.0
+    img[40:200, PLATES_X[0]:PLATES_X[1]] += rng.normal(0.0, 5.0, PLATES_X[1] - PLATES_X[0])[None, :]
+    for (a, b), floor in gaps:
+        img[119:122, a:b] = floor
+    img = cv2.GaussianBlur(img, (0, 0), 1.0) + rng.normal(0.0, 2.0, img.shape)
+    grey = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return np.dstack([grey, grey, grey])
+
+
+def _reaches_both_plates_ends(seam):
+    window = 2 * (np.median(seam.gap_width_px) + 1.0) + 1.0
+    assert seam.points_px[:, 0].min() == pytest.approx(PLATES_X[0] - 0.5, abs=0.5 * window)
+    assert seam.points_px[:, 0].max() == pytest.approx(PLATES_X[1] - 0.5, abs=0.5 * window)
+    assert np.abs(seam.points_px[:, 1] - SEAM_ROW).max() <= 1.0
+    assert seam.info["at_plate_end"] == [True, True]
+
+
+def test_an_end_taken_for_the_plates_by_their_grain_alone_is_carried_on():
+    # At the band's tips both flanks step out of the noise by chance (the grain), and the first
+    # test takes that for the plates' end. Neither steps out of its own texture there (not seen),
+    # so the end is carried on along the step between the plates all the same.
+    seam = _seam(_brushed([((110, 210), 10.0)]), follow=True)
+    _reaches_both_plates_ends(seam)
+    assert min(seam.info["carried_on_step_px"]) > 50
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_two_pieces_carried_through_one_another_are_one_seam(seed):
+    # The gap dark in two stretches: each piece is carried on along the step through the other's
+    # stretch, so neither continues the other across a break. One lies along the other: joined,
+    # each piece's own band kept, out to both plates' ends.
+    seam = _seam(_brushed([((60, 130), 10.0), ((170, 260), 30.0)], seed), follow=True)
+    _reaches_both_plates_ends(seam)
+    assert seam.info["pieces"] == 2
+
+
 def test_plates_alike_are_not_carried_on():
     rgb = _scene(110.0, 110.0, 150.0)
     # A band that ends in view at both ends with one level on both flanks, as a line drawn on a

@@ -1404,11 +1404,14 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
         points, width, at_plate_end, end_seen = _reach_plate_ends(grey, points, width, ctx.noise, p,
                                                                   [d * p.end_reach_depths for d in _gap_depth_px(ctx, points)],
                                                                   ctx.px_scale)
-    # An end not at the plates' end may be where the band fades while the plates go on.
+    # An end not at the plates' end may be where the band fades while the plates go on. So may one
+    # taken for it where the flanks only stepped out of the noise (a rusty plate's patches), not
+    # out of their texture: that end is carried on along the plates' step too, where it goes on.
     carried = [0.0, 0.0]
-    if p.follow_plate_step and not all(at_plate_end):
-        points, width, carried, at_plate_end = _carry_on_plate_step(ctx, final, points, width, width_med,
-                                                                    at_plate_end)
+    firm = [at and seen for at, seen in zip(at_plate_end, end_seen)]
+    if p.follow_plate_step and not all(firm):
+        points, width, carried, stepped = _carry_on_plate_step(ctx, final, points, width, width_med, firm)
+        at_plate_end = [s if (c > 0 and not f) else a for a, f, c, s in zip(at_plate_end, firm, carried, stepped)]
         # Carried on to where both plates' levels step (each out of its own spread along the band):
         # the plates' end, seen.
         end_seen = [seen or (carried_px > 0 and ended) for seen, carried_px, ended in zip(end_seen, carried, at_plate_end)]
@@ -1448,7 +1451,8 @@ def _carry_on_plate_step(ctx: "_Context", curve: SplineCurve, points: np.ndarray
     (:func:`pipeline.methods.junction.step_extensions`.) The step's levels are read beyond
     the band's own width from the centre (clear of the gap and the blur); it must be
     ``plate_step_k`` depth thresholds high. An end already at the plates' end
-    (``at_plate_end``) is left there. Returns the points and widths with the extensions (each
+    (``at_plate_end``: the caller passes those where the plates' end was also seen, both
+    flanks stepping out of their texture) is left there. Returns the points and widths with the extensions (each
     carried on at the band's width at that end), their lengths (px) and ``at_plate_end``
     with the ends carried on to where both plates end.
     """
@@ -1860,7 +1864,9 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
     """Candidates with the bands that continue one another joined into one (``join_pieces``).
 
     Strongest first, each band takes in every weaker band that continues it at either end
-    (and then those that continue the grown one); junctions are left as they are. A joined
+    (and then those that continue the grown one), or that lies along it or it along that one
+    (:func:`_lies_along`: one carried on along the plates' step through the other's stretch);
+    junctions are left as they are. A joined
     seam is refitted through its pieces' points (the break bridged by the spline), its
     ends are its outer pieces' ends, its score the sum of theirs, and its evidence of
     length that of its whole length.
@@ -1888,12 +1894,28 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                 if max(wa, wb) > p.join_width_ratio * max(min(wa, wb), 1.0):
                     continue
                 shorter = min(_polyline_length(points), _polyline_length(other))
+                other_ends = list(other_info.get("at_plate_end", [False, False]))
+                other_seen = list(other_info.get("plate_end_seen", [True, True]))
+                within = _lies_along(points, width, other, other_width, [e and n for e, n in zip(ends, seen)])
+                if within is not None:
+                    # One band carried on along the plates' step through the other's stretch: one seam,
+                    # as long as the two, the stronger's band kept where both were located; scored
+                    # with the share of the weaker it adds (none for the same band found twice).
+                    union, union_width, first, last, added = within
+                    if first is None or last is None:
+                        continue  # an end of the union inside a band: they cross, or one folds back
+                    own = {0: (ends, seen), 1: (other_ends, other_seen)}
+                    ends = [own[first[0]][0][first[1]], own[last[0]][0][last[1]]]
+                    seen = [own[first[0]][1][first[1]], own[last[0]][1][last[1]]]
+                    points, width = union, union_width
+                    score += added * other_score
+                    pieces, grown, used[j] = pieces + 1, True, True
+                    taken.append(j)
+                    continue
                 how = continuation(points, other, shorter, p.join_max_turn_deg, max(10.0, 3.0 * max(wa, wb)))
                 if how is None:
                     continue
                 gap, a_reversed, b_reversed = how
-                other_ends = list(other_info.get("at_plate_end", [False, False]))
-                other_seen = list(other_info.get("plate_end_seen", [True, True]))
                 if a_reversed:
                     points, width, ends, seen = points[::-1], width[::-1], ends[::-1], seen[::-1]
                 if b_reversed:
@@ -1927,6 +1949,51 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                 info["confidence"] = float(np.prod(list(info["evidence"].values())))
         out.append((score, points, width, info))
     return sorted(out + junctions, key=lambda c: -c[0])
+
+
+def _lies_along(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray, closed=(False, False),
+                share: float = 0.8):
+    """Band ``b`` and band ``a`` as one, where one lies along the other.
+
+    One lies along the other where ``share`` of its points are within half the wider band and
+    a pixel of the other's: a band carried on along the plates' step through the other's
+    stretch. Then ``a``'s points and those of ``b`` beyond them are ordered along the longer of
+    the two. ``a`` is the stronger: where both were located, its own band is kept. Nothing of
+    ``b`` is kept past an end of ``a`` that is ``closed`` (its start, its end: where the plates'
+    end was found and seen): never past either plate's end.
+
+    Returns
+    -------
+    (points, width, first, last, added) or None
+        With, for the union's first and last point, which band's end it is: ``(band, end)``
+        (band 0: ``a``, 1: ``b``; end 0: its start, 1: its end; None for neither's end), and
+        the share of ``b``'s points beyond ``a``'s. None where neither lies along the other.
+    """
+    tol = 0.5 * max(_median(wa), _median(wb)) + 1.0
+    shorter, longer = (a, b) if _polyline_length(a) <= _polyline_length(b) else (b, a)
+    if len(shorter) == 0 or _overlap(shorter, longer, tol) < share:
+        return None
+    beyond = np.linalg.norm(b[:, None, :] - a[None, :, :], axis=2).min(axis=1) > tol
+    points = np.vstack([a, b[beyond]])
+    width = np.concatenate([wa, wb[beyond]])
+    # Which band and end each point is: only the two bands' own first and last points are ends.
+    source = [(0, 0)] + [None] * (len(a) - 2) + [(0, 1)] if len(a) > 1 else [(0, 0)]
+    source += [(1, 0) if k == 0 else (1, 1) if k == len(b) - 1 else None for k in np.flatnonzero(beyond)]
+    # Ordered along the longer: by the index of each point's nearest point on it.
+    order = np.argsort(np.linalg.norm(points[:, None, :] - longer[None, :, :], axis=2).argmin(axis=1), kind="stable")
+    # Cut at a closed end of a: a's own first and last points' places in the order.
+    rank = np.empty(len(order), int)
+    rank[order] = np.arange(len(order))
+    keep = np.ones(len(order), bool)
+    for end, index in ((0, 0), (1, len(a) - 1)):
+        if closed[end]:
+            other_end = rank[len(a) - 1 - index]
+            keep &= rank >= rank[index] if rank[index] <= other_end else rank <= rank[index]
+    keep[: len(a)] = True
+    beyond[np.flatnonzero(beyond)[~keep[len(a):]]] = False
+    order = order[keep[order]]
+    first, last = source[order[0]], source[order[-1]]
+    return points[order], width[order], first, last, float(beyond.mean())
 
 
 def _support(info: dict) -> float:
