@@ -220,7 +220,9 @@ class RobustParams(MethodParams):
         allows must also be deep, continuous and long to be a seam (a junction: its wall, step,
         continuity and length). 0: every seam that passes its checks is reported.
     max_width_variation : float
-        Largest robust spread of the width along the seam (MAD / median).
+        Largest robust spread of the width along the seam (MAD about its quadratic trend
+        along the seam, or about its median where that is less, over the median width: a
+        gap opens smoothly where the plates' profiles do not match; :func:`_width_variation`).
     ragged_edge_px : float
         Where one edge's local jitter exceeds this (and three times the
         other's), it is a shadow's border inside the gap, not a cut edge: the
@@ -794,6 +796,26 @@ def _consistent(located: _Located, stats: _Stats, reference_width: np.ndarray | 
             & (w >= 0.4 * stats.width) & (w <= 2.5 * stats.width))
 
 
+def _width_variation(t: np.ndarray, width: np.ndarray, width_med: float) -> float:
+    """Robust spread of a band's width along it: its MAD about its trend, over its median width.
+
+    The plates' profiles do not match, so a gap's width changes along the seam, but smoothly:
+    a straight edge against a parabola, or two parabolas, open the gap quadratically with the
+    position along it (a parabolic butt's gap here goes from a fraction of a millimetre to
+    several). A texture streak's or a shadow's width wanders at random. The trend is a
+    quadratic in the position ``t`` fitted to the width's running median (41 samples: a stray
+    profile does not pull it), and the spread about it is taken where it is less than the
+    spread about the median width (a width that does not change needs no trend).
+    """
+    about_median = _median(np.abs(width - width_med)) / max(width_med, 1e-6)
+    if len(t) < 8:
+        return about_median
+    smooth = _running_median(np.asarray(width, np.float64), 41)
+    centred = t - t.mean()
+    trend = np.polyval(np.polyfit(centred, smooth, 2), centred)
+    return min(about_median, _median(np.abs(width - trend)) / max(width_med, 1e-6))
+
+
 def _hanging_face_ratio(plane, fine: int, minus: np.ndarray, plus: np.ndarray, middle: np.ndarray,
                         normals: np.ndarray) -> float:
     """How tall a face hanging from one of the band's edges to the other is, over the plate's thickness.
@@ -1326,7 +1348,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     likeness = float(np.exp(-0.5 * penalty))
     info.update(length_px=length, valid_fraction=float(valid.mean()), depth_median=_median(depth),
                 width_median_px=width_med,
-                width_variation=_median(np.abs(jw - width_med)) / max(width_med, 1e-6),
+                width_variation=_width_variation(located.t[sel][judged], jw, width_med),
                 levels=levels, level_asymmetry=level_asymmetry, edge_jitter_px=jitter, edge_roughness_px=roughness,
                 fit_rms_px=curve.residual_rms_px, likeness=likeness, likeness_features=features,
                 floor=_median(located.floor[sel][judged]), edge_spread_px=spread, relative_depth=contrast,
