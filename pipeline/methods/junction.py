@@ -38,7 +38,7 @@ from ..stages.profile import normal_profiles, normals_of
 from ..stages.spline import fit_spline_curve
 from ..types import ends_at_border
 from ..units import MM
-from .robust import _close_runs, _longest_inside, _longest_through, _runs, _to_peak
+from .robust import _close_runs, _longest_inside, _longest_through, _polyline_length, _runs, _to_peak
 
 __all__ = ["junction_candidates", "step_extensions"]
 
@@ -247,7 +247,7 @@ class _Line:
     length: float = field(init=False)  # px, along the points where the step holds
 
     def __post_init__(self):
-        self.length = float(np.linalg.norm(np.diff(self.points[self.keep], axis=0), axis=1).sum())
+        self.length = _polyline_length(self.points[self.keep])
 
     def part(self, sel: slice) -> "_Line":
         """The line over ``sel`` of its samples."""

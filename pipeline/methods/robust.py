@@ -1457,8 +1457,8 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
                                         "surface (marker, scratch), not a gap between plates"}
     # Ranked, not refused (the plate-end test misses some true ends): each end in view where
     # the flanks go on unchanged weighs the band down by unexplained_end_weight.
-    unexplained = sum(not (cut or ended) for cut, ended in zip(info["truncated"], at_plate_end))
-    info["ends_explained"] = 2 - unexplained
+    info["ends_explained"] = _ends_explained(info["truncated"], at_plate_end)
+    unexplained = 2 - info["ends_explained"]
     info["plate_end_seen"] = list(end_seen)
     info["score"] = score = score * p.unexplained_end_weight ** unexplained
     info["evidence"] = _evidence(info, threshold, min_len, _unseen_end_weight(info, p))
@@ -1878,6 +1878,11 @@ def _reach_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, n
     return np.vstack(pieces_p), np.concatenate(pieces_w), at_plate_end, end_seen
 
 
+def _ends_explained(truncated, at_plate_end) -> int:
+    """How many of a band's two ends are explained: cut by the frame, or where its plates end."""
+    return sum(bool(cut or ended) for cut, ended in zip(truncated, at_plate_end))
+
+
 def _polyline_length(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
 
@@ -1966,7 +1971,7 @@ def _join_pieces(candidates: list, ctx: "_Context", shape: tuple[int, int]) -> l
                         "length_px": _polyline_length(points), "score": score}
                 margin = 0.5 * _median(width) + p.truncation_margin_px
                 info["truncated"] = ends_at_border(points, (w, h), margin)
-                info["ends_explained"] = sum(bool(c or e) for c, e in zip(info["truncated"], ends))
+                info["ends_explained"] = _ends_explained(info["truncated"], ends)
                 info["evidence"] = _evidence(info, ctx.threshold, ctx.min_len, _unseen_end_weight(info, p))
                 info["confidence"] = float(np.prod(list(info["evidence"].values())))
         out.append((score, points, width, info))
