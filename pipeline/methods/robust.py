@@ -1682,9 +1682,7 @@ def _end_edge_crossing(offsets: np.ndarray, profiles: np.ndarray, s: np.ndarray,
         take = (offsets >= a - 1e-9) & (offsets <= b + 1e-9)
         if not take.any():
             return None
-        level = profiles[:, take].mean(axis=1)
-        d = np.zeros_like(level)
-        d[1:-1] = level[2:] - level[:-2]
+        d = _tangent_step(profiles[:, take].mean(axis=1), 1)
         strength = np.where(np.abs(s - found[0 if k < 2 else 1]) <= 0.5 * span, np.abs(d), 0.0)
         j = int(np.argmax(strength))
         if strength[j] <= floor * np.sqrt(2.0):
@@ -1709,6 +1707,13 @@ def _flank_means(offsets: np.ndarray, profiles: np.ndarray, near: float) -> tupl
     return profiles[:, offsets <= -near].mean(axis=1), profiles[:, offsets >= near].mean(axis=1)
 
 
+def _tangent_step(flank: np.ndarray, k: int) -> np.ndarray:
+    """A flank's step along the tangent: its central difference over ``2 k`` samples (0 within ``k`` of either end)."""
+    d = np.zeros_like(flank)
+    d[k:-k] = flank[2 * k:] - flank[:-2 * k]
+    return d
+
+
 def _flank_steps(flanks, k: int, behind: np.ndarray, floor: float, min_behind: int, step_k: float):
     """Each flank's step along the tangent over ``2 k`` samples, and its threshold.
 
@@ -1719,8 +1724,7 @@ def _flank_steps(flanks, k: int, behind: np.ndarray, floor: float, min_behind: i
     """
     steps, thresholds = [], []
     for flank in flanks:
-        d = np.zeros_like(flank)
-        d[k:-k] = flank[2 * k:] - flank[:-2 * k]
+        d = _tangent_step(flank, k)
         steps.append(d)
         tail = d[behind][k:]
         thresholds.append(max(floor, step_k * 1.4826 * _median(np.abs(tail - _median(tail))))
