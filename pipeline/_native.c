@@ -90,25 +90,6 @@ float_maps(const char *func, int count, const char *const *names, PyObject *cons
 
 /* ------------------------------------------------------------------ valley.py */
 
-/* _bilinear: x, y float64; the samples (float32) promoted to float64. */
-static inline double
-bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
-{
-    if (x < 0.0) x = 0.0;
-    if (y < 0.0) y = 0.0;
-    if (x > w - 1.0) x = w - 1.0;
-    if (y > h - 1.0) y = h - 1.0;
-    npy_intp x0 = (npy_intp)x;
-    npy_intp y0 = (npy_intp)y;
-    if (x0 > w - 2) x0 = w - 2;
-    if (y0 > h - 2) y0 = h - 2;
-    double fx = x - (double)x0;
-    double fy = y - (double)y0;
-    double top = (double)g[y0 * w + x0] * (1.0 - fx) + (double)g[y0 * w + x0 + 1] * fx;
-    double bottom = (double)g[(y0 + 1) * w + x0] * (1.0 - fx) + (double)g[(y0 + 1) * w + x0 + 1] * fx;
-    return top * (1.0 - fy) + bottom * fy;
-}
-
 /* On x86-64 Linux the row loop is built three times, for AVX-512, AVX2 and the baseline (SSE2), and the
  * loader picks one: the same IEEE operations either way (no FMA: -ffp-contract=off; sqrt and division
  * correctly rounded in every width), eight lanes, four or two. */
@@ -125,8 +106,8 @@ bilinear(const float *g, npy_intp h, npy_intp w, double x, double y)
  * scratch). */
 ROW_CLONES static void
 valley_row(const float *restrict row, const float *restrict up, const float *restrict down, npy_intp n,
-           double side, float *restrict mixed, double *restrict VX, double *restrict VY, double *restrict OX,
-           double *restrict OY, double *restrict ok)
+           double side, float *restrict mixed, float *restrict VX, float *restrict VY, int32_t *restrict OX,
+           int32_t *restrict OY, int32_t *restrict ok)
 {
     /* The mixed difference sums float32 samples in float32 (then scales in float64). */
     for (npy_intp q = 0; q < n; q++)
@@ -156,11 +137,38 @@ valley_row(const float *restrict row, const float *restrict up, const float *res
          * and taking it off again is exact. |side| <= 1e6. */
         double ox = (side * vx + 6755399441055744.0) - 6755399441055744.0;
         double oy = (side * vy + 6755399441055744.0) - 6755399441055744.0;
-        VX[q] = vx;
-        VY[q] = vy;
-        OX[q] = good ? ox : 0.0;
-        OY[q] = good ? oy : 0.0;
-        ok[q] = good ? 1.0 : 0.0;
+        /* Stored as the gather loop uses them: the normal as float32 (the maps' type), the offsets as
+         * integers (whole numbers of at most 1e6 px), the test as an int: a third of the row's
+         * scratch memory traffic of float64 buffers, the same values. */
+        VX[q] = (float)vx;
+        VY[q] = (float)vy;
+        OX[q] = good ? (int32_t)ox : 0;
+        OY[q] = good ? (int32_t)oy : 0;
+        ok[q] = good;
+    }
+}
+
+/* The gather half of one row: each pixel's two sides read at its offsets (a pixel that is not a
+ * valley's reads its own value twice), and the deeper bar kept. A row loop of its own, built for
+ * AVX-512 and AVX2 too (ROW_CLONES): there the side reads are vector gathers. */
+ROW_CLONES static void
+valley_keep_row(const float *restrict row, npy_intp w, npy_intp n, const float *restrict VX,
+                const float *restrict VY, const int32_t *restrict OX, const int32_t *restrict OY,
+                const int32_t *restrict OK, float sigma, float *restrict r, float *restrict nx,
+                float *restrict ny, float *restrict s)
+{
+    /* 32-bit indices (a row's offsets, |side| (w + 1) < 2^31 for any image numpy holds as maps here):
+     * then the side reads vectorise as gathers. */
+    const int32_t W = (int32_t)w, N = (int32_t)n;
+    for (int32_t q = 0; q < N; q++) {
+        int32_t d = OY[q] * W + OX[q];
+        float sa = row[q + d], sb = row[q - d];
+        float bar = (sa < sb ? sa : sb) - row[q];
+        int keep = OK[q] & (bar > r[q]);
+        r[q] = keep ? bar : r[q];
+        nx[q] = keep ? VX[q] : nx[q];
+        ny[q] = keep ? VY[q] : ny[q];
+        s[q] = keep ? sigma : s[q];
     }
 }
 
@@ -186,19 +194,26 @@ valley_scale(PyObject *self, PyObject *args)
     npy_intp m = (npy_intp)side + 2;
     if (h - 2 * m <= 0 || w - 2 * m <= 0)
         Py_RETURN_NONE;
+    if ((double)m * (double)(w + 1) >= 2147483647.0) {
+        /* valley_keep_row reads the sides at 32-bit offsets from the pixel. */
+        PyErr_Format(PyExc_ValueError, "valley_scale: side %g px on rows %zd px long: the offsets exceed 2^31",
+                     (double)side, (Py_ssize_t)w);
+        return NULL;
+    }
     /* Per row, two passes: the Hessian, its eigenvector and the side offsets for every pixel with
      * no branch (so the compiler vectorises it), then the side reads and the maximum where the
      * Hessian is a valley's. Each pixel's arithmetic is the one-pixel-at-a-time loop's, operation
      * for operation, so the maps are the same bits (tests/test_native_kernels.py). */
     npy_intp n = w - 2 * m;
-    double *buf = (double *)malloc((size_t)n * 5 * sizeof(double));
-    float *mixed = (float *)malloc((size_t)n * sizeof(float));
-    if (!buf || !mixed) {
-        free(buf);
-        free(mixed);
+    float *fbuf = (float *)malloc((size_t)n * 3 * sizeof(float));
+    int32_t *ibuf = (int32_t *)malloc((size_t)n * 3 * sizeof(int32_t));
+    if (!fbuf || !ibuf) {
+        free(fbuf);
+        free(ibuf);
         return PyErr_NoMemory();
     }
-    double *VX = buf, *VY = buf + n, *OX = buf + 2 * n, *OY = buf + 3 * n, *OK = buf + 4 * n;
+    float *mixed = fbuf, *VX = fbuf + n, *VY = fbuf + 2 * n;
+    int32_t *OX = ibuf, *OY = ibuf + n, *OK = ibuf + 2 * n;
     const double side_d = (double)side;
     Py_BEGIN_ALLOW_THREADS
     for (npy_intp i = m; i < h - m; i++) {
@@ -206,24 +221,54 @@ valley_scale(PyObject *self, PyObject *args)
         valley_row(row, up, down, n, side_d, mixed, VX, VY, OX, OY, OK);
         /* Every pixel reads its sides (not a valley's: offsets 0, its own value twice), so that the
          * loop has no branch to mispredict; only a valley's deeper bar is kept. */
-        float *r = R + i * w + m, *nx = NX + i * w + m, *ny = NY + i * w + m, *s = S + i * w + m;
-        for (npy_intp q = 0; q < n; q++) {
-            npy_intp ox = (npy_intp)OX[q], oy = (npy_intp)OY[q];
-            float sa = row[oy * w + q + ox], sb = row[q - oy * w - ox];
-            float bar = (sa < sb ? sa : sb) - row[q];
-            int keep = (OK[q] != 0.0) & (bar > r[q]);
-            r[q] = keep ? bar : r[q];
-            nx[q] = keep ? (float)VX[q] : nx[q];
-            ny[q] = keep ? (float)VY[q] : ny[q];
-            s[q] = keep ? sigma : s[q];
-        }
+        valley_keep_row(row, w, n, VX, VY, OX, OY, OK, sigma, R + i * w + m, NX + i * w + m, NY + i * w + m,
+                        S + i * w + m);
     }
     Py_END_ALLOW_THREADS
-    free(buf);
-    free(mixed);
+    free(fbuf);
+    free(ibuf);
     Py_RETURN_NONE;
 }
 
+
+/* _bilinear: x, y float64; the samples (float32) promoted to float64. Each clamp a select and the
+ * indices 32-bit: one lane of thin_row's vectorised loop (the caller keeps the map under 2^31 pixels). */
+static inline double
+bilinear(const float *g, int32_t h, int32_t w, double x, double y)
+{
+    x = x < 0.0 ? 0.0 : x;
+    y = y < 0.0 ? 0.0 : y;
+    x = x > w - 1.0 ? w - 1.0 : x;
+    y = y > h - 1.0 ? h - 1.0 : y;
+    int32_t x0 = (int32_t)x, y0 = (int32_t)y;
+    x0 = x0 > w - 2 ? w - 2 : x0;
+    y0 = y0 > h - 2 ? h - 2 : y0;
+    double fx = x - (double)x0;
+    double fy = y - (double)y0;
+    int32_t k = y0 * w + x0;
+    double top = (double)g[k] * (1.0 - fx) + (double)g[k + 1] * fx;
+    double bottom = (double)g[k + w] * (1.0 - fx) + (double)g[k + w + 1] * fx;
+    return top * (1.0 - fy) + bottom * fy;
+}
+
+/* One row of thin: every pixel's two neighbours along its normal interpolated (a pixel with no
+ * response too, its result not kept), so that the loop has no branch and vectorises (gathers);
+ * one value per pixel as the one-pixel-at-a-time loop's. */
+ROW_CLONES static void
+thin_row(const float *restrict R, const float *restrict NX, const float *restrict NY, float *restrict O,
+         int32_t h, int32_t w, int32_t i)
+{
+    const float *r_row = R + (npy_intp)i * w, *nx = NX + (npy_intp)i * w, *ny = NY + (npy_intp)i * w;
+    float *o = O + (npy_intp)i * w;
+    for (int32_t j = 1; j < w - 1; j++) {
+        float r = r_row[j];
+        /* int + float32 is float64 in numba. */
+        double a = bilinear(R, h, w, (double)j + (double)nx[j], (double)i + (double)ny[j]);
+        double b = bilinear(R, h, w, (double)j - (double)nx[j], (double)i - (double)ny[j]);
+        int keep = (r > 0.0f) & ((double)r >= a) & ((double)r >= b);
+        o[j] = keep ? r : o[j];
+    }
+}
 
 static PyObject *
 thin(PyObject *self, PyObject *args)
@@ -239,20 +284,13 @@ thin(PyObject *self, PyObject *args)
         return NULL;
     const float *R = maps[0], *NX = maps[1], *NY = maps[2];
     float *O = maps[3];
-    Py_BEGIN_ALLOW_THREADS
-    for (npy_intp i = 1; i < h - 1; i++) {
-        for (npy_intp j = 1; j < w - 1; j++) {
-            npy_intp k = i * w + j;
-            float r = R[k];
-            if (r <= 0.0f)
-                continue;
-            /* int + float32 is float64 in numba. */
-            double a = bilinear(R, h, w, (double)j + (double)NX[k], (double)i + (double)NY[k]);
-            double b = bilinear(R, h, w, (double)j - (double)NX[k], (double)i - (double)NY[k]);
-            if ((double)r >= a && (double)r >= b)
-                O[k] = r;
-        }
+    if (h >= 0x7fffffff / (w > 0 ? w : 1)) {
+        PyErr_SetString(PyExc_ValueError, "thin: maps of 2^31 pixels or more are not supported");
+        return NULL;
     }
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 1; i < h - 1; i++)
+        thin_row(R, NX, NY, O, (int32_t)h, (int32_t)w, (int32_t)i);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
