@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from .memory import keep_freed_memory
 from .methods import DEFAULT_METHOD, available_methods, get_method, make_params
 from .types import Detection, ends_at_border
 
@@ -66,6 +67,9 @@ def detect(rgb: np.ndarray, method: str | None = None, params=None, keep_stages:
         ``found=False`` with a ``reason`` when no seam passes the method's
         checks; never a made-up line.
     """
+    # A detection's maps are freed and allocated again every frame: kept in the process, not faulted
+    # in again (pipeline.memory; once per process, glibc only).
+    keep_freed_memory()
     start = time.perf_counter()
     method = DEFAULT_METHOD if method is None else method
     info = get_method(method)
