@@ -1184,3 +1184,15 @@ def test_spline_weights_are_tukeys_and_bad_priors_count_for_nothing():
     assert none.residual_rms_px == np.inf
     sampled, _ = fit_spline_curve(points).sample(2.0)
     np.testing.assert_allclose(np.linalg.norm(np.diff(sampled, axis=0), axis=1), 2.0, rtol=1e-2)
+
+
+def test_junction_row_median_is_numpys_median_along_rows():
+    from pipeline.stages.junction import _row_median
+
+    rng = np.random.default_rng(7)
+    for columns in (1, 2, 31, 32):
+        values = np.round(rng.normal(100.0, 20.0, (50, columns)), 1)  # ties, as grey levels have
+        np.testing.assert_array_equal(_row_median(values), np.median(values, axis=1))
+    with_nan = rng.normal(0.0, 1.0, (6, 9))
+    with_nan[2, 4] = np.nan
+    np.testing.assert_array_equal(_row_median(with_nan), np.median(with_nan, axis=1))

@@ -131,6 +131,18 @@ def _crossings(offsets: np.ndarray, sub: np.ndarray, level: np.ndarray) -> np.nd
     return np.where(change, at, np.nan)
 
 
+def _row_median(values: np.ndarray) -> np.ndarray:
+    """``np.median(values, axis=1)``, the same values, by one sort of the rows: a third of its time on
+    rows of a few dozen samples (its partition per row costs more than sorting them). Rows with a
+    NaN, and no columns, are left to ``np.median``."""
+    n = values.shape[1]
+    if n == 0 or np.isnan(values).any():
+        return np.median(values, axis=1)
+    ordered = np.sort(values, axis=1)
+    # np.median takes the mean of the two middle values: (a + b) / 2, which is 0.5 (a + b) exactly.
+    return ordered[:, n // 2] if n % 2 else 0.5 * (ordered[:, n // 2 - 1] + ordered[:, n // 2])
+
+
 def locate_steps(offsets: np.ndarray, profiles: np.ndarray, side_px: float, notch_depth: float) -> StepProfile:
     """The step on each profile: its half-level crossing, or the notch's centre.
 
@@ -152,8 +164,8 @@ def locate_steps(offsets: np.ndarray, profiles: np.ndarray, side_px: float, notc
     """
     offsets = np.asarray(offsets, np.float64)
     profiles = np.asarray(profiles, np.float64).reshape(-1, len(offsets))
-    near_level = np.median(profiles[:, offsets <= -side_px], axis=1)
-    far_level = np.median(profiles[:, offsets >= side_px], axis=1)
+    near_level = _row_median(profiles[:, offsets <= -side_px])
+    far_level = _row_median(profiles[:, offsets >= side_px])
     inner = np.abs(offsets) < side_px
     offs, sub = offsets[inner], profiles[:, inner]
     rows = np.arange(len(sub))
