@@ -416,6 +416,98 @@ median(PyObject *self, PyObject *args)
     return PyFloat_FromDouble(result);
 }
 
+/* ------------------------------------------------------------------ junction.py */
+
+/* locate_steps' search along each profile (pipeline/stages/junction.py, _step_rows_numpy): the floor
+ * (first minimum), the half-level crossings between neighbouring samples (offs[j] + (level - a) /
+ * (b - a) * ds, where the samples fall on either side of it) of the notch's edges and of the step,
+ * the steepest step crossing, whether the floor is reached in one descent, and the steepest slope:
+ * the numpy expressions' values, operation for operation. out (N, 5): centre, step_centre, notch
+ * (0/1), width, spread. No NaN in sub, near or far (the caller takes numpy's path then). */
+static PyObject *
+step_rows(PyObject *self, PyObject *args)
+{
+    PyObject *ooff, *osub, *onear, *ofar, *oout;
+    double notch_depth;
+    if (!PyArg_ParseTuple(args, "OOOOdO:step_rows", &ooff, &osub, &onear, &ofar, &notch_depth, &oout))
+        return NULL;
+    npy_intp any1[1] = {-1};
+    PyArrayObject *off = check_array("step_rows", "offs", ooff, NPY_FLOAT64, 1, any1, 0);
+    if (!off) return NULL;
+    npy_intp K = PyArray_DIM(off, 0);
+    if (K < 2) {
+        PyErr_Format(PyExc_ValueError, "step_rows: needs at least 2 samples across, got %zd", (Py_ssize_t)K);
+        return NULL;
+    }
+    npy_intp sshape[2] = {-1, K};
+    PyArrayObject *sub = check_array("step_rows", "sub", osub, NPY_FLOAT64, 2, sshape, 0);
+    if (!sub) return NULL;
+    npy_intp n = PyArray_DIM(sub, 0);
+    npy_intp nshape[1] = {n};
+    PyArrayObject *near = check_array("step_rows", "near", onear, NPY_FLOAT64, 1, nshape, 0);
+    if (!near) return NULL;
+    PyArrayObject *far = check_array("step_rows", "far", ofar, NPY_FLOAT64, 1, nshape, 0);
+    if (!far) return NULL;
+    npy_intp oshape[2] = {n, 5};
+    PyArrayObject *out = check_array("step_rows", "out", oout, NPY_FLOAT64, 2, oshape, 1);
+    if (!out) return NULL;
+    const double *offs = DATA(off, double), *S = DATA(sub, double);
+    const double *NL = DATA(near, double), *FL = DATA(far, double);
+    double *O = DATA(out, double);
+    const double ds = offs[1] - offs[0];
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        const double *s = S + i * K;
+        double nl = NL[i], fl = FL[i];
+        npy_intp kmin = 0;
+        for (npy_intp k = 1; k < K; k++)
+            if (s[k] < s[kmin]) kmin = k;
+        double floor_ = s[kmin], at_min = offs[kmin];
+        double l_left = 0.5 * (nl + floor_), l_right = 0.5 * (fl + floor_), l_half = 0.5 * (nl + fl);
+        double left = -INFINITY, right = INFINITY, step_at = NAN, best = -1.0, steepest = 0.0;
+        for (npy_intp j = 0; j + 1 < K; j++) {
+            double a = s[j], b = s[j + 1];
+            double d = fabs(b - a);
+            if (d > steepest) steepest = d;
+            if ((a >= l_left) != (b >= l_left)) {
+                double at = offs[j] + (l_left - a) / (b - a) * ds;
+                if (offs[j] < at_min && isfinite(at) && at > left) left = at;
+            }
+            if ((a >= l_right) != (b >= l_right)) {
+                double at = offs[j] + (l_right - a) / (b - a) * ds;
+                if (offs[j] >= at_min && isfinite(at) && at < right) right = at;
+            }
+            if ((a >= l_half) != (b >= l_half)) {
+                double at = offs[j] + (l_half - a) / (b - a) * ds;
+                /* np.argmax over the steepness where the crossing is finite (-1 elsewhere): the first. */
+                if (isfinite(at) && d > best) {
+                    best = d;
+                    step_at = at;
+                }
+            }
+        }
+        /* The floor reached in one descent from the notch's near edge: over the samples from the
+         * first at or beyond it up to the floor, the most any rises above the lowest before it. */
+        double rise_max = 0.0, lowest = INFINITY;
+        for (npy_intp c = 0; c <= kmin; c++) {
+            if (!(offs[c] >= left)) continue;
+            if (s[c] < lowest) lowest = s[c];
+            double rise = s[c] - lowest;
+            if (rise > rise_max) rise_max = rise;
+        }
+        double lower = nl < fl ? nl : fl;
+        int notch = (floor_ <= lower - notch_depth) && isfinite(left) && isfinite(right) && (rise_max < notch_depth);
+        double *o = O + i * 5;
+        o[0] = notch ? 0.5 * (left + right) : step_at;
+        o[1] = step_at;
+        o[2] = notch ? 1.0 : 0.0;
+        o[3] = notch ? right - left : 0.0;
+        o[4] = fabs(fl - nl) / (steepest / ds);
+    }
+    Py_END_ALLOW_THREADS
+    Py_RETURN_NONE;
+}
+
 static PyObject *
 locate(PyObject *self, PyObject *args)
 {
@@ -1652,6 +1744,9 @@ static PyMethodDef methods[] = {
      "running_median(values, window) -> (N,): median of window (odd) neighbours, ends repeated."},
     {"count_within", count_within, METH_VARARGS,
      "count_within(a, b, tol) -> int: points of a (N, 2) within tol of a point of b (M, 2)."},
+    {"step_rows", step_rows, METH_VARARGS,
+     "step_rows(offs, sub, near, far, notch_depth, out): a step's centre, step centre, notch, width and spread "
+     "per profile (pipeline.stages.junction.locate_steps; out float64 (N, 5))."},
     {"locate", locate, METH_VARARGS,
      "locate(offsets, profiles, search_px, max_half_width_px, side_px, out): gap edges per profile "
      "(pipeline.stages.gap_edges; out float64 (N, 7), rows left as they are where not found)."},

@@ -440,6 +440,59 @@ def test_diameter_path_is_the_two_breadth_first_searches_and_the_walk_back():
         diameter_path(np.zeros((3, 3), bool))
 
 
+def _step_profiles(seed: int) -> np.ndarray:
+    """Profiles across steps (either way), resolved notches, notches with a streak beyond the floor,
+    flat and tied rows, in grey levels with noise."""
+    rng = np.random.default_rng(seed)
+    x = np.arange(-20.0, 20.5, 0.5)
+    rows = []
+    for _ in range(60):
+        kind = rng.integers(4)
+        at, lo, hi = rng.uniform(-3, 3), rng.uniform(20, 80), rng.uniform(90, 200)
+        p = np.where(x < at, lo, hi) if rng.random() < 0.5 else np.where(x < at, hi, lo)
+        if kind >= 1:  # a notch at the step
+            w = rng.uniform(0.5, 4.0)
+            p = np.where(np.abs(x - at) < w, rng.uniform(0, 15), p)
+        if kind == 2:  # a dark streak of the wall's texture beyond the floor
+            p = np.where(np.abs(x - at - 6.0) < 1.0, rng.uniform(0, 30), p)
+        rows.append(cv2.GaussianBlur(p.reshape(1, -1), (0, 0), rng.uniform(0.5, 2.0)).ravel()
+                    + rng.normal(0, rng.uniform(0, 3), len(x)))
+    rows.append(np.full(len(x), 90.0))  # flat: no crossing anywhere
+    rows.append(np.round(rows[0]))  # ties
+    return x, np.array(rows)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_step_rows_is_locate_steps_numpy_search(seed):
+    from pipeline._native import step_rows
+    from pipeline.stages.junction import _row_median, _step_rows_numpy
+
+    offsets, profiles = _step_profiles(seed)
+    for side_px in (3.0, 6.0):
+        near = _row_median(profiles[:, offsets <= -side_px])
+        far = _row_median(profiles[:, offsets >= side_px])
+        inner = np.abs(offsets) < side_px
+        offs, sub = offsets[inner], np.ascontiguousarray(profiles[:, inner])
+        for notch_depth in (5.0, 20.0):
+            out = np.empty((len(sub), 5))
+            step_rows(offs, sub, near, far, notch_depth, out)
+            expected = _step_rows_numpy(offs, sub, near, far, notch_depth)
+            assert expected[2].any() and not expected[2].all()  # notches and bare steps both
+            for got, want in zip((out[:, 0], out[:, 1], out[:, 2] > 0.5, out[:, 3], out[:, 4]), expected):
+                np.testing.assert_array_equal(got, want)
+
+
+def test_locate_steps_takes_numpys_path_for_profiles_with_nan():
+    from pipeline.stages.junction import locate_steps
+
+    offsets, profiles = _step_profiles(3)
+    with_nan = profiles.copy()
+    with_nan[5, 40] = np.nan
+    clean, dirty = locate_steps(offsets, profiles, 4.0, 10.0), locate_steps(offsets, with_nan, 4.0, 10.0)
+    keep = np.arange(len(profiles)) != 5
+    np.testing.assert_array_equal(clean.centre[keep], dirty.centre[keep])
+
+
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
     image = np.zeros((8, 9), np.float32)
     maps = [np.zeros((8, 9), np.float32) for _ in range(4)]

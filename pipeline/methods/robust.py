@@ -2106,7 +2106,7 @@ def _hough_chains(ridges, valley, level, min_length, p: RobustParams) -> list[np
     acc, thetas, rhos = oriented_hough(ridges, valley.nx, valley.ny, p.hough_vote_cap * max(level, 1e-6))
     if not (acc > 0).any():
         return []
-    background = np.array([np.median(row[row > 0]) if (row > 0).any() else np.inf for row in acc])
+    background = np.array([_median(row[row > 0]) if (row > 0).any() else np.inf for row in acc])
     acc = acc / np.maximum(background, 1e-9)[:, None]
     chains = []
     for k, r in hough_peaks(acc, p.hough_candidates):

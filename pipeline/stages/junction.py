@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ..kernels import native
 from ..units import MM
 from .edges import pixel_gradient
 from .skeleton import join_chains, skeleton_chains, split_at_corners
@@ -143,31 +144,11 @@ def _row_median(values: np.ndarray) -> np.ndarray:
     return ordered[:, n // 2] if n % 2 else 0.5 * (ordered[:, n // 2 - 1] + ordered[:, n // 2])
 
 
-def locate_steps(offsets: np.ndarray, profiles: np.ndarray, side_px: float, notch_depth: float) -> StepProfile:
-    """The step on each profile: its half-level crossing, or the notch's centre.
-
-    Parameters
-    ----------
-    offsets : ndarray, shape (K,)
-        Uniform offsets along the normal, symmetric about 0.
-    profiles : ndarray, shape (N, K)
-    side_px : float
-        The levels are medians beyond ``+-side_px``; the step and the notch are
-        looked for within ``+-side_px``.
-    notch_depth : float
-        A minimum at least this far below the darker side is a notch: a root
-        gap wide enough to be seen dark between the plate's edge and the wall.
-
-    Returns
-    -------
-    StepProfile
-    """
-    offsets = np.asarray(offsets, np.float64)
-    profiles = np.asarray(profiles, np.float64).reshape(-1, len(offsets))
-    near_level = _row_median(profiles[:, offsets <= -side_px])
-    far_level = _row_median(profiles[:, offsets >= side_px])
-    inner = np.abs(offsets) < side_px
-    offs, sub = offsets[inner], profiles[:, inner]
+def _step_rows_numpy(offs: np.ndarray, sub: np.ndarray, near_level: np.ndarray, far_level: np.ndarray,
+                     notch_depth: float):
+    """:func:`locate_steps`' search along each profile in NumPy (``native.step_rows`` computes the same
+    values; this is its reference, and the path for profiles with NaN):
+    ``(centre, step_centre, notch, width, spread)``."""
     rows = np.arange(len(sub))
     k_min = np.argmin(sub, axis=1)
     floor = sub[rows, k_min]
@@ -204,6 +185,42 @@ def locate_steps(offsets: np.ndarray, profiles: np.ndarray, side_px: float, notc
     slope = np.abs(np.diff(sub, axis=1)).max(axis=1) / (offs[1] - offs[0])
     with np.errstate(divide="ignore", invalid="ignore"):
         spread = np.abs(far_level - near_level) / slope
+    return centre, step_at, notch, width, spread
+
+
+def locate_steps(offsets: np.ndarray, profiles: np.ndarray, side_px: float, notch_depth: float) -> StepProfile:
+    """The step on each profile: its half-level crossing, or the notch's centre.
+
+    Parameters
+    ----------
+    offsets : ndarray, shape (K,)
+        Uniform offsets along the normal, symmetric about 0.
+    profiles : ndarray, shape (N, K)
+    side_px : float
+        The levels are medians beyond ``+-side_px``; the step and the notch are
+        looked for within ``+-side_px``.
+    notch_depth : float
+        A minimum at least this far below the darker side is a notch: a root
+        gap wide enough to be seen dark between the plate's edge and the wall.
+
+    Returns
+    -------
+    StepProfile
+    """
+    offsets = np.asarray(offsets, np.float64)
+    profiles = np.asarray(profiles, np.float64).reshape(-1, len(offsets))
+    near_level = _row_median(profiles[:, offsets <= -side_px])
+    far_level = _row_median(profiles[:, offsets >= side_px])
+    inner = np.abs(offsets) < side_px
+    offs, sub = offsets[inner], profiles[:, inner]
+    if len(offs) >= 2 and not (np.isnan(sub).any() or np.isnan(near_level).any() or np.isnan(far_level).any()):
+        # Each profile's search in C (pipeline/_native.c, step_rows): _step_rows_numpy's values.
+        out = np.empty((len(sub), 5))
+        native.step_rows(np.ascontiguousarray(offs), np.ascontiguousarray(sub), near_level, far_level,
+                         float(notch_depth), out)
+        centre, step_at, notch, width, spread = out[:, 0], out[:, 1], out[:, 2] > 0.5, out[:, 3], out[:, 4]
+    else:
+        centre, step_at, notch, width, spread = _step_rows_numpy(offs, sub, near_level, far_level, notch_depth)
     return StepProfile(centre=centre, step_centre=step_at, near_level=near_level, far_level=far_level,
                        step=far_level - near_level, notch=notch, width=width, spread=spread)
 
