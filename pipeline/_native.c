@@ -157,7 +157,7 @@ valley_keep_row(const float *restrict row, npy_intp w, npy_intp n, const float *
                 const int32_t *restrict OK, float sigma, float *restrict r, float *restrict nx,
                 float *restrict ny, float *restrict s)
 {
-    /* 32-bit indices (a row's offsets, |side| (w + 1) < 2^31 for any image numpy holds as maps here):
+    /* 32-bit indices (valley_scale refuses a side and a row length whose offsets would not fit):
      * then the side reads vectorise as gathers. */
     const int32_t W = (int32_t)w, N = (int32_t)n;
     for (int32_t q = 0; q < N; q++) {
@@ -262,9 +262,11 @@ thin_row(const float *restrict R, const float *restrict NX, const float *restric
     float *o = O + (npy_intp)i * w;
     for (int32_t j = 1; j < w - 1; j++) {
         float r = r_row[j];
-        /* int + float32 is float64 in numba. */
-        double a = bilinear(R, h, w, (double)j + (double)nx[j], (double)i + (double)ny[j]);
-        double b = bilinear(R, h, w, (double)j - (double)nx[j], (double)i - (double)ny[j]);
+        /* A pixel with no response reads its own place (its normal may be anything: never an index
+         * out of the map); int + float32 is float64 in numba. */
+        double dx = r > 0.0f ? (double)nx[j] : 0.0, dy = r > 0.0f ? (double)ny[j] : 0.0;
+        double a = bilinear(R, h, w, (double)j + dx, (double)i + dy);
+        double b = bilinear(R, h, w, (double)j - dx, (double)i - dy);
         int keep = (r > 0.0f) & ((double)r >= a) & ((double)r >= b);
         o[j] = keep ? r : o[j];
     }

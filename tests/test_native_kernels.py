@@ -493,6 +493,22 @@ def test_locate_steps_takes_numpys_path_for_profiles_with_nan():
     np.testing.assert_array_equal(clean.centre[keep], dirty.centre[keep])
 
 
+def test_thin_ignores_the_normals_of_pixels_without_a_response():
+    # Every pixel is interpolated in the vectorised row loop; one with no response reads its own
+    # place, whatever its normal holds (NaN, huge), and only responding pixels are kept.
+    rng = np.random.default_rng(4)
+    response = np.where(rng.random((40, 50)) < 0.3, rng.random((40, 50)), 0.0).astype(np.float32)
+    nx, ny = (rng.uniform(-1, 1, response.shape).astype(np.float32) for _ in range(2))
+    clean = np.zeros_like(response)
+    thin(response, nx, ny, clean)
+    wild_nx, wild_ny = nx.copy(), ny.copy()
+    wild_nx[response <= 0], wild_ny[response <= 0] = np.nan, 1e30
+    wild = np.zeros_like(response)
+    thin(response, wild_nx, wild_ny, wild)
+    np.testing.assert_array_equal(wild, clean)
+    assert (clean > 0).any()
+
+
 def test_every_kernel_refuses_wrong_dtype_layout_and_shape():
     image = np.zeros((8, 9), np.float32)
     maps = [np.zeros((8, 9), np.float32) for _ in range(4)]

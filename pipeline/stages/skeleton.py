@@ -232,9 +232,12 @@ def _split_longest(chains: list[np.ndarray], min_length_px: float, max_paths: in
 
 
 def _piece_paths(piece: np.ndarray, min_length_px: float, max_paths: int) -> list[np.ndarray]:
-    """:func:`skeleton_paths` of one 8-connected skeleton piece of at least ``min_length_px`` pixels
-    (bool, with a 1 px empty border, which ``piece`` loses): its ``(u, v)`` chains in the padded frame,
-    not yet split at corners."""
+    """:func:`skeleton_paths` of one 8-connected skeleton piece of at least ``min_length_px`` pixels:
+    its ``(u, v)`` chains in the piece's frame, not yet split at corners.
+
+    ``piece`` is bool with a 1 px empty border, and is used up: each path found is cleared from it
+    (with a 2 px band round it) before the rest is searched again.
+    """
     chains = []
     for attempt in range(max_paths):
         if attempt == 0:
