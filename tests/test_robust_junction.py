@@ -15,6 +15,7 @@ import pytest
 import pipeline
 from dev_scenes import dev_scenes_fixture
 from pipeline.camera import CameraModel
+from pipeline.methods.robust import RobustParams
 from pipeline.plane import SeamPlane
 from pipeline.stages.junction import locate_steps, vertical_edge_at, vertical_edge_share
 from pipeline.units import MM
@@ -152,6 +153,70 @@ def test_a_single_plate_is_no_junction():
     assert not detection.found, [s.info for s in detection.seams]
     reasons = [r["reason"] for r in detection.diagnostics["rejected"] if r.get("kind") == "junction"]
     assert reasons, detection.reason
+
+
+def _cast_face_and_shadow(camera: CameraModel, shadow_mm: float, penumbra_mm: float, seed: int = 5) -> np.ndarray:
+    """Ray cast a plate with no wall: its top (y >= 0) runs out of view, its near side face (at y = 0,
+    towards the camera) is dark, and so is its shadow on the table before it, out to y = -shadow_mm,
+    whose border fades over ``penumbra_mm`` (a lamp of finite size)."""
+    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+    rays = camera.rays_world(np.column_stack([u.ravel(), v.ravel()]))
+    c = camera.centre_world / MM
+    best = np.full(len(rays), np.inf)
+    shade = np.full(len(rays), 110.0)
+
+    def hit(t, ok, value):
+        nonlocal best, shade
+        take = ok & (t > 0) & (t < best)
+        best = np.where(take, t, best)
+        shade = np.where(take, value, shade)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (THICKNESS_MM - c[2]) / rays[:, 2]
+        hit(t, (c[1] + t * rays[:, 1]) >= 0.0, 160.0)  # the plate's top
+        t = -c[2] / rays[:, 2]
+        y = c[1] + t * rays[:, 1]
+        lit = np.clip((-shadow_mm - y) / penumbra_mm + 0.5, 0.0, 1.0)
+        hit(t, np.isfinite(t), np.where(y < 0.0, 45.0 + (110.0 - 45.0) * lit, 110.0))  # the table
+        t = -c[1] / rays[:, 1]
+        z = c[2] + t * rays[:, 2]
+        hit(t, (z >= 0.0) & (z <= THICKNESS_MM), 45.0)  # the plate's side face
+    image = shade.reshape(HEIGHT, WIDTH)
+    rng = np.random.default_rng(seed)
+    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
+    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+def test_a_plates_side_face_and_its_shadow_are_no_junction():
+    # A plate's side face and its shadow on the table before it are one dark band. Its lower border
+    # is a step on the table with the plate's top edge at one height above it (here about twice the
+    # plate's thickness): a "wall" on a "junction". The border has the lamp's penumbra, 2 mm here:
+    # its step is wider than the plate's cut edge, by less than the band test's 2.2 times.
+    camera = _camera()
+    plane = SeamPlane(camera, THICKNESS_MM * MM)
+    shadow_mm = 8.0
+    rgb = _cast_face_and_shadow(camera, shadow_mm, penumbra_mm=2.5)
+    loose = pipeline.detect(rgb, method="robust", plane=plane, params={"junction_max_line_softness": 2.2})
+    assert loose.found and loose.seams[0].info["kind"] == "junction"
+    # That "junction" is the shadow's border: on the table (z = 0), shadow_mm before the plate,
+    # within a pixel's footprint there.
+    on_table = camera.pixel_to_plane(loose.seams[0].points_px, 0.0) / MM
+    footprint_mm = camera.footprint_m(0.0) / MM
+    assert np.median(np.abs(on_table[:, 1] + shadow_mm)) < footprint_mm
+    softness = loose.seams[0].info["line_softness"]
+    assert RobustParams().junction_max_line_softness < softness < RobustParams().max_sharpness_ratio
+    detection = pipeline.detect(rgb, method="robust", plane=plane)
+    assert not any(s.info.get("kind") == "junction" for s in detection.seams), [s.info for s in detection.seams]
+    assert any("shadow below its side face" in r["reason"] for r in detection.diagnostics["rejected"])
+
+
+def test_a_tees_junction_is_as_sharp_as_its_walls_top(tee):
+    # The true junction is a corner of cut steel as its wall's top is: refused by neither test.
+    camera, plane, rgb = tee
+    seam = pipeline.detect(rgb, method="robust", plane=plane).seams[0]
+    assert seam.info["kind"] == "junction"
+    assert seam.info["line_softness"] <= RobustParams().junction_max_line_softness
+    assert seam.info["sharpness_ratio"] <= RobustParams().max_sharpness_ratio
 
 
 tees_behind_a_face = dev_scenes_fixture("p0030-s71000", "p0062-s71000")

@@ -15,7 +15,10 @@ are steps too. With a camera and the seam plane
   above the crease at its foot);
 - the wall's top and the junction are corners of cut steel, equally sharp;
   a shadow's border on the table, with the plate's top edge above it, has
-  the lamp's penumbra (``max_sharpness_ratio``).
+  the lamp's penumbra (``max_sharpness_ratio``), and the junction is no
+  softer than the image's cut edges (``junction_max_line_softness``: a
+  plate's side face and its shadow before it are one dark band, whose
+  border reads as a junction and the plate's top edge as the wall's top).
 
 Steps (:mod:`pipeline.stages.junction`): Canny chains of the working image,
 relative to its own gradient level; per chain at the fine scale, profiles
@@ -304,19 +307,19 @@ def _where_the_wall_stands(grey, plane, line: "_Line", wall_mm: float, edge_thre
     return line.part(slice(*run))
 
 
-def _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx) -> float:
-    """How many times wider a step the line is than the wall's top edge found above it (their
-    steps' height over steepest slope, medians along each; NaN where the top is not measured)."""
+def _step_widths(grey, plane, probe, line, wall_mm, side_px, ctx) -> tuple[float, float]:
+    """The widths of the line's step and of the wall's top edge found above it: ``(line, top)``,
+    px (each step's height over its steepest slope, medians along each; the top's NaN where it
+    is not measured)."""
     own = float(np.nanmedian(line.located.spread[line.keep]))
     world = plane.camera.pixel_to_plane((probe + 0.5) * ctx.fine - 0.5, plane.z_m)
     top = (plane.camera.project(world + np.array([0.0, 0.0, wall_mm * MM])) + 0.5) / ctx.fine - 0.5
     if len(top) < 4 or not np.isfinite(top).all():
-        return float("nan")
+        return own, float("nan")
     offsets, profiles = normal_profiles(grey, top, normals_of(top), 3.0 * side_px, 0.5)
     # Side windows a third as wide as the junction's: the top edge has the wall on one side and,
     # close beyond, the wall's top face.
-    theirs = float(np.nanmedian(locate_steps(offsets, profiles, side_px / 3.0, ctx.threshold).spread))
-    return max(own, theirs) / max(min(own, theirs), 0.5)
+    return own, float(np.nanmedian(locate_steps(offsets, profiles, side_px / 3.0, ctx.threshold).spread))
 
 
 def junction_candidates(ctx) -> tuple[list, list]:
@@ -438,11 +441,22 @@ def junction_candidates(ctx) -> tuple[list, list]:
         # The junction and the wall's top are both corners of cut steel, as sharp as the optics; a
         # shadow's border on the table under a plate's edge is a step too, and the plate's top edge
         # above it is a "wall", but the shadow's border has the lamp's penumbra.
-        sharpness = _sharpness_ratio(grey, plane, probe, line, wall_mm, side_px, ctx)
-        info["sharpness_ratio"] = sharpness
+        own, top = _step_widths(grey, plane, probe, line, wall_mm, side_px, ctx)
+        sharpness = max(own, top) / max(min(own, top), 0.5)
+        reference = float(np.nanmax([top, ctx.blur_px, 0.5]))
+        softness = own / reference
+        info.update(sharpness_ratio=sharpness, line_softness=softness)
         if not sharpness <= p.max_sharpness_ratio:
-            rejected.append({**info, "reason": f"junction: {sharpness:.1f}x as soft as the wall's top edge "
+            rejected.append({**info, "reason": f"junction: its step and the wall's top edge differ {sharpness:.1f}x in width "
                                                f"(> {p.max_sharpness_ratio}): a shadow's border, not a corner"})
+            continue
+        # A line softer than the image's cut edges and its wall's top is a shadow's border: a
+        # plate's side face and its shadow before it are one dark band, and the plate's top edge
+        # above it reads as the wall's top (see junction_max_line_softness).
+        if softness > p.junction_max_line_softness:
+            rejected.append({**info, "reason": f"junction: {softness:.1f}x as soft as the image's cut edges "
+                                               f"(> {p.junction_max_line_softness}): the border of a plate's "
+                                               "shadow below its side face, not a corner"})
             continue
         # A junction: carried on to where the step ends, and measured again over its whole length.
         followed = _follow_ends(grey, curve, args, min_step, bridge, ctx.smoothing_px, ctx.threshold)
