@@ -171,8 +171,10 @@ def test_with_the_camera_a_band_wider_than_a_gap_is_a_face_not_a_seam():
     # 9 mm wide (16 px at 0.56 mm/px): as wide as a plate's face seen obliquely or its shadow.
     wide = make_scene(view_mm=360.0, gap_min_mm=9.0, gap_max_mm=9.0, gap_grey=0.004)
     plane = SeamPlane(wide.camera, wide.plane_z_m)
-    without = pipeline.detect(wide.rgb, method="robust")
-    assert without.found, without.reason  # in pixels alone it is a dark band like any gap
+    # In pixels alone it is a dark band like any gap (the band's width against its length, seen
+    # whole, is the camera-free test: off here, see the next test).
+    without = pipeline.detect(wide.rgb, method="robust", params={"blind_max_width_ratio": 0.0})
+    assert without.found, without.reason
     with_plane = pipeline.detect(wide.rgb, method="robust", plane=plane)
     assert not with_plane.found
     widths = [r.get("width_median_mm") for r in with_plane.diagnostics["rejected"] if "mm wide" in r["reason"]]
@@ -258,3 +260,22 @@ def test_a_close_up_whose_gap_fills_a_tenth_of_the_frame_is_found(view_mm, gap_m
     assert errors["cte_rmse_px"] < max(1.0, 0.02 * np.median(scene.gap_width_px)), errors
     assert errors["coverage"] > 0.95, errors
     assert np.median(detection.seams[0].gap_width_px) == pytest.approx(np.median(scene.gap_width_px), rel=0.05)
+
+
+def test_without_the_camera_a_band_seen_whole_is_a_gap_only_if_narrow_for_its_length():
+    from pipeline.methods.robust import RobustParams
+
+    ratio = RobustParams().blind_max_width_ratio
+    # The seam's 200 mm, seen whole at 0.56 mm/px: a 2 mm gap is far narrower than the ratio
+    # allows, a 9 mm band (a plate's face seen from the front) wider.
+    for gap_mm, is_gap in ((2.0, True), (9.0, False)):
+        scene = make_scene(view_mm=360.0, gap_min_mm=gap_mm, gap_max_mm=gap_mm, gap_grey=0.004)
+        assert (gap_mm / scene.spec.length_mm < ratio) == is_gap
+        detection = pipeline.detect(scene.rgb, method="robust")
+        assert detection.found == is_gap, detection.reason
+        if not is_gap:
+            assert "plate's side face" in detection.reason and "without a camera" in detection.reason
+    # The same wide band crossing the frame is longer than it is seen: not judged by its length.
+    crossing = make_scene(view_mm=120.0, gap_min_mm=9.0, gap_max_mm=9.0, gap_grey=0.004)
+    detection = pipeline.detect(crossing.rgb, method="robust")
+    assert detection.found and all(detection.seams[0].truncated), detection.reason

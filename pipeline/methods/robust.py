@@ -152,6 +152,17 @@ class RobustParams(MethodParams):
         the lamp seen from the edge times the distance to it (several times the blur). A
         close-up's hole (``hole_contrast``) is not held to it: a wall's striations, seen
         obliquely, soften the edge on its side.
+    blind_max_width_ratio : float
+        Without a camera: the most a band seen whole (both ends in view) may be as wide as it
+        is long; 0: off. A plate's side face seen from the front is a dark band between two
+        straight cut edges as a gap is, and only its width tells it; in millimetres that takes
+        the camera (``max_gap_width_mm``). Against the band's own length it does not: a gap
+        is a few millimetres wide along a seam hundreds long, a face as wide as the plate is
+        thick. On the development and judging scenes without the camera every seam found
+        within the sweep's rule measured at most 0.017 of its length, and the plates' faces
+        taken for seams 0.008-0.17, half of them over 0.028. At 0.025 a seam seen whole must
+        be at least 40 times as long as its band is measured wide: 180 mm for a 4.5 mm band,
+        120 mm for a 3 mm one; a shorter one seen whole is taken for a face.
     max_gap_width_mm : float
         With a camera and the seam plane (``plane`` of :func:`pipeline.detect`): widest band
         taken for a gap, measured on the plane. A root pass bridges an opening of up to
@@ -465,6 +476,7 @@ class RobustParams(MethodParams):
     unequal_min_contrast: float = 0.0
     max_sharpness_ratio: float = 2.2
     max_gap_width_mm: float = 4.5
+    blind_max_width_ratio: float = 0.025
     shallowness_scale: float = 0.2
     roughness_asymmetry_scale: float = 0.65
     sharpness_asymmetry_scale: float = 1.0
@@ -554,6 +566,7 @@ class RobustParams(MethodParams):
             (self.join_width_ratio >= 1.0, "join_width_ratio must be >= 1"),
             (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
+            (0.0 <= self.blind_max_width_ratio < 1.0, "blind_max_width_ratio must be in [0, 1)"),
             (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
              "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
@@ -2045,6 +2058,26 @@ def _lies_along(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray, cl
     return points[order], width[order], first, last, float(beyond.mean())
 
 
+def _too_wide_for_its_length(points: np.ndarray, info: dict, p: RobustParams) -> str:
+    """Why a band seen whole is too wide for its length to be a gap, without a camera ("" where not).
+
+    See ``blind_max_width_ratio``. Judged only where both ends are in view (a seam cut by the
+    frame is longer than it is seen) and the band is at least twice as wide as its edges' step
+    (a narrower band's width is mostly the blur's, whatever the gap).
+    """
+    if p.blind_max_width_ratio <= 0 or any(info.get("truncated", (True, True))):
+        return ""
+    width = float(info.get("width_median_px", 0.0))
+    spread = info.get("edge_spread_px")
+    if spread is None or width < 2.0 * float(np.mean(spread)):
+        return ""
+    length = _polyline_length(points)
+    if width <= p.blind_max_width_ratio * length:
+        return ""
+    return (f"{width:.1f} px wide over its {length:.0f} px, both ends in view (> {p.blind_max_width_ratio} of its "
+            "length): a plate's side face, not a gap (without a camera)")
+
+
 def _support(info: dict) -> float:
     """A seam's evidence but the side face's: the product of its ``evidence`` factors less ``not_a_face``.
 
@@ -2401,6 +2434,10 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             continue
         if any(_overlap(points, s.points_px, max(3.0, 0.5 * info["width_median_px"] + 2.0)) > 0.3 for s in seams):
             rejected.append({**info, "reason": "duplicate of a stronger seam"})
+            continue
+        wide = _too_wide_for_its_length(points, info, p) if plane is None else ""
+        if wide:
+            rejected.append({**info, "reason": wide})
             continue
         support = _support(info)
         if support < p.min_support:
