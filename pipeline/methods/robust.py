@@ -308,6 +308,15 @@ class RobustParams(MethodParams):
         (:func:`_trim_past_plate_ends`) ...
     trim_fraction : float
         ... looked for in this outer fraction of each end.
+    end_one_flank_k, end_floor_k : float
+        ... and where one plate ends while the other goes on (a tee's core ends, its wall stands
+        on along the table; a butt's plates of unequal length): one flank steps at least
+        ``end_one_flank_k`` times its variation, the other less than half ``end_step_k`` times
+        its own, and the band's floor rises at least ``end_floor_k`` times its own variation:
+        the slot between the plates ends there, and what goes on is a plate's edge or a wall's
+        foot on the table. Only at an end in view (one the frame cuts may go on out of it);
+        ``end_one_flank_k`` 0: off. A rust patch's border steps one flank for good too, but
+        the gap's floor goes on.
     require_explained_end : bool
         Reject a seam both of whose ends are in view and neither at a step of both flanks (the
         plates' end faces, :func:`_reach_plate_ends`): a gap runs to where its plates end or
@@ -506,6 +515,8 @@ class RobustParams(MethodParams):
     end_step_k: float = 4.0
     trim_past_plate_ends: bool = True
     trim_fraction: float = 0.3
+    end_one_flank_k: float = 8.0
+    end_floor_k: float = 2.0
     bridge_fraction: float = 0.08
     end_trim_px: float = 1.0
     require_explained_end: bool = False
@@ -567,6 +578,7 @@ class RobustParams(MethodParams):
             (self.max_sharpness_ratio >= 1.0, "max_sharpness_ratio must be >= 1"),
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
             (0.0 <= self.blind_max_width_ratio < 1.0, "blind_max_width_ratio must be in [0, 1)"),
+            (self.end_one_flank_k >= 0.0 and self.end_floor_k >= 0.0, "end_one_flank_k and end_floor_k must be >= 0"),
             (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
              "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
@@ -1566,6 +1578,13 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     variation; the seam is cut there. A scratch or a marker across the seam
     is a line, not a lasting change of both levels, and leaves it whole.
 
+    Where only one plate ends (a tee's core, its wall going on along the
+    table) only its flank steps, and the gap's dark floor ends with it: at an
+    end in view not cut so, the strongest place where one flank's change
+    exceeds ``end_one_flank_k`` times its variation, the other's stays under
+    half ``end_step_k``, and the floor's mean rises outwards by more than
+    ``end_floor_k`` times its own variation is the end.
+
     Returns
     -------
     points, width : ndarray
@@ -1611,11 +1630,50 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     tail = strength[n - outer: n - window + 1]
     if len(tail) and tail.max() > p.end_step_k:
         stop = n - outer + int(np.argmax(tail))
+    if p.end_one_flank_k > 0 and (start == 0 or stop == n):
+        start, stop = _one_plate_ends(profiles, offsets, near, changes, scales, kernel, inside, middle,
+                                      (start, stop), ends_at_border(points, grey.shape[::-1], reach), noise, p)
     if start == 0 and stop == n:
         return points, width, trimmed
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
     trimmed = [float(arc[start]), float(arc[-1] - arc[stop - 1])]
     return points[start:stop], width[start:stop], trimmed
+
+
+def _one_plate_ends(profiles, offsets, near, changes, scales, kernel, inside, middle, cuts, at_border,
+                    noise: float, p: RobustParams) -> tuple[int, int]:
+    """Where one plate ends and the other goes on, in the outer stretch of each end not cut yet.
+
+    See ``end_one_flank_k`` (:func:`_trim_past_plate_ends`): ``changes`` are the flanks' mean
+    levels after each cut less before it, ``scales`` their variations along the seam's middle;
+    returns the cuts ``(start, stop)``, those given where none is found (or the end is at the
+    frame: ``at_border``).
+    """
+    start, stop = cuts
+    n, window = len(profiles), len(kernel)
+    floor = profiles[:, np.abs(offsets) < near].min(axis=1)
+    mid = floor[middle]
+    floor_scale = max(1.4826 * float(np.median(np.abs(mid - np.median(mid)))), noise, 1e-6)
+    mean = np.convolve(floor, kernel, mode="valid")
+    rise = np.zeros(n)  # the floor after each cut less before it, over its own variation
+    idx = np.arange(window, n - window + 1)
+    rise[idx] = (mean[idx] - mean[idx - window]) / floor_scale
+    ratio = [np.abs(c) / s for c, s in zip(changes, scales)]
+    still = 0.5 * p.end_step_k
+    one = np.where(ratio[1] < still, ratio[0], 0.0) + np.where(ratio[0] < still, ratio[1], 0.0)
+    one[~inside] = 0.0
+    outer = int(p.trim_fraction * n)
+    # Outwards the floor rises: past the start that is before the cut (minus the change), past the
+    # end after it.
+    if start == 0 and not at_border[0]:
+        head = one[window: outer + 1] * (-rise[window: outer + 1] > p.end_floor_k)
+        if len(head) and head.max() > p.end_one_flank_k:
+            start = window + int(np.argmax(head))
+    if stop == n and not at_border[1]:
+        tail = one[n - outer: n - window + 1] * (rise[n - outer: n - window + 1] > p.end_floor_k)
+        if len(tail) and tail.max() > p.end_one_flank_k:
+            stop = n - outer + int(np.argmax(tail))
+    return start, stop
 
 
 def _gap_depth_px(ctx: "_Context", points: np.ndarray) -> tuple[float, float]:
