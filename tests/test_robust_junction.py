@@ -41,20 +41,34 @@ def _camera(distance_mm: float = 420.0, focal_px: float = 700.0) -> CameraModel:
     return CameraModel(width=WIDTH, height=HEIGHT, K=K, dist=np.zeros(5), R=R, t=-R @ centre)
 
 
+class _Caster:
+    """Each pixel's ray from the camera and the shade of the nearest surface hit along it so far."""
+
+    def __init__(self, camera: CameraModel, background: float = 110.0):
+        v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
+        self.rays = camera.rays_world(np.column_stack([u.ravel(), v.ravel()]))
+        self.centre = camera.centre_world / MM
+        self.best = np.full(len(self.rays), np.inf)
+        self.shade = np.full(len(self.rays), background)
+
+    def hit(self, t, ok, value):
+        """Surfaces at ray parameters ``t`` where ``ok``, shaded ``value``: kept where nearer."""
+        take = ok & (t > 0) & (t < self.best)
+        self.best = np.where(take, t, self.best)
+        self.shade = np.where(take, value, self.shade)
+
+    def image(self, seed: int) -> np.ndarray:
+        """The shades as an RGB image: the optics' blur (0.8 px) and the sensor's noise (2 grey levels)."""
+        image = self.shade.reshape(HEIGHT, WIDTH)
+        rng = np.random.default_rng(seed)
+        image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
+        return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
 def _cast(camera: CameraModel, wall: bool, gap_mm: float = 0.2, seed: int = 5) -> np.ndarray:
     """Ray cast the plate (y from -120 to 0 mm) and, with ``wall``, the wall from y = gap to gap + 10 mm."""
-    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
-    rays = camera.rays_world(np.column_stack([u.ravel(), v.ravel()]))
-    c = camera.centre_world / MM
-    best = np.full(len(rays), np.inf)
-    shade = np.full(len(rays), 110.0)  # the table
-
-    def hit(t, ok, value):
-        nonlocal best, shade
-        take = ok & (t > 0) & (t < best)
-        best = np.where(take, t, best)
-        shade = np.where(take, value, shade)
-
+    cast = _Caster(camera)  # the table beyond everything
+    rays, c, hit = cast.rays, cast.centre, cast.hit
     with np.errstate(divide="ignore", invalid="ignore"):
         for z_mm, y_lo, y_hi, value in [(THICKNESS_MM, -120.0, 0.0, 160.0),  # the plate's top
                                         (0.0, -1e9, 1e9, 110.0)] + (  # the table
@@ -72,10 +86,7 @@ def _cast(camera: CameraModel, wall: bool, gap_mm: float = 0.2, seed: int = 5) -
             p = c + t[:, None] * rays
             face = np.where(p[:, 2] < THICKNESS_MM, 40.0, 95.0)
             hit(t, (p[:, 2] >= 0) & (p[:, 2] <= WALL_MM) & (np.abs(p[:, 0]) <= HALF_LENGTH_MM), face)
-    image = shade.reshape(HEIGHT, WIDTH)
-    rng = np.random.default_rng(seed)
-    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
-    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    return cast.image(seed)
 
 
 @pytest.fixture(scope="module")
@@ -159,18 +170,8 @@ def _cast_face_and_shadow(camera: CameraModel, shadow_mm: float, penumbra_mm: fl
     """Ray cast a plate with no wall: its top (y >= 0) runs out of view, its near side face (at y = 0,
     towards the camera) is dark, and so is its shadow on the table before it, out to y = -shadow_mm,
     whose border fades over ``penumbra_mm`` (a lamp of finite size)."""
-    v, u = np.mgrid[0:HEIGHT, 0:WIDTH].astype(float)
-    rays = camera.rays_world(np.column_stack([u.ravel(), v.ravel()]))
-    c = camera.centre_world / MM
-    best = np.full(len(rays), np.inf)
-    shade = np.full(len(rays), 110.0)
-
-    def hit(t, ok, value):
-        nonlocal best, shade
-        take = ok & (t > 0) & (t < best)
-        best = np.where(take, t, best)
-        shade = np.where(take, value, shade)
-
+    cast = _Caster(camera)
+    rays, c, hit = cast.rays, cast.centre, cast.hit
     with np.errstate(divide="ignore", invalid="ignore"):
         t = (THICKNESS_MM - c[2]) / rays[:, 2]
         hit(t, (c[1] + t * rays[:, 1]) >= 0.0, 160.0)  # the plate's top
@@ -181,10 +182,7 @@ def _cast_face_and_shadow(camera: CameraModel, shadow_mm: float, penumbra_mm: fl
         t = -c[1] / rays[:, 1]
         z = c[2] + t * rays[:, 2]
         hit(t, (z >= 0.0) & (z <= THICKNESS_MM), 45.0)  # the plate's side face
-    image = shade.reshape(HEIGHT, WIDTH)
-    rng = np.random.default_rng(seed)
-    image = cv2.GaussianBlur(image, (0, 0), 0.8) + rng.normal(0.0, 2.0, image.shape)
-    return np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    return cast.image(seed)
 
 
 def test_a_plates_side_face_and_its_shadow_are_no_junction():
