@@ -62,3 +62,40 @@ def test_a_development_butt_whose_plates_differ_in_length_ends_with_the_shorter(
     assert cut["found"] and cut["cte_max_mm"] <= 1.0 and cut["coverage"] >= 0.95, cut
     run_on = score_item(out, record, "robust", {"end_one_flank_k": 0.0})
     assert run_on["found"] and run_on["cte_max_mm"] > 5.0, run_on
+
+
+def test_the_cut_holds_at_three_times_the_pixels():
+    # The same plates at three times the pixels (a sharper camera, or a photograph resampled):
+    # the windows across the cut grow with the image's blur, so the seam still ends at the
+    # shorter plate's end, to within the blur's step width at that size.
+    factor = 3
+    small = _plates(short_end=400)
+    rgb = cv2.resize(small, (small.shape[1] * factor, small.shape[0] * factor), interpolation=cv2.INTER_CUBIC)
+    end = _right_end(rgb)
+    assert abs(end - factor * 400.0) < factor * np.sqrt(2.0 * np.pi) * BLUR_SIGMA_PX, end
+    assert _right_end(rgb, end_one_flank_k=0.0) > factor * 460.0
+
+
+def test_the_windows_across_the_cut_grow_with_the_blur():
+    # One flank steps and the floor rises over 36 samples near the seam's end (a blurred image's
+    # end): across windows of 12 samples each change is a third of the step, across 36 (the blur
+    # scale 3) all of it. Both flanks vary by 1 along the seam; the step is 12 of that.
+    from pipeline.methods.robust import RobustParams, _one_plate_ends
+
+    p = RobustParams()
+    n, window, ramp = 400, 12, 36
+    rng = np.random.default_rng(0)
+    position = np.arange(n, dtype=float)
+    step = 12.0 * np.clip((position - (n - 80)) / ramp, 0.0, 1.0)  # from n - 80 to n - 44
+    levels = [100.0 + step + rng.normal(0.0, 1.0, n), 150.0 + rng.normal(0.0, 1.0, n)]
+    offsets = np.arange(-10.0, 10.5, 0.5)
+    floor = 30.0 + step + rng.normal(0.0, 1.0, n)
+    profiles = np.tile(np.where(np.abs(offsets) < 4.0, 0.0, 1.0), (n, 1)) * 100.0 + floor[:, None]
+    scales = [1.0, 1.0]
+    inside = np.ones(n, bool)
+    middle = slice(n // 4, n - n // 4)
+    args = (profiles, offsets, 4.0, levels, scales, window)
+    rest = (inside, middle, (0, n), (False, False), 1.0, p)
+    assert _one_plate_ends(*args, 1.0, *rest) == (0, n)
+    start, stop = _one_plate_ends(*args, ramp / window, *rest)
+    assert start == 0 and n - 80 <= stop <= n - 44

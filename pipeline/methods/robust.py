@@ -316,7 +316,9 @@ class RobustParams(MethodParams):
         the slot between the plates ends there, and what goes on is a plate's edge or a wall's
         foot on the table. Only at an end in view (one the frame cuts may go on out of it);
         ``end_one_flank_k`` 0: off. A rust patch's border steps one flank for good too, but
-        the gap's floor goes on.
+        the gap's floor goes on. The windows read before and after each cut are
+        ``flank_span_px`` times the image's blur scale (``blur_scaled_tolerances``): a step
+        blurred over more pixels is read across as many more.
     require_explained_end : bool
         Reject a seam both of whose ends are in view and neither at a step of both flanks (the
         plates' end faces, :func:`_reach_plate_ends`): a gap runs to where its plates end or
@@ -1456,7 +1458,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     width = np.interp(t_out, final.params, _running_median(vw, 9))
     trimmed = [0.0, 0.0]
     if p.trim_past_plate_ends:
-        points, width, trimmed = _trim_past_plate_ends(grey, points, width, ctx.noise, p)
+        points, width, trimmed = _trim_past_plate_ends(grey, points, width, ctx.noise, p, ctx.px_scale)
     info["trimmed_px"] = trimmed
     at_plate_end = [False, False]
     end_seen = [False, False]
@@ -1564,7 +1566,7 @@ class _Context:
 
 
 def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float,
-                          p: RobustParams):
+                          p: RobustParams, px_scale: float = 1.0):
     """Cut a seam's end that runs on past the plates' end, over the table.
 
     Beyond the plates' end the line that was followed is a streak of the
@@ -1631,7 +1633,7 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     if len(tail) and tail.max() > p.end_step_k:
         stop = n - outer + int(np.argmax(tail))
     if p.end_one_flank_k > 0 and (start == 0 or stop == n):
-        start, stop = _one_plate_ends(profiles, offsets, near, changes, scales, kernel, inside, middle,
+        start, stop = _one_plate_ends(profiles, offsets, near, levels, scales, window, px_scale, inside, middle,
                                       (start, stop), ends_at_border(points, grey.shape[::-1], reach), noise, p)
     if start == 0 and stop == n:
         return points, width, trimmed
@@ -1640,25 +1642,36 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     return points[start:stop], width[start:stop], trimmed
 
 
-def _one_plate_ends(profiles, offsets, near, changes, scales, kernel, inside, middle, cuts, at_border,
-                    noise: float, p: RobustParams) -> tuple[int, int]:
+def _one_plate_ends(profiles, offsets, near, levels, scales, window: int, px_scale: float, inside, middle, cuts,
+                    at_border, noise: float, p: RobustParams) -> tuple[int, int]:
     """Where one plate ends and the other goes on, in the outer stretch of each end not cut yet.
 
-    See ``end_one_flank_k`` (:func:`_trim_past_plate_ends`): ``changes`` are the flanks' mean
-    levels after each cut less before it, ``scales`` their variations along the seam's middle;
-    returns the cuts ``(start, stop)``, those given where none is found (or the end is at the
-    frame: ``at_border``).
+    See ``end_one_flank_k`` (:func:`_trim_past_plate_ends`): ``levels`` are the flanks' mean
+    levels along the seam, ``scales`` their variations along its middle. The windows before and
+    after each cut are ``window`` samples times the image's blur scale (``px_scale``): a step
+    blurred over more pixels is read across as many more. Returns the cuts ``(start, stop)``,
+    those given where none is found (or the end is at the frame: ``at_border``).
     """
     start, stop = cuts
-    n, window = len(profiles), len(kernel)
+    n = len(profiles)
+    window = max(window, int(round(window * px_scale)))
+    if n < 4 * window:
+        return start, stop
+    kernel = np.ones(window) / window
+    idx = np.arange(window, n - window + 1)
+
+    def change(values):
+        # At cut i: the mean over the window after it, [i, i + window), less the one before it.
+        mean = np.convolve(values, kernel, mode="valid")
+        out = np.zeros(n)
+        out[idx] = mean[idx] - mean[idx - window]
+        return out
+
     floor = profiles[:, np.abs(offsets) < near].min(axis=1)
     mid = floor[middle]
     floor_scale = max(1.4826 * float(np.median(np.abs(mid - np.median(mid)))), noise, 1e-6)
-    mean = np.convolve(floor, kernel, mode="valid")
-    rise = np.zeros(n)  # the floor after each cut less before it, over its own variation
-    idx = np.arange(window, n - window + 1)
-    rise[idx] = (mean[idx] - mean[idx - window]) / floor_scale
-    ratio = [np.abs(c) / s for c, s in zip(changes, scales)]
+    rise = change(floor) / floor_scale  # the floor after each cut less before it, over its own variation
+    ratio = [np.abs(change(level)) / s for level, s in zip(levels, scales)]
     still = 0.5 * p.end_step_k
     one = np.where(ratio[1] < still, ratio[0], 0.0) + np.where(ratio[0] < still, ratio[1], 0.0)
     one[~inside] = 0.0
