@@ -1607,20 +1607,9 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
               & (points[:, 1] <= h - 1 - reach))
     levels = list(_flank_means(offsets, profiles, near))
     middle = slice(n // 4, n - n // 4)
-    scales = []
-    for level in levels:
-        mid = level[middle]
-        scales.append(max(1.4826 * float(np.median(np.abs(mid - np.median(mid)))), noise, 1e-6))
+    scales = [_variation(level[middle], noise) for level in levels]
     # Each flank's mean over the window inside and the window outside every possible cut.
-    kernel = np.ones(window) / window
-    changes = []
-    for level in levels:
-        mean = np.convolve(level, kernel, mode="valid")  # mean[i] = level[i:i + window].mean()
-        change = np.full(n, 0.0)
-        # At cut i: the window before it, [i - window, i), against the one after, [i, i + window).
-        idx = np.arange(window, n - window + 1)
-        change[idx] = mean[idx] - mean[idx - window]
-        changes.append(change)
+    changes = [_window_change(level, window) for level in levels]
     strength = np.minimum(np.abs(changes[0]) / scales[0], np.abs(changes[1]) / scales[1])
     strength[~inside] = 0.0
     outer = int(p.trim_fraction * n)
@@ -1642,6 +1631,22 @@ def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarra
     return points[start:stop], width[start:stop], trimmed
 
 
+def _variation(values: np.ndarray, noise: float) -> float:
+    """The robust spread of ``values`` (1.4826 times their median absolute deviation), at least ``noise``."""
+    return max(1.4826 * float(np.median(np.abs(values - np.median(values)))), noise, 1e-6)
+
+
+def _window_change(values: np.ndarray, window: int) -> np.ndarray:
+    """At each cut ``i``: the mean of ``values`` over ``[i, i + window)`` less the mean over ``[i - window, i)``
+    (0 where either window leaves the values)."""
+    n = len(values)
+    mean = np.convolve(values, np.ones(window) / window, mode="valid")  # mean[i] = values[i:i + window].mean()
+    change = np.zeros(n)
+    idx = np.arange(window, n - window + 1)
+    change[idx] = mean[idx] - mean[idx - window]
+    return change
+
+
 def _one_plate_ends(profiles, offsets, near, levels, scales, window: int, px_scale: float, inside, middle, cuts,
                     at_border, noise: float, p: RobustParams) -> tuple[int, int]:
     """Where one plate ends and the other goes on, in the outer stretch of each end not cut yet.
@@ -1657,21 +1662,10 @@ def _one_plate_ends(profiles, offsets, near, levels, scales, window: int, px_sca
     window = max(window, int(round(window * px_scale)))
     if n < 4 * window:
         return start, stop
-    kernel = np.ones(window) / window
-    idx = np.arange(window, n - window + 1)
-
-    def change(values):
-        # At cut i: the mean over the window after it, [i, i + window), less the one before it.
-        mean = np.convolve(values, kernel, mode="valid")
-        out = np.zeros(n)
-        out[idx] = mean[idx] - mean[idx - window]
-        return out
-
     floor = profiles[:, np.abs(offsets) < near].min(axis=1)
-    mid = floor[middle]
-    floor_scale = max(1.4826 * float(np.median(np.abs(mid - np.median(mid)))), noise, 1e-6)
-    rise = change(floor) / floor_scale  # the floor after each cut less before it, over its own variation
-    ratio = [np.abs(change(level)) / s for level, s in zip(levels, scales)]
+    # The floor after each cut less before it, over its own variation.
+    rise = _window_change(floor, window) / _variation(floor[middle], noise)
+    ratio = [np.abs(_window_change(level, window)) / s for level, s in zip(levels, scales)]
     still = 0.5 * p.end_step_k
     one = np.where(ratio[1] < still, ratio[0], 0.0) + np.where(ratio[0] < still, ratio[1], 0.0)
     one[~inside] = 0.0
