@@ -480,6 +480,31 @@ def test_sobel_magnitude_is_scipys_sobel_with_the_edge_pixel_repeated():
         sobel_magnitude(image.astype(np.float32))
 
 
+def _copy_at(array: np.ndarray, offset: int) -> np.ndarray:
+    """A copy of ``array`` whose data starts ``offset`` bytes past a 64-byte boundary."""
+    buffer = np.empty(array.nbytes + 128, np.uint8)
+    start = (-buffer.ctypes.data) % 64 + offset
+    copy = buffer[start: start + array.nbytes].view(array.dtype).reshape(array.shape)
+    copy[...] = array
+    return copy
+
+
+def test_gradient_magnitude_has_the_same_bits_wherever_its_arrays_lie_in_memory():
+    """cv2.magnitude's IPP path rounds some pixels by an ulp according to its output buffer's
+    alignment (that made one judging frame's confidence change from run to run); the magnitude
+    the detector uses is the correctly rounded float32 sqrt(gx*gx + gy*gy) at any alignment."""
+    from pipeline.stages.edges import gradient_magnitude
+
+    rng = np.random.default_rng(7)
+    gx, gy = (rng.normal(0.0, 40.0, (97, 133)).astype(np.float32) for _ in range(2))
+    reference = np.sqrt(gx * gx + gy * gy)
+    results = [gradient_magnitude(_copy_at(gx, o), _copy_at(gy, o)) for o in range(0, 64, 4)]
+    for result in results:
+        assert result.dtype == np.float32 and result.shape == gx.shape
+        assert result.tobytes() == reference.tobytes()
+    # Within float32 rounding of the exact value.
+    np.testing.assert_allclose(results[0], np.hypot(gx.astype(np.float64), gy.astype(np.float64)), rtol=2e-7)
+
 def test_line_support_is_the_longest_run_and_nothing_off_the_image():
     from pipeline.stages.background import line_support
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .edges import pixel_gradient
+from .edges import gradient_magnitude, pixel_gradient
 
 __all__ = ["edge_step_width"]
 
@@ -49,7 +49,7 @@ def edge_step_width(small: np.ndarray, grey: np.ndarray | None = None, factor: i
     if small.ndim != 2 or grey.ndim != 2:
         raise ValueError(f"edge_step_width: grey images expected, got shapes {small.shape} and {grey.shape}")
     gx, gy = pixel_gradient(small)
-    magnitude = cv2.magnitude(gx, gy)
+    magnitude = gradient_magnitude(gx, gy)
     border = int(np.ceil(reach_px / factor)) + 1
     inner = magnitude[border:-border, border:-border]
     if inner.size == 0:

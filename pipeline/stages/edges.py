@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["sobel_magnitude", "pixel_gradient", "adaptive_binary", "dilate_erode", "odd_at_least"]
+__all__ = ["sobel_magnitude", "gradient_magnitude", "pixel_gradient", "adaptive_binary", "dilate_erode", "odd_at_least"]
 
 
 def odd_at_least(value: float, minimum: int = 3) -> int:
@@ -23,6 +23,20 @@ def pixel_gradient(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     image = np.asarray(image, np.float32)
     return (cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3) / 8.0)
+
+
+def gradient_magnitude(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+    """``sqrt(gx^2 + gy^2)`` of two float32 derivative images, float32, the same bits on every call.
+
+    Not ``cv2.magnitude``: OpenCV's IPP path rounds some pixels differently depending on how
+    its output buffer happens to be aligned in memory, so one frame gave a seam's confidence a
+    different last digit from one run to the next. Each operation here is correctly rounded
+    (``np.hypot`` avoids overflow, which derivatives of 8-bit images cannot reach, at several
+    times the cost).
+    """
+    magnitude = np.multiply(gx, gx, dtype=np.float32)
+    magnitude += np.multiply(gy, gy, dtype=np.float32)
+    return np.sqrt(magnitude, out=magnitude)
 
 
 def sobel_magnitude(image: np.ndarray) -> np.ndarray:
@@ -43,7 +57,7 @@ def sobel_magnitude(image: np.ndarray) -> np.ndarray:
         raise ValueError(f"sobel_magnitude expects a 2-D uint8 image, got shape {image.shape} dtype {image.dtype}")
     gx = cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3, borderType=cv2.BORDER_REFLECT)
     gy = cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3, borderType=cv2.BORDER_REFLECT)
-    return cv2.magnitude(gx, gy)
+    return gradient_magnitude(gx, gy)
 
 
 def adaptive_binary(magnitude: np.ndarray, block_size: int, offset: float, floor: float = 0.0) -> np.ndarray:

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..kernels import native
 from ..units import MM
-from .edges import pixel_gradient
+from .edges import gradient_magnitude, pixel_gradient
 from .skeleton import join_chains, skeleton_chains, split_at_corners
 
 __all__ = ["StepEdges", "step_edge_chains", "StepProfile", "locate_steps", "vertical_edge_share", "vertical_edge_at"]
@@ -74,7 +74,7 @@ def step_edge_chains(image: np.ndarray, min_length_px: float, max_gap_px: float,
     """
     smooth = cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), sigma_px)
     dx, dy = pixel_gradient(smooth)
-    level = float(np.median(cv2.magnitude(dx, dy)))
+    level = float(np.median(gradient_magnitude(dx, dy)))
     # Canny takes integer derivatives: a sixteenth of a grey level per pixel keeps the thresholds' precision.
     scale = 16.0
     ix, iy = (np.clip(np.rint(d * scale), -32767, 32767).astype(np.int16) for d in (dx, dy))
