@@ -279,3 +279,27 @@ def test_without_the_camera_a_band_seen_whole_is_a_gap_only_if_narrow_for_its_le
     crossing = make_scene(view_mm=120.0, gap_min_mm=9.0, gap_max_mm=9.0, gap_grey=0.004)
     detection = pipeline.detect(crossing.rgb, method="robust")
     assert detection.found and all(detection.seams[0].truncated), detection.reason
+
+
+def test_a_band_fading_before_its_plates_end_is_refined_again_with_the_fainter_band():
+    # Two plates of one finish (no step between them to follow), the gap narrowing from 2 mm to
+    # 0.4 mm (0.5 px at 0.78 mm a pixel): below the blur the floor darkens in proportion to the
+    # width, and the band held to 0.4 of the seam's depth stops short of the narrow end, in view
+    # where no plate ends. Refined again with the fainter band kept (faint_retry_depth_fraction),
+    # the seam reaches the plates' end; the second result is taken only where it explains that
+    # end, so over five noise seeds the coverage never falls, rises on average, and the line
+    # stays on the gap (within half a pixel).
+    off, on = [], []
+    for seed in range(1, 6):
+        scene = make_scene(view_mm=500.0, gap_min_mm=0.4, gap_max_mm=2.0, plate_grey_delta=0.0, seed=seed)
+        without = pipeline.detect(scene.rgb, method="robust", params={"faint_retry_depth_fraction": 0.0})
+        with_retry = pipeline.detect(scene.rgb, method="robust")
+        assert without.found and with_retry.found, (seed, without.reason, with_retry.reason)
+        off.append(_errors(scene, without))
+        on.append(_errors(scene, with_retry))
+        assert on[-1]["coverage"] >= off[-1]["coverage"] - 1e-9, (seed, off[-1], on[-1])
+        assert on[-1]["cte_max_px"] < 0.5, (seed, on[-1])
+        if with_retry.seams[0].info.get("faint_retry"):
+            assert with_retry.seams[0].info["ends_explained"] > 0
+    mean = [float(np.mean([e["coverage"] for e in errors])) for errors in (off, on)]
+    assert mean[1] > mean[0] + 0.1, mean

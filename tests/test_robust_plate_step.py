@@ -124,7 +124,10 @@ def test_a_closed_gap_between_unequal_plates_is_welded_to_its_ends(unequal_butts
     for record in records:
         # The band alone, its ends not weighed: it ends in view where the plates go on, and these
         # plates' levels are within equal_level_asymmetry (tests/test_robust_plate_end_seen.py).
-        band = score_item(out, record, "robust", {"follow_plate_step": False, "unseen_end_evidence": 1.0})
+        # Not refined again with the fainter band either (faint_retry_depth_fraction), which on
+        # p0132 reaches the plates' end along the faint band too.
+        band = score_item(out, record, "robust", {"follow_plate_step": False, "unseen_end_evidence": 1.0,
+                                                  "faint_retry_depth_fraction": 0.0})
         carried = score_item(out, record, "robust")
         assert band["found"] and band["coverage"] < 0.9, (record["id"], band)
         assert carried["found"] and carried["coverage"] >= 0.95 and carried["cte_max_mm"] <= 1.0, (record["id"], carried)

@@ -44,7 +44,7 @@ or ridge level, or a fraction of its diagonal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import erf
 
 import cv2
@@ -257,6 +257,17 @@ class RobustParams(MethodParams):
         shop development scenes (75 against 74; more covered, a few run on past a plate's
         end), one fewer of the 100 judging ones (39 against 40), and 3 more false seams on the
         80 seam-free judging scenes (38 against 35).
+    faint_retry_depth_fraction : float
+        A band that ends in view where its plates do not end (an unexplained end) is refined
+        again with the fainter band (``faint_depth_fraction`` this) kept: a gap narrowing
+        below the blur fades before the plates' end, its seam then covered short or refused
+        for its unexplained ends. The second result is kept only where it explains more ends
+        (reaches the plates' end or the frame), holds the first, and is at least
+        ``faint_retry_min_gain`` longer. 0: off.
+    faint_retry_min_gain : float
+        ... longer by at least this fraction of its length. A few per cent more is the end's
+        own shading (the plates' corners, a tee's wall going on past its core), which the
+        plates'-end search covers already; there the faint band ran 10-25 px past the end.
     faint_floor_fraction : float
         ... its floor at most this many seam depths above the seam's floor.
     faint_flank_k : float
@@ -503,6 +514,8 @@ class RobustParams(MethodParams):
     extend_ends: bool = True
     extend_passes: int = 8
     faint_depth_fraction: float = 0.0
+    faint_retry_depth_fraction: float = 0.2
+    faint_retry_min_gain: float = 0.05
     faint_floor_fraction: float = 1.0
     faint_flank_k: float = 2.0
     face_width_tolerance: float = 0.2
@@ -594,6 +607,8 @@ class RobustParams(MethodParams):
              "hough_candidates must be an integer >= 0"),
             (self.max_seams >= 1, "max_seams must be >= 1"),
             (0.0 <= self.faint_depth_fraction < 1.0, "faint_depth_fraction must be in [0, 1)"),
+            (0.0 <= self.faint_retry_depth_fraction < 1.0 and self.faint_retry_min_gain >= 0.0,
+             "faint_retry_depth_fraction must be in [0, 1) and faint_retry_min_gain >= 0"),
             (self.faint_floor_fraction >= 0.0 and self.faint_flank_k > 0.0,
              "faint_floor_fraction must be >= 0 and faint_flank_k > 0"),
             (0.0 <= self.face_width_tolerance < 1.0, "face_width_tolerance must be in [0, 1)"),
@@ -1256,6 +1271,39 @@ def _overlap(a: np.ndarray, b: np.ndarray, tol: float) -> float:
     if len(a) == 0 or len(b) == 0:
         return 0.0
     return native.count_within(a, b, float(tol)) / len(a)
+
+
+def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
+    """``candidates`` with each band that has an unexplained end refined again, the fainter band kept.
+
+    A gap that narrows below the optics' blur darkens its floor in proportion to its width,
+    so the band, held to a fair part of the seam's depth, stops where the gap narrows, short
+    of the plates' end: the seam is covered short, or refused for its ends in view where no
+    plate ends (a marker's). Such a band's chain (``chains``: ``(index in candidates, chain,
+    min_valid)``) is refined again with a band of ``faint_retry_depth_fraction`` of the depth
+    kept where both flanks are still the seam's plates (``faint_flank_k``), and that result
+    taken where it explains more ends, holds the first band, and is ``faint_retry_min_gain``
+    longer. Only bands that could then reach ``skip_fraction`` of the best score are refined
+    again (each explained end doubles a score: ``unexplained_end_weight``).
+    """
+    p = ctx.p
+    if p.faint_retry_depth_fraction <= 0.0 or p.faint_depth_fraction > 0.0 or not candidates:
+        return candidates
+    best = max(c[0] for c in candidates)
+    faint_ctx = replace(ctx, p=replace(p, faint_depth_fraction=p.faint_retry_depth_fraction))
+    out = list(candidates)
+    for index, chain, min_valid in chains:
+        score, points, _, info = out[index]
+        unexplained = 2 - info["ends_explained"]
+        if unexplained == 0 or score / p.unexplained_end_weight ** unexplained < p.min_relative_score * best:
+            continue
+        retried, retried_info = _evaluate_chain(chain, faint_ctx, min_valid)
+        if (retried is not None and retried_info["ends_explained"] > info["ends_explained"]
+                and _overlap(points, retried[1], 3.0) > 0.8
+                and _polyline_length(retried[1]) >= (1.0 + p.faint_retry_min_gain) * _polyline_length(points)):
+            retried_info["faint_retry"] = True
+            out[index] = retried
+    return out
 
 
 def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
@@ -2451,6 +2499,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             ctx.px_scale = max(1.0, blur / p.blur_reference_px) if np.isfinite(blur) else 1.0
         diag["edge_step_width_px"] = blur
     accepted_strength = 0.0
+    retry = []  # (index in candidates, chain, min_valid) of every band found, for _retry_faint
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
         if chain_strength < p.skip_fraction * accepted_strength:
@@ -2459,6 +2508,7 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction)
         (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
         if candidate is not None:
+            retry.append((len(candidates) - 1, chain, p.min_valid_fraction))
             # A band ranked down as a plate's face does not keep weaker chains from being refined.
             # Nor does one ranked down for its unexplained ends.
             weight = p.unexplained_end_weight ** (2 - candidate[3].get("ends_explained", 2))
@@ -2473,6 +2523,9 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction)
             info["source"] = "hough"
             (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+            if candidate is not None:
+                retry.append((len(candidates) - 1, chain, p.hough_min_valid_fraction))
+    candidates = _retry_faint(candidates, retry, ctx)
     # A band more likely a plate's side face than not (its width that of the face hanging below its
     # edge) is ranked down, not refused: where every band is, a tee's junction may be the seam.
     only_faces = all(c[3].get("face_likeness", 0.0) >= 0.5 for c in candidates)
