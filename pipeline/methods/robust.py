@@ -1077,12 +1077,38 @@ def _moved(located: _Located, keep: np.ndarray) -> np.ndarray:
     return located.points[keep] + located.centre[keep, None] * located.normals[keep]
 
 
-def _refine_candidate(grey, chain_full, band: _Band, p: RobustParams, smoothing_px, threshold):
+def _refine_candidate(grey, chain_full, band: _Band, p: RobustParams, smoothing_px, threshold,
+                      fitted: tuple | None = None, keep: dict | None = None):
     """Locate the gap along one candidate chain, fit, extend.
 
     Returns ``(curve, located, stats, info)``; ``curve`` is None when
-    the candidate is dropped early (``info["reason"]`` says why).
+    the candidate is dropped early (``info["reason"]`` says why). The fit before the
+    extension is put in ``keep["fitted"]``, and taken from ``fitted`` instead of made again
+    (the faint retry's: only the extension follows the fainter band).
     """
+    step = p.profile_step_px
+    if fitted is None:
+        fitted = _fit_band(grey, chain_full, band, p, smoothing_px, threshold)
+        if keep is not None and fitted[0] is not None:
+            keep["fitted"] = fitted
+    curve, fine, stats, info = fitted
+    info = dict(info)
+    if curve is None:
+        return None, None, None, info
+    if p.extend_ends:
+        curve = _extend(grey, curve, fine, p, smoothing_px, threshold, stats)
+    # Final pass with a short window along the seam, so that its ends are sharp.
+    lo, hi = curve.t_range
+    t = np.arange(lo, hi + 0.5 * step, step)
+    located = _locate(grey, curve, t, fine, 3, threshold, p.ragged_edge_px)
+    info["search_px"] = fine.search
+    info["curve_length_px"] = float(hi - lo)
+    return curve, located, stats, info
+
+
+def _fit_band(grey, chain_full, band: _Band, p: RobustParams, smoothing_px, threshold):
+    """The gap located along a chain and fitted, before the extension: ``(curve, fine band, stats, info)``,
+    ``curve`` None when the candidate is dropped (``info["reason"]`` says why)."""
     info: dict = {"chain_px": len(chain_full)}
     step = p.profile_step_px
     curve = fit_spline_curve(chain_full[::2] if len(chain_full) >= 16 else chain_full, smoothing_px=smoothing_px)
@@ -1106,14 +1132,7 @@ def _refine_candidate(grey, chain_full, band: _Band, p: RobustParams, smoothing_
             return None, None, None, info
         stats = _stats(located, good)
         curve = fit_spline_curve(_moved(located, good), weights=located.depth[good], smoothing_px=smoothing_px)
-    if p.extend_ends:
-        curve = _extend(grey, curve, fine, p, smoothing_px, threshold, stats)
-    # Final pass with a short window along the seam, so that its ends are sharp.
-    lo, hi = curve.t_range
-    t = np.arange(lo, hi + 0.5 * step, step)
-    located = _locate(grey, curve, t, fine, 3, threshold, p.ragged_edge_px)
-    info["search_px"] = fine.search
-    return curve, located, stats, info
+    return curve, fine, stats, info
 
 
 def _extend(grey, curve: SplineCurve, band: _Band, p: RobustParams, smoothing_px, threshold, stats: _Stats):
@@ -1280,11 +1299,13 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
     so the band, held to a fair part of the seam's depth, stops where the gap narrows, short
     of the plates' end: the seam is covered short, or refused for its ends in view where no
     plate ends (a marker's). Such a band's chain (``chains``: ``(index in candidates, chain,
-    min_valid)``) is refined again with a band of ``faint_retry_depth_fraction`` of the depth
+    min_valid, its fit before the extension)``) is refined again with a band of ``faint_retry_depth_fraction`` of the depth
     kept where both flanks are still the seam's plates (``faint_flank_k``), and that result
     taken where it explains more ends, holds the first band, and is ``faint_retry_min_gain``
-    longer. Only bands that could then reach ``skip_fraction`` of the best score are refined
-    again (each explained end doubles a score: ``unexplained_end_weight``).
+    longer. Only bands that could then outscore the best are refined again (each explained end
+    doubles a score: ``unexplained_end_weight``), from their fit before the extension, and a
+    retry whose band goes less than half the gain farther stops there (the plates' ends, reached
+    the same way both times, would not make up the rest).
     """
     p = ctx.p
     if p.faint_retry_depth_fraction <= 0.0 or p.faint_depth_fraction > 0.0 or not candidates:
@@ -1292,12 +1313,16 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
     best = max(c[0] for c in candidates)
     faint_ctx = replace(ctx, p=replace(p, faint_depth_fraction=p.faint_retry_depth_fraction))
     out = list(candidates)
-    for index, chain, min_valid in chains:
+    for index, chain, min_valid, fitted in chains:
         score, points, _, info = out[index]
         unexplained = 2 - info["ends_explained"]
-        if unexplained == 0 or score / p.unexplained_end_weight ** unexplained < p.min_relative_score * best:
+        if unexplained == 0 or score / p.unexplained_end_weight ** unexplained < best:
             continue
-        retried, retried_info = _evaluate_chain(chain, faint_ctx, min_valid)
+        # The band followed not even half the gain farther: the rest (the plates' ends reached,
+        # the same way both times) would not make up the other half.
+        gain = 0.5 * p.faint_retry_min_gain * _polyline_length(points)
+        retried, retried_info = _evaluate_chain(chain, faint_ctx, min_valid, info["curve_length_px"] + max(gain, 1.0),
+                                                fitted)
         if (retried is not None and retried_info["ends_explained"] > info["ends_explained"]
                 and _overlap(points, retried[1], 3.0) > 0.8
                 and _polyline_length(retried[1]) >= (1.0 + p.faint_retry_min_gain) * _polyline_length(points)):
@@ -1306,12 +1331,15 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
     return out
 
 
-def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
+def _evaluate_chain(chain, ctx: "_Context", min_valid: float, longer_than_px: float = 0.0,
+                    fitted: tuple | None = None, keep: dict | None = None):
     """Refine one candidate chain (working-image px) and check it.
 
     Returns ``(candidate, info)``: ``candidate`` is ``(score, points, width, info)``
     or None when the chain is not a seam (``info["reason"]`` says why).
-    ``min_valid`` is the least fraction of the seam where its band must be found.
+    ``min_valid`` is the least fraction of the seam where its band must be found;
+    a refined curve no longer than ``longer_than_px`` is not judged further (the faint
+    retry's: its band went no farther). ``fitted``, ``keep``: :func:`_refine_candidate`'s.
     """
     p, grey, small, valley, factor = ctx.p, ctx.grey, ctx.small, ctx.valley, ctx.factor
     smoothing_px, threshold, diagonal, min_len = ctx.smoothing_px, ctx.threshold, ctx.diagonal, ctx.min_len
@@ -1324,10 +1352,12 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float):
     half = _median(valley.sigma[rows, cols]) * p.side_factor * factor
     band = _Band(search=max(3.0, half + 1.0), half_width=max(3.0, 1.5 * half + 1.0),
                  reach=max(3.0, 1.5 * half + 1.0) + 10.0)
-    curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold)
+    curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold, fitted, keep)
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
         return None, info
+    if info["curve_length_px"] <= longer_than_px:
+        return None, {**info, "reason": "the fainter band goes no farther"}
     located, lit = _lit_strip(grey, ctx.plane, ctx.fine, located, ctx.noise, p, info.get("search_px", float("inf")),
                               threshold)
     info["lit_strip_moved"] = float(lit.mean())
@@ -2499,16 +2529,17 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             ctx.px_scale = max(1.0, blur / p.blur_reference_px) if np.isfinite(blur) else 1.0
         diag["edge_step_width_px"] = blur
     accepted_strength = 0.0
-    retry = []  # (index in candidates, chain, min_valid) of every band found, for _retry_faint
+    retry = []  # (index in candidates, chain, min_valid, its fit) of every band found, for _retry_faint
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
         if chain_strength < p.skip_fraction * accepted_strength:
             rejected.append({"chain_px": len(chain), "reason": "much weaker than the accepted seam (not refined)"})
             continue
-        candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction)
+        keep = {}
+        candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction, keep=keep)
         (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
         if candidate is not None:
-            retry.append((len(candidates) - 1, chain, p.min_valid_fraction))
+            retry.append((len(candidates) - 1, chain, p.min_valid_fraction, keep.get("fitted")))
             # A band ranked down as a plate's face does not keep weaker chains from being refined.
             # Nor does one ranked down for its unexplained ends.
             weight = p.unexplained_end_weight ** (2 - candidate[3].get("ends_explained", 2))
@@ -2520,11 +2551,12 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             # A line along a chain already judged is that chain again, judged more leniently: skip it.
             if _overlap(chain, tried, 3.0) > 0.5:
                 continue
-            candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction)
+            keep = {}
+            candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction, keep=keep)
             info["source"] = "hough"
             (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
             if candidate is not None:
-                retry.append((len(candidates) - 1, chain, p.hough_min_valid_fraction))
+                retry.append((len(candidates) - 1, chain, p.hough_min_valid_fraction, keep.get("fitted")))
     candidates = _retry_faint(candidates, retry, ctx)
     # A band more likely a plate's side face than not (its width that of the face hanging below its
     # edge) is ranked down, not refused: where every band is, a tee's junction may be the seam.
