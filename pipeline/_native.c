@@ -1093,6 +1093,75 @@ spline_evaluate(PyObject *self, PyObject *args)
     return (PyObject *)out;
 }
 
+/* SplineCurve._at in one pass: the uniform cubic B-spline (or its derivative) with knot spacing ``spacing`` and
+ * ``n_intervals`` intervals at parameters ``t``, its end intervals' cubics carried on beyond the knots (a NaN
+ * parameter takes interval 0 and gives NaN). The basis as pipeline/stages/spline.py writes it, operation for
+ * operation (NumPy's ``** 3`` is ``pow``, its ``** 2`` a product), then evaluate_into's sum. */
+static PyObject *
+spline_at(PyObject *self, PyObject *args)
+{
+    PyObject *ot, *ocoef;
+    double spacing;
+    Py_ssize_t n_intervals;
+    int derivative;
+    if (!PyArg_ParseTuple(args, "OdnOp:spline_at", &ot, &spacing, &n_intervals, &ocoef, &derivative))
+        return NULL;
+    npy_intp any1[1] = {-1}, cshape[2] = {-1, 2};
+    PyArrayObject *t = check_array("spline_at", "t", ot, NPY_FLOAT64, 1, any1, 0);
+    if (!t) return NULL;
+    PyArrayObject *coef = check_array("spline_at", "coef", ocoef, NPY_FLOAT64, 2, cshape, 0);
+    if (!coef) return NULL;
+    if (n_intervals < 1 || PyArray_DIM(coef, 0) != n_intervals + 3 || !(spacing > 0.0)) {
+        PyErr_Format(PyExc_ValueError, "spline_at: need n_intervals >= 1 with n_intervals + 3 coefficients and "
+                     "spacing > 0, got %zd intervals, %zd coefficients, spacing %g", n_intervals,
+                     (Py_ssize_t)PyArray_DIM(coef, 0), spacing);
+        return NULL;
+    }
+    npy_intp n = PyArray_DIM(t, 0);
+    npy_intp dims[2] = {n, 2};
+    PyArrayObject *out = (PyArrayObject *)PyArray_ZEROS(2, dims, NPY_FLOAT64, 0);
+    if (!out) return NULL;
+    int64_t *first = (int64_t *)malloc((size_t)(n > 0 ? n : 1) * sizeof(int64_t));
+    double *basis = (double *)malloc((size_t)(n > 0 ? n : 1) * 4 * sizeof(double));
+    if (!first || !basis) {
+        free(first);
+        free(basis);
+        Py_DECREF(out);
+        return PyErr_NoMemory();
+    }
+    const double *T = DATA(t, double), *C = DATA(coef, double);
+    double *O = DATA(out, double);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp i = 0; i < n; i++) {
+        double u = T[i] / spacing;
+        double j = floor(u);
+        if (isnan(j)) j = 0.0;
+        /* np.clip then astype(int64): infinities go to the end intervals. */
+        if (j < 0.0) j = 0.0;
+        if (j > (double)(n_intervals - 1)) j = (double)(n_intervals - 1);
+        first[i] = (int64_t)j;
+        double x = u - (double)first[i], x2 = x * x, *b = basis + 4 * i;
+        if (derivative) {
+            double w = 1 - x;
+            b[0] = (-0.5 * (w * w)) / spacing;
+            b[1] = (1.5 * x2 - 2 * x) / spacing;
+            b[2] = (-1.5 * x2 + x + 0.5) / spacing;
+            b[3] = (0.5 * x2) / spacing;
+        } else {
+            double x3 = x * x * x;
+            b[0] = pow(1 - x, 3.0) / 6.0;
+            b[1] = (3 * x3 - 6 * x2 + 4) / 6.0;
+            b[2] = (-3 * x3 + 3 * x2 + 3 * x + 1) / 6.0;
+            b[3] = x3 / 6.0;
+        }
+    }
+    evaluate_into(first, basis, n, 4, C, O);
+    Py_END_ALLOW_THREADS
+    free(first);
+    free(basis);
+    return (PyObject *)out;
+}
+
 /* The banded Cholesky solve of :func:`solveh_banded_upper` (ab row-major, ``kd + 1`` rows of ``n``; b (n, nrhs)
  * row-major) into ``X``; ``u`` ((kd + 1) * n) and ``x`` (n) are scratch. Returns LAPACK's info (0: solved);
  * ``*nonfinite`` is set when ab or b holds a NaN or inf (nothing solved). */
@@ -1767,6 +1836,9 @@ static PyMethodDef methods[] = {
     {"spline_assemble", spline_assemble, METH_VARARGS,
      "spline_assemble(first, values, weights, points, n_coef) -> (band, rhs): upper band storage "
      "(width, n_coef) of B^T W B and B^T W P for a B-spline design."},
+    {"spline_at", spline_at, METH_VARARGS,
+     "spline_at(t, spacing, n_intervals, coef, derivative) -> (N, 2): the uniform cubic spline (or its "
+     "derivative) at t."},
     {"spline_evaluate", spline_evaluate, METH_VARARGS,
      "spline_evaluate(first, values, coef) -> (N, 2): the design times the coefficients."},
     {"spline_irls", spline_irls, METH_VARARGS,

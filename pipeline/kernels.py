@@ -2,7 +2,7 @@
 
 The robust path's hand-written loops (the valley filter, ridge thinning, gap
 edges, oriented Hough votes, the skeleton and its paths, the paper's grey
-conversion, the spline's normal equations and banded solve, the running
+conversion, the spline's normal equations, banded solve and evaluation, the running
 median, the chains' overlap) are C, compiled when the project is installed: importing them
 costs a shared library's load, not numba's start-up and cache. A checkout
 used without an install has no built module; the import then says what to

@@ -1221,3 +1221,26 @@ def test_junction_row_median_is_numpys_median_along_rows():
     with_nan = rng.normal(0.0, 1.0, (6, 9))
     with_nan[2, 4] = np.nan
     np.testing.assert_array_equal(_row_median(with_nan), np.median(with_nan, axis=1))
+
+
+def test_spline_evaluation_in_c_has_numpys_bits_inside_beyond_and_at_nan():
+    """SplineCurve's points and derivatives come from one C pass (pipeline/_native.c spline_at); the NumPy
+    formulation it replaced (basis per interval, design times coefficients) gives the same bits, for
+    parameters inside the knots, beyond them (the end cubics carried on), and NaN or infinite."""
+    from pipeline.stages.spline import SplineCurve, _at_reference
+
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        n_intervals = int(rng.integers(1, 40))
+        spacing = float(rng.uniform(0.5, 30.0))
+        curve = SplineCurve(coef=rng.normal(0.0, 100.0, (n_intervals + 3, 2)), knot_spacing_px=spacing,
+                            t_range=np.array([0.0, n_intervals * spacing]), residual_rms_px=0.0,
+                            weights=np.ones(1), residuals=np.zeros(1), params=np.zeros(1))
+        t = rng.uniform(-3.0 * spacing, (n_intervals + 3) * spacing, int(rng.integers(1, 400)))
+        if trial % 6 == 0:
+            t[: min(3, len(t))] = [np.nan, np.inf, -np.inf][: min(3, len(t))]
+        for derivative in (False, True):
+            with np.errstate(invalid="ignore"):
+                assert np.array_equal(curve._at(t, derivative), _at_reference(curve, t, derivative), equal_nan=True)
+    # A scalar parameter, as the detector passes one.
+    assert curve.evaluate(0.5 * spacing).shape == (1, 2)

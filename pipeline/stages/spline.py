@@ -76,16 +76,13 @@ class SplineCurve:
 
     def _at(self, t, derivative: bool) -> np.ndarray:
         # Beyond the knots the end intervals' cubics go on (extrapolation, as
-        # scipy's BSpline with extrapolate=True): clip the interval, not x.
-        u = np.asarray(t, dtype=np.float64).reshape(-1) / self.knot_spacing_px
-        # A NaN parameter takes interval 0 and gives NaN (as BSpline does), not an index out of range.
-        first = np.floor(u)
-        first[np.isnan(first)] = 0.0  # (infinities are clipped to the end intervals below)
-        first = np.clip(first, 0, self.n_intervals - 1).astype(np.int64)
-        basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
-        if derivative:
-            basis = basis / self.knot_spacing_px
-        return _evaluate_design(first, basis, self.coef)
+        # scipy's BSpline with extrapolate=True): the interval is clipped, not x. A NaN
+        # parameter takes interval 0 and gives NaN (as BSpline does). In C, a detection
+        # evaluates a hundred curves: :func:`_at_reference` is the same, operation for operation
+        # (``tests/test_stages_reference.py`` checks the bits).
+        t = np.ascontiguousarray(np.asarray(t, dtype=np.float64).reshape(-1))
+        return native.spline_at(t, float(self.knot_spacing_px), int(self.n_intervals),
+                                np.ascontiguousarray(self.coef, np.float64), bool(derivative))
 
     def evaluate(self, t) -> np.ndarray:
         """Points ``(u, v)`` at parameters ``t``, shape (N, 2) (extrapolated outside the knots)."""
@@ -126,6 +123,20 @@ class SplineCurve:
         """Arc length over ``t_range`` (default: the data's)."""
         points, _ = self.sample(1.0, t_range)
         return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
+
+
+def _at_reference(curve: "SplineCurve", t, derivative: bool) -> np.ndarray:
+    """:meth:`SplineCurve._at` in NumPy: the interval of each parameter (clipped to the knots), its
+    basis (:func:`_cubic_basis` or :func:`_cubic_basis_derivative`), the design times the coefficients."""
+    u = np.asarray(t, dtype=np.float64).reshape(-1) / curve.knot_spacing_px
+    first = np.floor(u)
+    first[np.isnan(first)] = 0.0  # (infinities are clipped to the end intervals below)
+    first = np.clip(first, 0, curve.n_intervals - 1).astype(np.int64)
+    with np.errstate(invalid="ignore"):
+        basis = (_cubic_basis_derivative if derivative else _cubic_basis)(u - first)
+    if derivative:
+        basis = basis / curve.knot_spacing_px
+    return _evaluate_design(first, basis, curve.coef)
 
 
 def _chord_parameter(points: np.ndarray) -> np.ndarray:
