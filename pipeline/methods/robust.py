@@ -1318,14 +1318,15 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
         unexplained = 2 - info["ends_explained"]
         if unexplained == 0 or score / p.unexplained_end_weight ** unexplained < best:
             continue
-        # The band followed not even half the gain farther: the rest (the plates' ends reached,
-        # the same way both times) would not make up the other half.
-        gain = 0.5 * p.faint_retry_min_gain * _polyline_length(points)
-        retried, retried_info = _evaluate_chain(chain, faint_ctx, min_valid, info["curve_length_px"] + max(gain, 1.0),
-                                                fitted)
+        # A curve not even half the gain longer than the seam was: the rest (the plates' ends reached,
+        # the same way both times) would not make up the other half. (The seam may be shorter than
+        # its curve: the band was cut inside it where it faded.)
+        length = _polyline_length(points)
+        retried, retried_info = _evaluate_chain(chain, faint_ctx, min_valid,
+                                                length + max(0.5 * p.faint_retry_min_gain * length, 1.0), fitted)
         if (retried is not None and retried_info["ends_explained"] > info["ends_explained"]
                 and _overlap(points, retried[1], 3.0) > 0.8
-                and _polyline_length(retried[1]) >= (1.0 + p.faint_retry_min_gain) * _polyline_length(points)):
+                and _polyline_length(retried[1]) >= (1.0 + p.faint_retry_min_gain) * length):
             retried_info["faint_retry"] = True
             out[index] = retried
     return out
