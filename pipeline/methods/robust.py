@@ -1299,13 +1299,15 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
     so the band, held to a fair part of the seam's depth, stops where the gap narrows, short
     of the plates' end: the seam is covered short, or refused for its ends in view where no
     plate ends (a marker's). Such a band's chain (``chains``: ``(index in candidates, chain,
-    min_valid, its fit before the extension)``) is refined again with a band of ``faint_retry_depth_fraction`` of the depth
-    kept where both flanks are still the seam's plates (``faint_flank_k``), and that result
-    taken where it explains more ends, holds the first band, and is ``faint_retry_min_gain``
-    longer. Only bands that could then outscore the best are refined again (each explained end
-    doubles a score: ``unexplained_end_weight``), from their fit before the extension, and a
-    retry whose band goes less than half the gain farther stops there (the plates' ends, reached
-    the same way both times, would not make up the rest).
+    min_valid, its fit before the extension)``) is refined again with a band of
+    ``faint_retry_depth_fraction`` of the depth kept where both flanks are still the seam's
+    plates (``faint_flank_k``), and that result taken where it explains more ends, holds the
+    first band, and is ``faint_retry_min_gain`` longer.
+
+    Only bands that could then outscore the best are refined again (each explained end doubles
+    a score: ``unexplained_end_weight``), from their fit before the extension; a retry whose
+    curve is less than half the gain longer than the first seam stops there (the plates' ends,
+    reached the same way both times, would not make up the rest).
     """
     p = ctx.p
     if p.faint_retry_depth_fraction <= 0.0 or p.faint_depth_fraction > 0.0 or not candidates:
@@ -1328,6 +1330,8 @@ def _retry_faint(candidates: list, chains: list, ctx: "_Context") -> list:
                 and _overlap(points, retried[1], 3.0) > 0.8
                 and _polyline_length(retried[1]) >= (1.0 + p.faint_retry_min_gain) * length):
             retried_info["faint_retry"] = True
+            if "source" in info:  # (set by the caller on the first result: a Hough line's)
+                retried_info["source"] = info["source"]
             out[index] = retried
     return out
 
