@@ -1226,9 +1226,20 @@ def test_junction_row_median_is_numpys_median_along_rows():
 def test_spline_evaluation_in_c_has_numpys_bits_inside_beyond_and_at_nan():
     """SplineCurve's points and derivatives come from one C pass (pipeline/_native.c spline_at); the NumPy
     formulation it replaced (basis per interval, design times coefficients) gives the same bits, for
-    parameters inside the knots, beyond them (the end cubics carried on), and NaN or infinite."""
+    parameters inside the knots, beyond them (the end cubics carried on), and NaN or infinite, wherever
+    NumPy's cube is libm's pow."""
     from pipeline.stages.spline import SplineCurve, _at_reference
 
+    import ctypes
+    import ctypes.util
+
+    # The C calls libm's pow for the cube, as NumPy's power does unless it is vectorised with
+    # another pow (AVX-512 builds): there the two may differ in the last bit, and are compared
+    # to 1e-12 instead.
+    libm = ctypes.CDLL(ctypes.util.find_library("m"))
+    libm.pow.restype, libm.pow.argtypes = ctypes.c_double, [ctypes.c_double, ctypes.c_double]
+    probe = np.random.default_rng(12).random(2000)
+    exact = all(libm.pow(v, 3.0) == c for v, c in zip(probe, probe ** 3))
     rng = np.random.default_rng(11)
     for trial in range(60):
         n_intervals = int(rng.integers(1, 40))
@@ -1241,6 +1252,10 @@ def test_spline_evaluation_in_c_has_numpys_bits_inside_beyond_and_at_nan():
             t[: min(3, len(t))] = [np.nan, np.inf, -np.inf][: min(3, len(t))]
         for derivative in (False, True):
             with np.errstate(invalid="ignore"):
-                assert np.array_equal(curve._at(t, derivative), _at_reference(curve, t, derivative), equal_nan=True)
+                fast, reference = curve._at(t, derivative), _at_reference(curve, t, derivative)
+            if exact:
+                assert np.array_equal(fast, reference, equal_nan=True)
+            else:
+                np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-9)
     # A scalar parameter, as the detector passes one.
     assert curve.evaluate(0.5 * spacing).shape == (1, 2)
