@@ -2535,16 +2535,23 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
         diag["edge_step_width_px"] = blur
     accepted_strength = 0.0
     retry = []  # (index in candidates, chain, min_valid, its fit) of every band found, for _retry_faint
+
+    def evaluate(chain, min_valid):
+        # One chain refined and judged, into candidates or rejected (and kept for _retry_faint).
+        keep = {}
+        candidate, info = _evaluate_chain(chain, ctx, min_valid, keep=keep)
+        if candidate is not None:
+            retry.append((len(candidates), chain, min_valid, keep.get("fitted")))
+        (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+        return candidate, info
+
     for chain, chain_strength in zip(chains, strengths):
         # Chains come strongest first: one much weaker than an accepted seam's would not outscore it.
         if chain_strength < p.skip_fraction * accepted_strength:
             rejected.append({"chain_px": len(chain), "reason": "much weaker than the accepted seam (not refined)"})
             continue
-        keep = {}
-        candidate, info = _evaluate_chain(chain, ctx, p.min_valid_fraction, keep=keep)
-        (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
+        candidate, info = evaluate(chain, p.min_valid_fraction)
         if candidate is not None:
-            retry.append((len(candidates) - 1, chain, p.min_valid_fraction, keep.get("fitted")))
             # A band ranked down as a plate's face does not keep weaker chains from being refined.
             # Nor does one ranked down for its unexplained ends.
             weight = p.unexplained_end_weight ** (2 - candidate[3].get("ends_explained", 2))
@@ -2556,12 +2563,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
             # A line along a chain already judged is that chain again, judged more leniently: skip it.
             if _overlap(chain, tried, 3.0) > 0.5:
                 continue
-            keep = {}
-            candidate, info = _evaluate_chain(chain, ctx, p.hough_min_valid_fraction, keep=keep)
+            _, info = evaluate(chain, p.hough_min_valid_fraction)
             info["source"] = "hough"
-            (rejected if candidate is None else candidates).append(info if candidate is None else candidate)
-            if candidate is not None:
-                retry.append((len(candidates) - 1, chain, p.hough_min_valid_fraction, keep.get("fitted")))
     candidates = _retry_faint(candidates, retry, ctx)
     # A band more likely a plate's side face than not (its width that of the face hanging below its
     # edge) is ranked down, not refused: where every band is, a tee's junction may be the seam.
