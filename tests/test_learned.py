@@ -91,6 +91,29 @@ def test_dataset_writes_images_masks_coco_and_resumes(tmp_path):
     assert cv2.imread(str(figure)) is not None
 
 
+def test_dataset_set_changes_every_scene_and_a_changed_set_does_not_resume_into_the_folder(tmp_path, capsys):
+    base = experiments_dir() / "examples" / "parabolic.toml"
+    sweep_file = tmp_path / "tiny.toml"
+    sweep_file.write_text(f'name = "tiny"\nbase = "{base}"\nmode = "random"\nsamples = 1\nseed_start = 5\n'
+                          '[overrides]\n"camera.width" = 160\n"camera.height" = 120\n'
+                          '[[axes]]\nfield = "lighting.intensity"\nrange = [0.8, 1.2]\n')
+    out = tmp_path / "ds"
+    small = ["--set", "camera.width=200", "--set", "camera.height=150"]
+    assert main(["dataset", str(sweep_file), "--out", str(out), *small]) == 0
+    record = json.loads(next((out / "items").glob("*.json")).read_text())
+    # --set is applied after the sweep's [overrides], to every scene, and the card says how it was made.
+    assert (record["width"], record["height"]) == (200, 150)
+    assert "--set camera.width=200 --set camera.height=150" in (out / "README.md").read_text()
+    capsys.readouterr()
+    # The same command goes on where it stopped; another configuration would mix two data sets.
+    assert main(["dataset", str(sweep_file), "--out", str(out), *small]) == 0
+    assert "skipped 1 already finished" in capsys.readouterr().out
+    assert main(["dataset", str(sweep_file), "--out", str(out), "--set", "camera.width=240"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{record['id']}.json" in err and "new --out" in err
+    assert json.loads((out / "items" / f"{record['id']}.json").read_text()) == record
+
+
 def test_the_failures_figure_takes_wrong_seams_first_then_misses_of_its_method_only():
     from bogie_sim.reports.dataset_figure import pick_failures
 

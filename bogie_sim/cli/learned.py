@@ -6,12 +6,14 @@ import sys
 from pathlib import Path
 
 from bogie_sim.cli.errors import UserError
+from bogie_sim.cli.overrides import add_set_argument
 
 __all__ = ["add_learned_parsers", "cmd_dataset", "cmd_train"]
 
 
 def cmd_dataset(args) -> int:
-    from bogie_sim.trials.dataset import build_dataset
+    from bogie_sim.cli.overrides import apply_sets, parse_sets
+    from bogie_sim.trials.dataset import DatasetMismatchError, build_dataset
     from bogie_sim.trials.sweep import load_sweep
 
     if args.limit is not None and args.limit < 1:
@@ -21,6 +23,7 @@ def cmd_dataset(args) -> int:
     if args.split_seed < 0:
         raise UserError(f"--split-seed {args.split_seed}: expected an integer >= 0")
     sweep, base = load_sweep(args.sweep)
+    base = apply_sets(base, args.set, args.sweep)
     done = [0]
 
     def progress(item):
@@ -30,8 +33,12 @@ def cmd_dataset(args) -> int:
     from bogie_sim.trials.experiment import mujoco_warnings
 
     with mujoco_warnings():
-        result = build_dataset(sweep, base, args.out, sweep_path=args.sweep, split_seed=args.split_seed,
-                               limit=args.limit, progress=progress, workers=args.workers)
+        try:
+            result = build_dataset(sweep, base, args.out, sweep_path=args.sweep, split_seed=args.split_seed,
+                                   limit=args.limit, progress=progress, workers=args.workers,
+                                   sets=parse_sets(args.set))
+        except DatasetMismatchError as err:
+            raise UserError(str(err)) from None
     print(file=sys.stderr)
     counts = ", ".join(f"{k} {v}" for k, v in result["counts"].items())
     print(f"{args.out}: {result['total']} items ({counts}); rendered {result['rendered']}, "
@@ -112,6 +119,7 @@ def add_learned_parsers(sub) -> None:
     p.add_argument("--split-seed", type=int, default=0, help="seed of the train/val/test split (default 0)")
     p.add_argument("--limit", type=int, help="only the first N scenes of the sweep")
     p.add_argument("--workers", type=int, default=1, help="render processes (default 1)")
+    add_set_argument(p)
     p.set_defaults(func=cmd_dataset)
 
     p = sub.add_parser("train", help="train the learned seam segmenter on a data set (needs bogie-sim[train])")

@@ -33,7 +33,8 @@ import numpy as np
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from pipeline.units import MM
 
-__all__ = ["DatasetItem", "dataset_items", "render_item", "build_dataset", "split_of", "split_files", "SPLITS"]
+__all__ = ["DatasetItem", "DatasetMismatchError", "dataset_items", "render_item", "build_dataset", "split_of",
+           "split_files", "SPLITS"]
 
 # Fractions of train, val, test.
 SPLITS = (("train", 0.7), ("val", 0.15), ("test", 0.15))
@@ -82,6 +83,30 @@ def dataset_items(sweep, base, split_seed: int = 0, limit: int | None = None) ->
     return items[:limit] if limit is not None else items
 
 
+def _check_resumed(out: Path, finished: list[DatasetItem]) -> None:
+    """Refuse to go on in a folder whose finished items were rendered from another configuration.
+
+    Each record keeps its scene's ``config_hash`` (:func:`bogie_sim.config.config_hash`); one that
+    differs from this run's (the sweep, its ``[overrides]`` or a ``--set`` changed) would mix two
+    data sets in one folder. Records written before the hash was kept are taken as they are.
+    Raises ``DatasetMismatchError`` naming the item's file and both hashes.
+    """
+    from bogie_sim.config import config_hash
+
+    for item in finished:
+        path = out / "items" / f"{item.item_id}.json"
+        stored = json.loads(path.read_text()).get("config_hash")
+        wanted = config_hash(item.config)
+        if stored is not None and stored != wanted:
+            raise DatasetMismatchError(
+                f"{path}: config_hash {stored} was rendered from another configuration than this command's "
+                f"({wanted}: the sweep, its [overrides] or --set differ); write to a new --out")
+
+
+class DatasetMismatchError(ValueError):
+    """A data set folder holds items of another configuration than the one asked for."""
+
+
 def _seam_widths_px(truth, camera) -> np.ndarray:
     """Gap width in px at each station: the two edges at the seam plane, projected."""
     a = camera.project(truth.core_edge_m)
@@ -107,9 +132,11 @@ def render_item(item: DatasetItem, out: Path) -> dict:
     write_png_atomic(out / "masks" / "gap" / f"{item.item_id}.png", (gap * 255).astype(np.uint8))
     write_png_atomic(out / "masks" / "parts" / f"{item.item_id}.png", frame.labels)
     write_json_atomic(out / "cameras" / f"{item.item_id}.json", camera.to_dict())
+    from bogie_sim.config import config_hash
+
     return {
         "id": item.item_id, "index": item.index, "seed": item.seed, "split": item.split,
-        "point": item.point, "width": int(w), "height": int(h),
+        "point": item.point, "config_hash": config_hash(item.config), "width": int(w), "height": int(h),
         "file_name": f"images/{item.item_id}.png", "gap_mask": f"masks/gap/{item.item_id}.png",
         "parts_mask": f"masks/parts/{item.item_id}.png", "camera": f"cameras/{item.item_id}.json",
         # A seam-free scene (a single plate, the blank table): no seam, an image without annotation.
@@ -149,10 +176,14 @@ def _coco(records: list[dict], name: str) -> dict:
             "annotations": annotations, "categories": [{"id": 1, "name": "seam", "supercategory": "joint"}]}
 
 
-def _card(records: list[dict], sweep, sweep_path: str, split_seed: int, limit: int | None) -> str:
-    """The data set's README: source, what was randomized, counts and contrast distributions."""
+def _card(records: list[dict], sweep, sweep_path: str, split_seed: int, limit: int | None,
+          sets: dict | None = None) -> str:
+    """The data set's README: source (with the ``--set`` changes), what was randomized, counts and contrast
+    distributions."""
     counts = {name: sum(r["split"] == name for r in records) for name, _ in SPLITS}
-    command = f"bogie-sim dataset {sweep_path} --split-seed {split_seed}" + (f" --limit {limit}" if limit else "")
+    changed = "".join(f" --set {path}={json.dumps(value)}" for path, value in (sets or {}).items())
+    command = (f"bogie-sim dataset {sweep_path}{changed} --split-seed {split_seed}"
+               + (f" --limit {limit}" if limit else ""))
     lines = [f"# Data set: {sweep.name}", "",
              f"Rendered by `{command}` from the sweep `{sweep.name}` ({sweep.mode}, "
              f"seed_start {sweep.seed_start}), split seed {split_seed}.", "",
@@ -190,14 +221,19 @@ def _worker_init() -> None:
 
 
 def build_dataset(sweep, base, out: str | Path, sweep_path: str = "SWEEP.toml", split_seed: int = 0,
-                  limit: int | None = None, progress=None, workers: int = 1) -> dict:
+                  limit: int | None = None, progress=None, workers: int = 1, sets: dict | None = None) -> dict:
     """Render every item not yet finished in ``out``, then write the index files and the card.
+
+    ``sets``: the ``--set`` changes already applied to ``base``, for the card's command line. An
+    item already finished from another configuration raises :class:`DatasetMismatchError`.
 
     Returns ``{"rendered": n, "skipped": m, "total": k, "counts": {...}}``.
     """
     out = output_dir(out, "--out")
     items = dataset_items(sweep, base, split_seed, limit)
     todo = [item for item in items if not (out / "items" / f"{item.item_id}.json").exists()]
+    waiting = {item.item_id for item in todo}
+    _check_resumed(out, [item for item in items if item.item_id not in waiting])
     skipped = len(items) - len(todo)
 
     def commit(item, record):
@@ -223,6 +259,6 @@ def build_dataset(sweep, base, out: str | Path, sweep_path: str = "SWEEP.toml", 
     write_json_atomic(out / "annotations.json", _coco(records, sweep.name), indent=None)
     for name, _ in SPLITS:
         write_text_atomic(out / f"{name}.txt", "".join(f"{r['id']}\n" for r in records if r["split"] == name))
-    write_text_atomic(out / "README.md", _card(records, sweep, sweep_path, split_seed, limit))
+    write_text_atomic(out / "README.md", _card(records, sweep, sweep_path, split_seed, limit, sets))
     counts = {name: sum(r["split"] == name for r in records) for name, _ in SPLITS}
     return {"rendered": rendered, "skipped": skipped, "total": len(records), "counts": counts}
