@@ -1801,6 +1801,55 @@ count_within(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t((Py_ssize_t)count);
 }
 
+/* nearest(points, queries) -> (dist, index): each query's nearest point, brute force. The bands
+ * joined hold a few hundred points: faster than building a k-d tree, and no SciPy on the default
+ * path. The squared distance is dx*dx + dy*dy as cKDTree sums it; ties go to the lowest index. */
+static PyObject *
+nearest(PyObject *self, PyObject *args)
+{
+    PyObject *op, *oq;
+    if (!PyArg_ParseTuple(args, "OO:nearest", &op, &oq))
+        return NULL;
+    npy_intp shape[2] = {-1, 2};
+    PyArrayObject *p = check_array("nearest", "points", op, NPY_FLOAT64, 2, shape, 0);
+    if (!p) return NULL;
+    PyArrayObject *q = check_array("nearest", "queries", oq, NPY_FLOAT64, 2, shape, 0);
+    if (!q) return NULL;
+    npy_intp n = PyArray_DIM(p, 0), m = PyArray_DIM(q, 0);
+    if (n == 0) {
+        PyErr_SetString(PyExc_ValueError, "nearest: no points to be near");
+        return NULL;
+    }
+    npy_intp dims[1] = {m};
+    PyArrayObject *dist = (PyArrayObject *)PyArray_SimpleNew(1, dims, NPY_FLOAT64);
+    PyArrayObject *which = (PyArrayObject *)PyArray_SimpleNew(1, dims, NPY_INTP);
+    if (!dist || !which) {
+        Py_XDECREF(dist);
+        Py_XDECREF(which);
+        return NULL;
+    }
+    const double *P = DATA(p, double), *Q = DATA(q, double);
+    double *D = DATA(dist, double);
+    npy_intp *found = DATA(which, npy_intp);
+    Py_BEGIN_ALLOW_THREADS
+    for (npy_intp j = 0; j < m; j++) {
+        double x = Q[2 * j], y = Q[2 * j + 1], best = INFINITY;
+        npy_intp at = 0;
+        for (npy_intp i = 0; i < n; i++) {
+            double dx = x - P[2 * i], dy = y - P[2 * i + 1];
+            double d2 = dx * dx + dy * dy;
+            if (d2 < best) {
+                best = d2;
+                at = i;
+            }
+        }
+        D[j] = sqrt(best);
+        found[j] = at;
+    }
+    Py_END_ALLOW_THREADS
+    return Py_BuildValue("NN", dist, which);
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -1815,6 +1864,8 @@ static PyMethodDef methods[] = {
      "running_median(values, window) -> (N,): median of window (odd) neighbours, ends repeated."},
     {"count_within", count_within, METH_VARARGS,
      "count_within(a, b, tol) -> int: points of a (N, 2) within tol of a point of b (M, 2)."},
+    {"nearest", nearest, METH_VARARGS,
+     "nearest(points, queries) -> (dist, index): each query's (M, 2) nearest of points (N, 2), ties to the lowest index."},
     {"step_rows", step_rows, METH_VARARGS,
      "step_rows(offs, sub, near, far, notch_depth, out): a step's centre, step centre, notch, width and spread "
      "per profile (pipeline.stages.junction.locate_steps; out float64 (N, 5))."},

@@ -282,6 +282,33 @@ def test_running_median_and_overlap_are_scipys():
 
 
 
+def test_nearest_points_are_the_k_d_trees():
+    # native.nearest (two bands joined, _lies_along) against cKDTree: the same distances to the bit,
+    # the same indices wherever the nearest point is unique (ties go to the lowest index).
+    from scipy.spatial import cKDTree
+
+    from pipeline.kernels import native
+
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 1.0, 600)
+    curve = np.column_stack([500 * t, 200 + 60 * np.sin(5 * t)])
+    cases = [(curve, curve[::4] + rng.normal(0, 1.5, curve[::4].shape)), (curve[:1], rng.uniform(0, 500, (50, 2))),
+             (rng.uniform(0, 300, (400, 2)), rng.uniform(0, 300, (300, 2))), (curve, np.zeros((0, 2)))]
+    for points, queries in cases:
+        dist, index = native.nearest(points, queries)
+        expected_dist, expected_index = cKDTree(points).query(queries)
+        np.testing.assert_array_equal(dist, expected_dist)
+        np.testing.assert_array_equal(index, expected_index)
+    # Exact ties: the lowest index, at the same distance.
+    dist, index = native.nearest(np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.0]]), np.array([[1.0, 1.0], [1.0, 0.0]]))
+    np.testing.assert_array_equal(index, [2, 2])
+    np.testing.assert_array_equal(dist, [1.0, 0.0])
+    dist, index = native.nearest(np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[1.0, 0.0]]))
+    assert index.tolist() == [0] and dist.tolist() == [1.0]
+    with pytest.raises(ValueError, match="no points"):
+        native.nearest(np.zeros((0, 2)), curve)
+
+
 def test_close_runs_and_median_are_their_loop_and_numpy_forms():
     # The run filling is vectorised and the median taken in C: against the run-by-run loop and np.median.
     from pipeline.methods.robust import _close_runs, _median, _runs

@@ -2180,17 +2180,17 @@ def _lies_along(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray, cl
     shorter, longer = (a, b) if _polyline_length(a) <= _polyline_length(b) else (b, a)
     if len(shorter) == 0 or _overlap(shorter, longer, tol) < share:
         return None
-    # (Imported here: most frames never join two bands this way.)
-    from scipy.spatial import cKDTree
-
-    beyond = cKDTree(a).query(b)[0] > tol
+    # Nearest points brute force in C (native.nearest: cKDTree's distances, its indices but for exact
+    # ties): a few hundred points, and no SciPy on the default path.
+    a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
+    beyond = native.nearest(a, b)[0] > tol
     points = np.vstack([a, b[beyond]])
     width = np.concatenate([wa, wb[beyond]])
     # Which band and end each point is: only the two bands' own first and last points are ends.
     source = [(0, 0)] + [None] * (len(a) - 2) + [(0, 1)] if len(a) > 1 else [(0, 0)]
     source += [(1, 0) if k == 0 else (1, 1) if k == len(b) - 1 else None for k in np.flatnonzero(beyond)]
     # Ordered along the longer: by the index of each point's nearest point on it.
-    order = np.argsort(cKDTree(longer).query(points)[1], kind="stable")
+    order = np.argsort(native.nearest(np.ascontiguousarray(longer, np.float64), points)[1], kind="stable")
     # Cut at a closed end of a: a's own first and last points' places in the order.
     rank = np.empty(len(order), int)
     rank[order] = np.arange(len(order))
