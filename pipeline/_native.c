@@ -514,8 +514,9 @@ static PyObject *
 locate(PyObject *self, PyObject *args)
 {
     PyObject *ooff, *oprof, *oout;
-    double search_px, max_half_width_px, side_px;
-    if (!PyArg_ParseTuple(args, "OOdddO:locate", &ooff, &oprof, &search_px, &max_half_width_px, &side_px, &oout))
+    double search_px, max_half_width_px, side_px, plateau_fraction = 0.1;
+    if (!PyArg_ParseTuple(args, "OOdddO|d:locate", &ooff, &oprof, &search_px, &max_half_width_px, &side_px, &oout,
+                          &plateau_fraction))
         return NULL;
     npy_intp any1[1] = {-1};
     PyArrayObject *off = check_array("locate", "offsets", ooff, NPY_FLOAT64, 1, any1, 0);
@@ -578,7 +579,10 @@ locate(PyObject *self, PyObject *args)
         double top = p[tlo];
         for (npy_intp k = tlo; k <= thi; k++)
             if (p[k] > top) top = p[k]; /* max(top, p[k]) */
-        double flat = p[k0] + 0.1 * (top - p[k0]);
+        /* The floor's plateau: the run about the darkest sample within plateau_fraction of the range
+         * to the plates (a tenth by default: a wide gap's floor flat black; a quarter in a close-up's
+         * second look, whose floor has a darker line along one wall). */
+        double flat = p[k0] + plateau_fraction * (top - p[k0]);
         npy_intp ka0 = k0;
         while (ka0 > 1 && p[ka0 - 1] <= flat) ka0--;
         npy_intp kb0 = k0;

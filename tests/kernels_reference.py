@@ -108,7 +108,7 @@ def _median(values):
     return np.median(values) if len(values) else np.nan
 
 @numba.njit(cache=True, nogil=True)
-def _locate(offsets, profiles, search_px, max_half_width_px, side_px, out):
+def _locate(offsets, profiles, search_px, max_half_width_px, side_px, out, plateau_fraction=0.1):
     n, k_len = profiles.shape
     o0 = offsets[0]
     step = offsets[1] - offsets[0]
@@ -135,9 +135,9 @@ def _locate(offsets, profiles, search_px, max_half_width_px, side_px, out):
             top = max(top, p[k])
         # A wide gap's floor is a plateau (flat black where no light reaches): the
         # edges lie beyond its ends, not within reach of its first sample. The
-        # plateau is the run about the floor within a tenth of that range of it
-        # (a single sample for a blurred V-shaped gap).
-        flat = p[k0] + 0.1 * (top - p[k0])
+        # plateau is the run about the floor within plateau_fraction (a tenth) of that
+        # range of it (a single sample for a blurred V-shaped gap).
+        flat = p[k0] + plateau_fraction * (top - p[k0])
         ka0 = k0
         while ka0 > 1 and p[ka0 - 1] <= flat:
             ka0 -= 1

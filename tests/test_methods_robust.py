@@ -163,6 +163,33 @@ def test_gap_width_from_the_two_edges(width, tolerance):
     assert np.all(edges.depth > 40)
 
 
+def test_a_floor_with_a_darker_line_along_one_wall_is_one_plateau_within_a_quarter_of_the_depth():
+    # A close-up's wide gap (24 px, blur sigma 1 px): its floor at 35 with a 4 px darker line (20)
+    # along its right wall, the plates at 90 and 140. Within a tenth of the depth (12 levels
+    # here) the floor's plateau is the line alone, and its edges are taken for the gap's; within
+    # a quarter, the whole floor between the plates' edges.
+    import cv2
+
+    offsets = np.arange(-30.0, 30.0 + 1e-9, 1.0)
+    row = np.where(offsets < -12.0, 90.0, np.where(offsets > 12.0, 140.0, 35.0))
+    row = np.where((offsets > 8.0) & (offsets <= 12.0), 20.0, row)
+    row = cv2.GaussianBlur(row.reshape(1, -1), (0, 0), sigmaX=1.0).ravel()
+    profiles = np.repeat(row[None, :], 5, axis=0)
+    tenth = locate_gap_edges(offsets, profiles, search_px=14.0, max_half_width_px=6.0)
+    quarter = locate_gap_edges(offsets, profiles, search_px=14.0, max_half_width_px=6.0, plateau_fraction=0.25)
+    assert tenth.valid.all() and quarter.valid.all()
+    # The right edge is its blur's half-way crossing; the left one's half-way level is taken
+    # between its plate and the darkest floor (20), not the floor beside it (35): 55, on a step
+    # from 35 to 90 where the blurred step's normal CDF is 20 / 55 = 0.36, 0.35 sigma (0.35 px)
+    # into the gap.
+    np.testing.assert_allclose(quarter.right, 12.5, atol=0.1)
+    np.testing.assert_allclose(quarter.left, -12.5, atol=0.4)
+    np.testing.assert_allclose(quarter.centre, 0.0, atol=0.25)
+    assert np.all(tenth.centre > 5.0) and np.all(tenth.width < 10.0)
+    with pytest.raises(ValueError, match="plateau_fraction"):
+        locate_gap_edges(offsets, profiles, 14.0, 6.0, plateau_fraction=1.0)
+
+
 def test_gap_edges_reject_a_step_and_check_inputs():
     offsets = np.arange(-10.0, 10.0 + 1e-9, 0.5)
     step = np.where(offsets < 0, 100.0, 30.0)[None, :]  # dark on one side only: no band

@@ -163,6 +163,11 @@ def test_locate_matches_numba_on_gaps_steps_flats_and_short_profiles(k, step):
         locate(offsets, profiles, *args, out_c)
         ref._locate(offsets, profiles, *args, out_r)
         np.testing.assert_allclose(out_c, out_r, rtol=1e-12, atol=0.0, equal_nan=True)
+        # The floor's plateau taken within a quarter of the depth (a close-up's second look).
+        wide_c, wide_r = np.full_like(out_c, np.nan), np.full_like(out_r, np.nan)
+        locate(offsets, profiles, *args, wide_c, 0.25)
+        ref._locate(offsets, profiles, *args, wide_r, 0.25)
+        np.testing.assert_allclose(wide_c, wide_r, rtol=1e-12, atol=0.0, equal_nan=True)
     if k == 41:
         assert np.isfinite(out_c[:, 0]).sum() > 100  # most gaps are found: the comparison covers real edges
     empty = np.zeros((0, k))

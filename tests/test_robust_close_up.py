@@ -22,17 +22,31 @@ from dev_scenes import dev_scenes_fixture
 CLOSEUP_DEV = "experiments/dev_sweeps/closeup_dev.toml"
 
 
-items = dev_scenes_fixture("p0018-s73000", "p0020-s73000", "p0022-s73000", sweep_path=CLOSEUP_DEV)
+items = dev_scenes_fixture("p0004-s73000", "p0018-s73000", "p0020-s73000", "p0022-s73000", sweep_path=CLOSEUP_DEV)
 
 
 def test_a_close_up_gap_is_found_at_its_centre_without_a_camera(items):
     out, records = items
-    for record in (r for r in records if r["id"] != "p0020-s73000"):
+    for record in (r for r in records if r["id"] in ("p0018-s73000", "p0022-s73000")):
         blind = score_item(out, record, "robust", camera_given=False)
         assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, (record["id"], blind)
         # The overview's scales alone take the strip along one wall: the test can fail.
         narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
         assert narrow["found"] and narrow["cte_max_mm"] > 1.0, (record["id"], narrow)
+
+
+def test_a_close_up_floor_with_a_darker_line_along_one_wall_is_taken_whole(items):
+    # p0004-s73000 (hand lamp, gap 2.9-3.5 mm, 26 px): the floor is 34-36 grey levels, with a
+    # darker line (20) along one wall, the corner in shadow; the plates are 85 and 144. Taken
+    # within the overview's tenth of the depth the floor is that line alone, and both passes
+    # find it, 1.1-1.3 mm off the centre; within a quarter (close_up_floor_plateau_fraction),
+    # the second pass's band is the whole floor, and holds the first's line.
+    out, records = items
+    record = next(r for r in records if r["id"] == "p0004-s73000")
+    blind = score_item(out, record, "robust", camera_given=False)
+    assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, blind
+    tenth = score_item(out, record, "robust", {"close_up_floor_plateau_fraction": 0.1}, camera_given=False)
+    assert tenth["found"] and tenth["cte_max_mm"] > 1.0, tenth
 
 
 def test_a_close_up_gap_with_a_rough_far_wall_is_found_without_a_camera(items):

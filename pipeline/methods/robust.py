@@ -106,6 +106,19 @@ class RobustParams(MethodParams):
         first pass saw only the darkest strip along one wall); otherwise the first pass's
         stands: in an overview the wider scales add the plates' faces and shadows, bands
         wider than any gap there, as candidates beside the seam.
+    floor_plateau_fraction : float
+        A gap's floor, located on each profile, is the run about its darkest sample within this
+        fraction of the range from it up to the brightest sample near the band, the plates'
+        (:func:`pipeline.stages.gap_edges.locate_gap_edges`):
+        a tenth, the flat black floor of a gap no light reaches; a shadow beside the gap, lit by
+        the room, stays out of it.
+    close_up_floor_plateau_fraction : float
+        The same in the second pass where the first found a seam (it replaces that seam only
+        where its band holds it): a quarter. In a close-up of a wide gap the floor has a darker
+        line along one wall, the corner of the wall and the floor in shadow, and the rest of
+        the floor within a quarter of that range above it; with the overview's tenth the band
+        is that line alone, and the seam is off by half the rest of the gap. 0.2 loses a
+        development scene; 0.25 and 0.3 change the same scenes (docs/detectors.md).
     side_factor : float
         The filter's sides are this many sigmas from the centre.
     high_k, low_k : float
@@ -474,6 +487,8 @@ class RobustParams(MethodParams):
     sigmas: tuple[float, ...] = ()
     max_band_fraction: float = 0.025
     close_up_view_mm: float = 40.0
+    floor_plateau_fraction: float = 0.1
+    close_up_floor_plateau_fraction: float = 0.25
     side_factor: float = 2.5
     high_k: float = 4.0
     low_k: float = 2.0
@@ -594,6 +609,8 @@ class RobustParams(MethodParams):
             (self.max_gap_width_mm > 0.0, "max_gap_width_mm must be > 0"),
             (0.0 <= self.blind_max_width_ratio < 1.0, "blind_max_width_ratio must be in [0, 1)"),
             (self.end_one_flank_k >= 0.0 and self.end_floor_k >= 0.0, "end_one_flank_k and end_floor_k must be >= 0"),
+            (0.0 < self.floor_plateau_fraction < 1.0 and 0.0 < self.close_up_floor_plateau_fraction < 1.0,
+             "floor_plateau_fraction and close_up_floor_plateau_fraction must be in (0, 1)"),
             (self.close_up_view_mm == 0.0 or self.close_up_view_mm >= 5.0 * self.max_gap_width_mm,
              "close_up_view_mm must be 0 (no second pass) or at least 5 x max_gap_width_mm"),
             (self.level_asymmetry_scale > 0 and self.centre_roughness_scale > 0,
@@ -639,11 +656,12 @@ class RobustParams(MethodParams):
 
 @dataclass
 class _Band:
-    """Where to look across one candidate (full-resolution px)."""
+    """Where to look across one candidate (full-resolution px), and how flat its floor is taken."""
 
     search: float
     half_width: float
     reach: float
+    plateau: float = 0.1  # floor_plateau_fraction
 
 
 @dataclass
@@ -675,11 +693,12 @@ def _locate(grey: np.ndarray, curve: SplineCurve, t: np.ndarray, band: _Band, wi
     normals = curve.normal(t)
     offsets, raw = normal_profiles(grey, points, normals, band.reach, 0.5)
     profiles = smooth_along(raw, window)
-    edges = locate_gap_edges(offsets, profiles, band.search, band.half_width)
+    edges = locate_gap_edges(offsets, profiles, band.search, band.half_width, plateau_fraction=band.plateau)
     valid = edges.valid & (edges.depth > threshold) & (np.abs(edges.centre) <= band.search)
     centre, width = edges.centre, edges.width
     if anchor > 0 and valid.sum() >= 31:
-        short = edges if window <= 3 else locate_gap_edges(offsets, smooth_along(raw, 3), band.search, band.half_width)
+        short = edges if window <= 3 else locate_gap_edges(offsets, smooth_along(raw, 3), band.search, band.half_width,
+                                                           plateau_fraction=band.plateau)
         centre, width = _anchor_ragged(t, centre, width, valid, short, anchor)
     return _Located(t, points, normals, centre, width, edges.depth, edges.left_level, edges.right_level,
                     edges.floor, valid, np.column_stack([edges.left_spread, edges.right_spread]))
@@ -1122,7 +1141,8 @@ def _fit_band(grey, chain_full, band: _Band, p: RobustParams, smoothing_px, thre
     stats = _stats(located, good)
     curve = fit_spline_curve(_moved(located, good), weights=located.depth[good], smoothing_px=smoothing_px)
     # Fine passes: search only around the curve, profiles just wide enough for the band and its sides.
-    fine = _Band(search=2.0 + 0.25 * stats.width, half_width=0.5 * stats.width + 3.0, reach=0.5 * stats.width + 12.0)
+    fine = _Band(search=2.0 + 0.25 * stats.width, half_width=0.5 * stats.width + 3.0, reach=0.5 * stats.width + 12.0,
+                 plateau=band.plateau)
     for _ in range(max(1, p.refine_passes - 1)):
         _, t = curve.sample(step)
         located = _locate(grey, curve, t, fine, p.along_window, threshold, p.ragged_edge_px)
@@ -1356,7 +1376,7 @@ def _evaluate_chain(chain, ctx: "_Context", min_valid: float, longer_than_px: fl
     # The valley's matched scale says about how wide the band is.
     half = _median(valley.sigma[rows, cols]) * p.side_factor * factor
     band = _Band(search=max(3.0, half + 1.0), half_width=max(3.0, 1.5 * half + 1.0),
-                 reach=max(3.0, 1.5 * half + 1.0) + 10.0)
+                 reach=max(3.0, 1.5 * half + 1.0) + 10.0, plateau=ctx.floor_plateau)
     curve, located, stats, info = _refine_candidate(grey, chain_full, band, p, smoothing_px, threshold, fitted, keep)
     info["sample_px"] = chain_full[np.linspace(0, len(chain_full) - 1, 5).astype(int)].round(1).tolist()
     if curve is None:
@@ -1646,6 +1666,8 @@ class _Context:
     px_scale: float = 1.0
     # The image's blur itself (``grey`` px; NaN where not measured): a cut edge's step width.
     blur_px: float = float("nan")
+    # How flat a gap's floor is taken (floor_plateau_fraction, or the close-up pass's).
+    floor_plateau: float = 0.1
 
 
 def _trim_past_plate_ends(grey: np.ndarray, points: np.ndarray, width: np.ndarray, noise: float,
@@ -2393,8 +2415,13 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # across, 300 mm from an edge 10 mm up: 0.7-1.7 mm, several pixels of a close-up).
     # So holes wider than the first pass could see are not judged by it (a plate's face, a lit
     # surface, still is).
+    # Where the first found a seam, the second replaces it only with a band that holds it: a wide
+    # gap's whole floor, the first's line being its darker strip along one wall. That floor is
+    # taken within a quarter of the depth (close_up_floor_plateau_fraction), not the flat black
+    # floor's tenth; where the first found nothing, the second pass stands alone, held to that.
     second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction,
-                          blur=first.diagnostics.get("edge_step_width_px"))
+                          blur=first.diagnostics.get("edge_step_width_px"),
+                          floor_plateau=p.close_up_floor_plateau_fraction if first.found else None)
     if not second.found or (first.found and not _holds_inside(second.seams[0], first.seams[0])):
         first.diagnostics["close_up_pass"] = {"run": True, "taken": False, "band_fraction": wide,
                                               "reason": second.reason or "its seam does not hold the first's"}
@@ -2421,13 +2448,15 @@ def _holds_inside(wide: Seam, narrow: Seam, share: float = 0.8) -> bool:
 
 
 def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float,
-                 roughness_exempt_fraction: float = float("inf"), blur: float | None = None) -> Detection:
+                 roughness_exempt_fraction: float = float("inf"), blur: float | None = None,
+                 floor_plateau: float | None = None) -> Detection:
     """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
     ``roughness_exempt_fraction`` of the long side are not judged by the roughness asymmetry of
     their edges; those ``hole_contrast`` deep nor by their sharpness ratio nor as a plate's side
     face. ``blur``: the image's edge step width if an earlier pass measured it.
+    ``floor_plateau``: how flat a gap's floor is taken (default ``floor_plateau_fraction``).
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
@@ -2522,7 +2551,8 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     min_len = p.min_seam_fraction * diagonal
     # The candidates' profiles sample a float image: converted here once, not on every profile.
     ctx = _Context(p, grey.astype(np.float32), small, valley, factor, smoothing_px, threshold, diagonal, min_len,
-                   noise, plane, fine, roughness_exempt_fraction * max(h, w))
+                   noise, plane, fine, roughness_exempt_fraction * max(h, w),
+                   floor_plateau=p.floor_plateau_fraction if floor_plateau is None else floor_plateau)
     if p.blur_scaled_tolerances or (plane is not None and p.junction_search):
         # The same scene defocused, or at twice the pixels, has every edge's wander that much
         # larger in pixels: the tolerances in pixels are scaled by the image's blur. (A junction's

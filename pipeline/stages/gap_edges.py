@@ -7,7 +7,8 @@ blurred step crosses half-way between its two levels is the edge itself, at
 any blur narrower than the gap. Hence, per profile across the seam:
 
 1. the floor: the darkest sample near the predicted centre, and the plateau
-   about it (a wide gap's floor is flat black where no light reaches);
+   about it (a wide gap's floor is flat black where no light reaches: within
+   ``plateau_fraction`` of the range to the plates);
 2. each edge first at the steepest descent (left) and ascent (right) within
    ``max_half_width_px`` beyond the plateau's ends, to sub-pixel by a
    parabola through the derivative;
@@ -74,7 +75,7 @@ class GapEdges:
 
 
 def locate_gap_edges(offsets: np.ndarray, profiles: np.ndarray, search_px: float, max_half_width_px: float,
-                     side_px: float = 4.0) -> GapEdges:
+                     side_px: float = 4.0, plateau_fraction: float = 0.1) -> GapEdges:
     """Gap edges, centre and width on each profile across a seam.
 
     Parameters
@@ -91,6 +92,10 @@ def locate_gap_edges(offsets: np.ndarray, profiles: np.ndarray, search_px: float
         Each edge is searched within this distance of the floor.
     side_px : float
         Width of the window beyond each edge whose median is the plate level.
+    plateau_fraction : float
+        The floor's plateau (step 1) is the run about the darkest sample within this fraction
+        of the range up to the plates' level (0 < f < 1): a tenth, a wide gap's floor flat
+        black; more where a floor holds a darker line along one wall.
 
     Returns
     -------
@@ -108,11 +113,13 @@ def locate_gap_edges(offsets: np.ndarray, profiles: np.ndarray, search_px: float
         raise ValueError("offsets must be increasing and uniformly spaced")
     if search_px <= 0 or max_half_width_px <= 0 or side_px <= 0:
         raise ValueError("search_px, max_half_width_px and side_px must be > 0")
+    if not 0.0 < plateau_fraction < 1.0:
+        raise ValueError(f"plateau_fraction must be in (0, 1), got {plateau_fraction!r}")
     out = np.full((len(profiles), 7), np.nan)
     if len(profiles):
         # Steps 1-5 of the module's docstring per profile (pipeline/_native.c, locate).
         native.locate(np.ascontiguousarray(offsets, np.float64), profiles, float(search_px),
-                      float(max_half_width_px), float(side_px), out)
+                      float(max_half_width_px), float(side_px), out, float(plateau_fraction))
     left, right, floor, left_level, right_level, left_spread, right_spread = out.T
     valid = np.isfinite(left)
     depth = np.minimum(left_level, right_level) - floor
