@@ -73,6 +73,17 @@ def test_a_seam_between_level_plates_is_not_searched_again():
                                          plate_grey_delta=0.4, gap_grey=0.004).rgb, method="robust")
     assert unequal.found and unequal.diagnostics["close_up_pass"]["run"] is True
     assert unequal.timings_ms["total"] >= unequal.timings_ms["close_up_pass"]
+    # Plates 1.5x apart: the darker flank is far above half-way from the gap's floor to the
+    # brighter one, a plate and not the rest of a wider gap's floor: not searched again either.
+    info = unequal.seams[0].info
+    darker, brighter = sorted(info["levels"])
+    assert darker - info["floor"] <= 0.5 * (brighter - info["floor"])
+    apart = pipeline.detect(make_scene(view_mm=360.0, gap_min_mm=1.5, gap_max_mm=3.0, plate_grey=0.4,
+                                       plate_grey_delta=0.2, gap_grey=0.004).rgb, method="robust")
+    info = apart.seams[0].info
+    darker, brighter = sorted(info["levels"])
+    assert apart.found and info["level_asymmetry"] > 0.1 and darker - info["floor"] > 0.5 * (brighter - info["floor"])
+    assert apart.diagnostics["close_up_pass"]["run"] is False and "half-way" in apart.diagnostics["close_up_pass"]["reason"]
 
 
 def test_with_the_camera_a_close_up_hole_is_not_judged_by_its_rough_far_wall(items):
