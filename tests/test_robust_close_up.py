@@ -22,16 +22,26 @@ from dev_scenes import dev_scenes_fixture
 CLOSEUP_DEV = "experiments/dev_sweeps/closeup_dev.toml"
 
 
+def _blind(out, record, params=None) -> dict:
+    """``record`` scored without its camera, as a photograph, with ``robust`` (and ``params``)."""
+    return score_item(out, record, "robust", params, camera_given=False)
+
+
+def _within_the_bound(row: dict) -> bool:
+    """Found, covering 95 % of the seam in view, within the shop sweep's 1 mm."""
+    return bool(row["found"] and row["cte_max_mm"] <= 1.0 and row["coverage"] >= 0.95)
+
+
 items = dev_scenes_fixture("p0004-s73000", "p0018-s73000", "p0020-s73000", "p0022-s73000", sweep_path=CLOSEUP_DEV)
 
 
 def test_a_close_up_gap_is_found_at_its_centre_without_a_camera(items):
     out, records = items
     for record in (r for r in records if r["id"] in ("p0018-s73000", "p0022-s73000")):
-        blind = score_item(out, record, "robust", camera_given=False)
-        assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, (record["id"], blind)
+        blind = _blind(out, record)
+        assert _within_the_bound(blind), (record["id"], blind)
         # The overview's scales alone take the strip along one wall: the test can fail.
-        narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
+        narrow = _blind(out, record, {"close_up_view_mm": 0.0})
         assert narrow["found"] and narrow["cte_max_mm"] > 1.0, (record["id"], narrow)
 
 
@@ -43,18 +53,18 @@ def test_a_close_up_floor_with_a_darker_line_along_one_wall_is_taken_whole(items
     # the second pass's band is the whole floor, and holds the first's line.
     out, records = items
     record = next(r for r in records if r["id"] == "p0004-s73000")
-    blind = score_item(out, record, "robust", camera_given=False)
-    assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, blind
-    tenth = score_item(out, record, "robust", {"close_up_floor_plateau_fraction": 0.1}, camera_given=False)
+    blind = _blind(out, record)
+    assert _within_the_bound(blind), blind
+    tenth = _blind(out, record, {"close_up_floor_plateau_fraction": 0.1})
     assert tenth["found"] and tenth["cte_max_mm"] > 1.0, tenth
 
 
 def test_a_close_up_gap_with_a_rough_far_wall_is_found_without_a_camera(items):
     out, records = items
     record = next(r for r in records if r["id"] == "p0020-s73000")
-    blind = score_item(out, record, "robust", camera_given=False)
-    assert blind["found"] and blind["cte_max_mm"] <= 1.0 and blind["coverage"] >= 0.95, blind
-    narrow = score_item(out, record, "robust", {"close_up_view_mm": 0.0}, camera_given=False)
+    blind = _blind(out, record)
+    assert _within_the_bound(blind), blind
+    narrow = _blind(out, record, {"close_up_view_mm": 0.0})
     assert not narrow["found"] and "not seam-like" in narrow["reason"], narrow
 
 
