@@ -2430,7 +2430,8 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # Where the first found a seam, the second replaces it only with a band that holds it: a wide
     # gap's whole floor, the first's line being its darker strip along one wall. That floor is
     # taken within a quarter of the depth (close_up_floor_plateau_fraction), not the flat black
-    # floor's tenth; where the first found nothing, the second pass stands alone, held to that.
+    # floor's tenth. Where the first found nothing the second's seam is taken on its own, and it
+    # keeps the tenth (a quarter there added false seams on seam-free frames).
     second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction,
                           blur=first.diagnostics.get("edge_step_width_px"),
                           floor_plateau=p.close_up_floor_plateau_fraction if first.found else None)
