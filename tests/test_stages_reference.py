@@ -2,6 +2,7 @@
 formula the docstring states written out in NumPy. Small arrays, no renders (issue 18: the stages'
 mutation score, `python tools/mutation.py pipeline/stages`)."""
 
+import cv2
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -163,6 +164,29 @@ def test_valley_response_is_the_bar_test_at_the_best_of_its_scales():
         valley_response(image, side_factor=0.0)
     with pytest.raises(ValueError, match="2-D"):
         valley_response(image[None])
+
+
+def test_valley_maps_carried_on_over_more_scales_are_the_bits_of_all_scales_at_once():
+    # The close-up pass carries the first pass's maps (its scales the first of the close-up's)
+    # on over the wider scales: the same bits as all the scales in one call, on a textured image
+    # whose bands win at different scales; the maps carried on are left as they were.
+    rng = np.random.default_rng(11)
+    image = cv2.GaussianBlur((rng.random((120, 160)) * 200 + 30).astype(np.uint8), (5, 5), 1.2)
+    cv2.line(image, (0, 40), (159, 70), 25, 2)
+    cv2.line(image, (0, 95), (159, 90), 40, 9)
+    sigmas = (1.0, 1.8, 3.24, 5.832)
+    whole = valley_response(image, sigmas, 2.5)
+    first = valley_response(image, sigmas[:2], 2.5)
+    kept = [m.copy() for m in (first.response, first.nx, first.ny, first.sigma)]
+    carried = valley_response(image, sigmas, 2.5, start=first, start_scales=2)
+    for a, b in zip((whole.response, whole.nx, whole.ny, whole.sigma),
+                    (carried.response, carried.nx, carried.ny, carried.sigma)):
+        np.testing.assert_array_equal(a, b)
+    for before, now in zip(kept, (first.response, first.nx, first.ny, first.sigma)):
+        np.testing.assert_array_equal(before, now)
+    assert (whole.sigma[whole.response > 0] >= np.float32(3.24)).any()  # a scale carried on won somewhere
+    with pytest.raises(ValueError, match="do not continue"):
+        valley_response(image[:60], sigmas, 2.5, start=first, start_scales=2)
 
 
 def test_ridge_thin_keeps_the_maximum_across_the_valley_only():

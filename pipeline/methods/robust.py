@@ -60,7 +60,7 @@ from ..stages.pieces import continuation
 from ..stages.profile import noise_level, normal_profiles, normals_of
 from ..stages.skeleton import join_chains, skeleton_chains
 from ..stages.spline import SplineCurve, fit_spline_curve
-from ..stages.valley import hysteresis, ridge_thin, valley_response
+from ..stages.valley import ValleyMap, hysteresis, ridge_thin, valley_response
 from ..types import Detection, start_detection, Seam, ends_at_border, start_first
 from ..units import MM
 from . import MethodParams, register_method
@@ -2334,9 +2334,16 @@ def _hough_chains(ridges, valley, level, min_length, p: RobustParams) -> list[np
     return chains
 
 
-def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams"):
-    """Valley map, thinned ridges, texture level, hysteresis thresholds and mask of one image."""
-    valley = valley_response(seek, sigmas, p.side_factor)
+def _candidates_in(seek: np.ndarray, sigmas, p: "RobustParams", start=None):
+    """Valley map, thinned ridges, texture level, hysteresis thresholds and mask of one image.
+
+    ``start``: ``(ValleyMap, scales)``, an earlier pass's maps of this image for the first of
+    ``sigmas`` (carried on over the rest, the same bits), or None.
+    """
+    if start is not None and tuple(sigmas[: len(start[1])]) == tuple(start[1]):
+        valley = valley_response(seek, sigmas, p.side_factor, start=start[0], start_scales=len(start[1]))
+    else:
+        valley = valley_response(seek, sigmas, p.side_factor)
     ridges = ridge_thin(valley)
     values = ridges.ravel()[np.flatnonzero(ridges > 0)]  # ridges[ridges > 0], by flat index: faster
     # The texture's ridge level; where ridges are sparse (a clean surface) they are lines, not texture.
@@ -2392,7 +2399,10 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
         # its edges' roughness asymmetry, as in the second pass below.
         return _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction,
                             roughness_exempt_fraction=p.max_band_fraction)
-    first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction)
+    # The close-up pass below looks at the same image: the first pass's grey images and valley
+    # maps (its scales are the first of the close-up pass's) are carried on, not made again.
+    share: dict | None = {} if p.close_up_view_mm > 0.0 else None
+    first = _detect_pass(rgb, p, keep_stages, plane, p.max_band_fraction, share=share)
     if p.close_up_view_mm <= 0.0:
         return first
     # No camera: perhaps a close-up, its gap wider than an overview's band. A second pass with the
@@ -2434,7 +2444,7 @@ def detect_robust(rgb: np.ndarray, params: RobustParams | None = None, keep_stag
     # keeps the tenth (a quarter there added false seams on seam-free frames).
     second = _detect_pass(rgb, p, keep_stages, plane, wide, roughness_exempt_fraction=p.max_band_fraction,
                           blur=first.diagnostics.get("edge_step_width_px"),
-                          floor_plateau=p.close_up_floor_plateau_fraction if first.found else None)
+                          floor_plateau=p.close_up_floor_plateau_fraction if first.found else None, share=share)
     if not second.found or (first.found and not _holds_inside(second.seams[0], first.seams[0])):
         first.diagnostics["close_up_pass"] = {"run": True, "taken": False, "band_fraction": wide,
                                               "reason": second.reason or "its seam does not hold the first's"}
@@ -2462,7 +2472,7 @@ def _holds_inside(wide: Seam, narrow: Seam, share: float = 0.8) -> bool:
 
 def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max_band_fraction: float,
                  roughness_exempt_fraction: float = float("inf"), blur: float | None = None,
-                 floor_plateau: float | None = None) -> Detection:
+                 floor_plateau: float | None = None, share: dict | None = None) -> Detection:
     """One pass of :func:`detect_robust` looking for bands up to ``max_band_fraction`` of the long side.
 
     Holes (floor at least ``full_contrast`` below the darker flank) wider than
@@ -2470,30 +2480,41 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     their edges; those ``hole_contrast`` deep nor by their sharpness ratio nor as a plate's side
     face. ``blur``: the image's edge step width if an earlier pass measured it.
     ``floor_plateau``: how flat a gap's floor is taken (default ``floor_plateau_fraction``).
+    ``share``: what a pass of the same image shares with the next (the grey images and each
+    candidate image's valley maps, which depend only on the image and the scales): an empty
+    dict is filled, a filled one is used. None: nothing is shared.
     """
     h0, w0 = rgb.shape[:2]
     timer, stages, diag, finish = start_detection("robust", rgb, p)
 
-    grey_full = to_grey(rgb, p.grey_weights)
-    # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
-    # seam and would be dark dots for the valley filter to chain; lines are left alone.
-    # The noise level of the image as it comes sets the impulses' margin and, when none is replaced and the
-    # image is not reduced (the same pixels), the depth threshold below: computed once.
-    noise_in = noise_level(grey_full)
-    grey_full, impulses = remove_impulses(grey_full, noise=noise_in)
-    diag["impulses"] = impulses.to_dict()
-    timer.lap("grey")
-    # Locate on an image of at most ~fine_side_px (integer factor, exact pixel mapping back).
-    fine = max(1, int(np.ceil(max(h0, w0) / p.fine_side_px)))
-    if fine > 1:
-        grey = cv2.resize(grey_full[: (h0 // fine) * fine, : (w0 // fine) * fine], (w0 // fine, h0 // fine),
-                          interpolation=cv2.INTER_AREA)
+    if share and "grey" in share:
+        grey_full, noise_in, impulses, grey, small, fine, factor = share["grey"]
+        diag["impulses"] = impulses.to_dict()
+        timer.lap("grey")
     else:
-        grey = grey_full
+        grey_full = to_grey(rgb, p.grey_weights)
+        # Isolated extreme pixels (dead pixels, spatter specks, salt-and-pepper) are no part of a
+        # seam and would be dark dots for the valley filter to chain; lines are left alone.
+        # The noise level of the image as it comes sets the impulses' margin and, when none is replaced and
+        # the image is not reduced (the same pixels), the depth threshold below: computed once.
+        noise_in = noise_level(grey_full)
+        grey_full, impulses = remove_impulses(grey_full, noise=noise_in)
+        diag["impulses"] = impulses.to_dict()
+        timer.lap("grey")
+        # Locate on an image of at most ~fine_side_px (integer factor, exact pixel mapping back).
+        fine = max(1, int(np.ceil(max(h0, w0) / p.fine_side_px)))
+        if fine > 1:
+            grey = cv2.resize(grey_full[: (h0 // fine) * fine, : (w0 // fine) * fine], (w0 // fine, h0 // fine),
+                              interpolation=cv2.INTER_AREA)
+        else:
+            grey = grey_full
+        factor = max(1, int(round(max(grey.shape) / p.working_side_px)))
+        small = (cv2.resize(grey, (grey.shape[1] // factor, grey.shape[0] // factor), interpolation=cv2.INTER_AREA)
+                 if factor > 1 else grey)
+        if share is not None:
+            share["grey"] = (grey_full, noise_in, impulses, grey, small, fine, factor)
     h, w = grey.shape
     diagonal = float(np.hypot(h, w))
-    factor = max(1, int(round(max(h, w) / p.working_side_px)))
-    small = cv2.resize(grey, (w // factor, h // factor), interpolation=cv2.INTER_AREA) if factor > 1 else grey
     timer.lap("reduce")
     # The widest band sought: a fraction of the long side, or with a camera the widest gap a weld
     # bridges (max_gap_width_mm) where the plane's pixels are smallest, if that is wider (a
@@ -2515,7 +2536,13 @@ def _detect_pass(rgb: np.ndarray, p: RobustParams, keep_stages: bool, plane, max
     seeks = {"linear": small}
     if "sqrt" in names:
         seeks["sqrt"] = np.sqrt(255.0 * small.astype(np.float32))
-    found = [_candidates_in(seeks[name], sigmas, p) for name in names]
+    earlier = (share or {}).get("valley", {})
+    found = [_candidates_in(seeks[name], sigmas, p, earlier.get(name)) for name in names]
+    if share is not None and "valley" not in share:
+        # Kept for the next pass before the image's own map takes the square root's scale and
+        # direction below (its response is not written).
+        share["valley"] = {name: (ValleyMap(v.response, v.nx.copy(), v.ny.copy(), v.sigma.copy()) if k == 0 else v,
+                                  tuple(sigmas)) for k, (name, (v, *_)) in enumerate(zip(names, found))}
     valley, ridges, level, (low, high), mask = found[0]
     timer.lap("valley")
     diag.update(factor=factor, fine_factor=fine, sigmas=list(sigmas), ridge_level=level, hysteresis=[low, high])

@@ -48,7 +48,8 @@ class ValleyMap:
     sigma: np.ndarray
 
 
-def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: float = 2.5) -> ValleyMap:
+def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: float = 2.5,
+                    start: ValleyMap | None = None, start_scales: int = 0) -> ValleyMap:
     """Multi-scale bar (dark line) response of a grey image.
 
     Parameters
@@ -61,6 +62,11 @@ def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: floa
     side_factor : float
         The sides are sampled ``side_factor * sigma`` px either side of the
         centre, beyond the band's half-width at its matched scale.
+    start, start_scales : ValleyMap, int
+        The maps of this image for the first ``start_scales`` of ``sigmas`` (an earlier
+        call's, with those scales): copies of them are carried on over the rest. Each scale
+        keeps its maximum in place in order, so the maps are the same bits as from all the
+        scales at once.
 
     Returns
     -------
@@ -76,16 +82,24 @@ def valley_response(image: np.ndarray, sigmas=(1.0, 1.5, 2.2), side_factor: floa
         raise ValueError(f"sigmas must be positive scales in px, got {sigmas!r}")
     if side_factor <= 0:
         raise ValueError(f"side_factor must be > 0, got {side_factor!r}")
+    if start is not None and (start.response.shape != image.shape or not 0 <= start_scales <= len(sigmas)):
+        raise ValueError(f"start: maps of shape {start.response.shape} for {start_scales} of {len(sigmas)} scales "
+                         f"do not continue an image of shape {image.shape}")
     src = image.astype(np.float32, copy=False)
     h, w = src.shape
-    response = np.zeros((h, w), np.float32)
-    nx = np.zeros((h, w), np.float32)
-    ny = np.zeros((h, w), np.float32)
-    scale = np.zeros((h, w), np.float32)
+    if start is None:
+        start_scales = 0
+        response = np.zeros((h, w), np.float32)
+        nx = np.zeros((h, w), np.float32)
+        ny = np.zeros((h, w), np.float32)
+        scale = np.zeros((h, w), np.float32)
+    else:
+        response, nx, ny, scale = (np.array(m, np.float32, copy=True) for m in
+                                   (start.response, start.nx, start.ny, start.sigma))
     # Each scale's smoothed image in one buffer (a new map per scale is fresh memory to fault in: the
     # cost of a blur).
     g = np.empty((h, w), np.float32)
-    for sigma in sigmas:
+    for sigma in sigmas[start_scales:]:
         k = 2 * int(np.ceil(3.0 * sigma)) + 1
         g = cv2.GaussianBlur(src, (k, k), float(sigma), dst=g, borderType=cv2.BORDER_REFLECT)
         # One scale of the bar test, the maximum kept in place (pipeline/_native.c, valley_scale). The sides
