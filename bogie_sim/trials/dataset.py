@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bogie_sim.config import config_hash
 from bogie_sim.files import output_dir, write_json_atomic, write_png_atomic, write_text_atomic
 from pipeline.units import MM
 
@@ -83,24 +84,25 @@ def dataset_items(sweep, base, split_seed: int = 0, limit: int | None = None) ->
     return items[:limit] if limit is not None else items
 
 
-def _check_resumed(out: Path, finished: list[DatasetItem]) -> None:
-    """Refuse to go on in a folder whose finished items were rendered from another configuration.
+def _finished_records(out: Path, finished: list[DatasetItem]) -> dict[str, dict]:
+    """The records of the items already finished in ``out``, by id, each checked against this run.
 
     Each record keeps its scene's ``config_hash`` (:func:`bogie_sim.config.config_hash`); one that
     differs from this run's (the sweep, its ``[overrides]`` or a ``--set`` changed) would mix two
     data sets in one folder. Records written before the hash was kept are taken as they are.
     Raises ``DatasetMismatchError`` naming the item's file and both hashes.
     """
-    from bogie_sim.config import config_hash
-
+    records = {}
     for item in finished:
         path = out / "items" / f"{item.item_id}.json"
-        stored = json.loads(path.read_text()).get("config_hash")
-        wanted = config_hash(item.config)
+        record = json.loads(path.read_text())
+        stored, wanted = record.get("config_hash"), config_hash(item.config)
         if stored is not None and stored != wanted:
             raise DatasetMismatchError(
                 f"{path}: config_hash {stored} was rendered from another configuration than this command's "
                 f"({wanted}: the sweep, its [overrides] or --set differ); write to a new --out")
+        records[item.item_id] = record
+    return records
 
 
 class DatasetMismatchError(ValueError):
@@ -132,8 +134,6 @@ def render_item(item: DatasetItem, out: Path) -> dict:
     write_png_atomic(out / "masks" / "gap" / f"{item.item_id}.png", (gap * 255).astype(np.uint8))
     write_png_atomic(out / "masks" / "parts" / f"{item.item_id}.png", frame.labels)
     write_json_atomic(out / "cameras" / f"{item.item_id}.json", camera.to_dict())
-    from bogie_sim.config import config_hash
-
     return {
         "id": item.item_id, "index": item.index, "seed": item.seed, "split": item.split,
         "point": item.point, "config_hash": config_hash(item.config), "width": int(w), "height": int(h),
@@ -233,7 +233,7 @@ def build_dataset(sweep, base, out: str | Path, sweep_path: str = "SWEEP.toml", 
     items = dataset_items(sweep, base, split_seed, limit)
     todo = [item for item in items if not (out / "items" / f"{item.item_id}.json").exists()]
     waiting = {item.item_id for item in todo}
-    _check_resumed(out, [item for item in items if item.item_id not in waiting])
+    done = _finished_records(out, [item for item in items if item.item_id not in waiting])
     skipped = len(items) - len(todo)
 
     def commit(item, record):
@@ -255,7 +255,9 @@ def build_dataset(sweep, base, out: str | Path, sweep_path: str = "SWEEP.toml", 
             for future in as_completed(futures):
                 commit(futures[future], future.result())
     rendered = len(todo)
-    records = [json.loads((out / "items" / f"{item.item_id}.json").read_text()) for item in items]
+    # The finished ones as read above; the new ones as written (the JSON on disk, not the dict).
+    records = [done[item.item_id] if item.item_id in done
+               else json.loads((out / "items" / f"{item.item_id}.json").read_text()) for item in items]
     write_json_atomic(out / "annotations.json", _coco(records, sweep.name), indent=None)
     for name, _ in SPLITS:
         write_text_atomic(out / f"{name}.txt", "".join(f"{r['id']}\n" for r in records if r["split"] == name))

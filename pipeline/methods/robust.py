@@ -661,7 +661,7 @@ class _Band:
     search: float
     half_width: float
     reach: float
-    plateau: float = 0.1  # floor_plateau_fraction
+    plateau: float  # floor_plateau_fraction (or the close-up pass's)
 
 
 @dataclass
@@ -2198,13 +2198,14 @@ def _lies_along(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray, cl
         (band 0: ``a``, 1: ``b``; end 0: its start, 1: its end; None for neither's end), and
         the share of ``b``'s points beyond ``a``'s. None where neither lies along the other.
     """
+    # As native.nearest takes them (below): converted once.
+    a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
     tol = 0.5 * max(_median(wa), _median(wb)) + 1.0
     shorter, longer = (a, b) if _polyline_length(a) <= _polyline_length(b) else (b, a)
     if len(shorter) == 0 or _overlap(shorter, longer, tol) < share:
         return None
     # Nearest points brute force in C (native.nearest: cKDTree's distances, its indices but for exact
     # ties): a few hundred points, and no SciPy on the default path.
-    a, b = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
     beyond = native.nearest(a, b)[0] > tol
     points = np.vstack([a, b[beyond]])
     width = np.concatenate([wa, wb[beyond]])
@@ -2212,7 +2213,7 @@ def _lies_along(a: np.ndarray, wa: np.ndarray, b: np.ndarray, wb: np.ndarray, cl
     source = [(0, 0)] + [None] * (len(a) - 2) + [(0, 1)] if len(a) > 1 else [(0, 0)]
     source += [(1, 0) if k == 0 else (1, 1) if k == len(b) - 1 else None for k in np.flatnonzero(beyond)]
     # Ordered along the longer: by the index of each point's nearest point on it.
-    order = np.argsort(native.nearest(np.ascontiguousarray(longer, np.float64), points)[1], kind="stable")
+    order = np.argsort(native.nearest(longer, points)[1], kind="stable")
     # Cut at a closed end of a: a's own first and last points' places in the order.
     rank = np.empty(len(order), int)
     rank[order] = np.arange(len(order))
